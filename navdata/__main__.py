@@ -1,0 +1,5 @@
+import sys
+
+from navdata.cli import main
+
+sys.exit(main())
