@@ -1,0 +1,456 @@
+"""`BatchSim`: N differential-drive robots, each in its own world, stepped as arrays.
+
+One control step (`SimConfig.dt`, 0.5 s) of every env, in one numba kernel:
+
+1. the action a ∈ [-1, 1]² becomes the command v = (a0 + 1)/2 · v_max [m/s],
+   ω = a1 · w_max [rad/s];
+2. `substeps` sub-steps of length h = dt/substeps: the applied velocity moves toward
+   the command (at most acc_lim·h per sub-step when acceleration limits are set, else
+   it jumps to it), the pose follows the exact unicycle arc for that velocity, and the
+   robot disc is checked against the exact geometry (acceleration grid, exact
+   point/segment and point/circle distances). On overlap (distance < radius) the robot
+   stays at the last collision-free sub-step pose and the episode terminates with
+   cause collision; if the centre is within `goal_tolerance` of the goal after a
+   sub-step, it stops there and terminates with cause success;
+3. the exact 360° scan at the final pose (see `navdata.sim.lidar`), optional noise and
+   dropout from per-env numpy Generators, the 40-dim state and the reward terms.
+
+Episodes truncate (never terminate) when `steps == max_steps`. There is no autoreset:
+ended envs must be `reset` (or left out of `step` with `active`) before stepping again.
+
+State layout (STATE_DIM = 40, float32): [0:36] the scan min-pooled over 36 equal
+sectors, sector j = beams k with k·360°/B in [j·10° − 5°, j·10° + 5°) (centred on
+j·10°, CCW from heading); [36] goal distance [m]; [37] goal bearing [rad] in
+(−π, π], CCW positive (goal to the robot's left is positive); [38:40] the velocity
+applied at the end of the previous step (v [m/s], ω [rad/s]), (0, 0) after reset.
+
+r_collision is computed from the min of the observed full scan (noise included).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from navdata.policy import check_actions
+from navdata.sim.config import STATE_DIM, SimConfig
+from navdata.sim.geometry import WorldPack, grid_min_distance
+from navdata.sim.lidar import _scan_batch, beam_table, scan_env
+from navdata.worlds.world import World
+
+CAUSE_RUNNING = 0
+CAUSE_SUCCESS = 1
+CAUSE_COLLISION = 2
+CAUSE_TIMEOUT = 3
+CAUSE_NAMES = ("running", "success", "collision", "timeout")
+"""Cause code -> name (`CAUSE_NAMES[cause]`)."""
+
+REWARD_TERMS = ("r_distance", "r_collision", "r_velocity", "r_arrive")
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Outcome of one `BatchSim.step` over all N envs (see docs/architecture.md)."""
+
+    obs: dict[str, np.ndarray]
+    """`state` (N, 40) float32, `scan` (N, B) float32 [m]."""
+    reward: np.ndarray
+    """(N,) float64, the sum of the four terms."""
+    reward_terms: dict[str, np.ndarray]
+    """`r_distance`, `r_collision`, `r_velocity`, `r_arrive` -> (N,) float64."""
+    terminated: np.ndarray
+    """(N,) bool: goal reached or collision."""
+    truncated: np.ndarray
+    """(N,) bool: step limit reached and not terminated."""
+    cause: np.ndarray
+    """(N,) int8, CAUSE_*."""
+    pose: np.ndarray
+    """(N, 3) float64 (x [m], y [m], θ [rad] in (−π, π])."""
+    velocity: np.ndarray
+    """(N, 2) float64 applied (v [m/s], ω [rad/s])."""
+    goal: np.ndarray
+    """(N, 2) float64 goal (x, y) [m]."""
+    steps: np.ndarray
+    """(N,) int64 steps taken in this episode."""
+    clearance: np.ndarray
+    """(N,) float64 distance from the robot's disc to the nearest obstacle [m]."""
+
+    def __repr__(self) -> str:
+        shapes = {k: getattr(self, k).shape for k in ("reward", "pose", "velocity", "goal")}
+        obs = {k: v.shape for k, v in self.obs.items()}
+        done = int((self.terminated | self.truncated).sum())
+        return f"StepResult(obs={obs}, {shapes}, done={done})"
+
+
+@numba.njit(cache=True, inline="always")
+def _wrap_angle(a):
+    """Wrap to (−π, π]."""
+    return math.pi - ((math.pi - a) % (2.0 * math.pi))
+
+
+@numba.njit(cache=True, inline="always")
+def _toward(cur, target, max_delta):
+    if max_delta < 0.0:
+        return target
+    return cur + min(max(target - cur, -max_delta), max_delta)
+
+
+@numba.njit(cache=True, inline="always")
+def arc_step(x, y, th, v, w, h):
+    """Exact unicycle motion for time h at constant (v, ω): returns (x, y, θ)."""
+    if abs(w) < 1e-9:
+        return x + v * h * math.cos(th), y + v * h * math.sin(th), th
+    th1 = th + w * h
+    r = v / w
+    return x + r * (math.sin(th1) - math.sin(th)), y - r * (math.cos(th1) - math.cos(th)), th1
+
+
+@numba.njit(cache=True)
+def _drive_env(seg, cir, cs, items, mrow, ox, oy, pose, vel, goal, cv, cw, prm):
+    """Integrate one env's control step in place; return its cause code."""
+    dt, substeps, radius, acc_v, acc_w, tol = prm[0], int(prm[1]), prm[2], prm[3], prm[4], prm[5]
+    h = dt / substeps
+    x, y, th = pose[0], pose[1], pose[2]
+    v, w = vel[0], vel[1]
+    cause = 0
+    for _ in range(substeps):
+        v = _toward(v, cv, acc_v * h)
+        w = _toward(w, cw, acc_w * h)
+        nx, ny, nth = arc_step(x, y, th, v, w, h)
+        if grid_min_distance(seg, cir, cs, items, mrow, ox, oy, nx, ny, radius) < radius:
+            cause = 2
+            break
+        x, y, th = nx, ny, nth
+        if (x - goal[0]) ** 2 + (y - goal[1]) ** 2 <= tol * tol:
+            cause = 1
+            break
+    pose[0], pose[1], pose[2] = x, y, _wrap_angle(th)
+    vel[0], vel[1] = v, w
+    return cause
+
+
+@numba.njit(cache=True, parallel=True)
+def _step_kernel(seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, active, prm,
+                 dirs, scan, clear, cause):
+    for i in numba.prange(pose.shape[0]):
+        if not active[i]:
+            continue
+        s = slot[i]
+        cause[i] = _drive_env(seg, cir, cs, items, meta[s], origin[s, 0], origin[s, 1], pose[i],
+                              vel[i], goal[i], cmd[i, 0], cmd[i, 1], prm)
+        clear[i] = scan_env(seg, cir, meta[s], pose[i, 0], pose[i, 1], pose[i, 2], dirs,
+                            prm[6], prm[7], scan[i])
+
+
+class BatchSim:
+    """N envs stepped together (see module docstring and docs/architecture.md).
+
+    Args:
+        n_envs: number of environments N.
+        config: the simulation config (default `SimConfig()`).
+        seed: base seed of the per-env noise streams, used by `reset` when it is given
+            no `seeds` (episode e of env i draws from SeedSequence(seed, (i, e))).
+    """
+
+    def __init__(self, n_envs: int, config: SimConfig | None = None, seed: int = 0) -> None:
+        if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
+        self.n_envs = n = int(n_envs)
+        self.config = cfg = config if config is not None else SimConfig()
+        self.seed = int(seed)
+        b = cfg.lidar.beams
+        self._dirs = beam_table(b)
+        self._pack = WorldPack()
+        self._slot = np.full(n, -1, np.int64)
+        self._pose = np.zeros((n, 3))
+        self._goal = np.zeros((n, 2))
+        self._vel = np.zeros((n, 2))
+        self._steps = np.zeros(n, np.int64)
+        self._dist = np.zeros(n)
+        self._ended = np.zeros(n, bool)
+        self._clear = np.zeros(n)
+        self._scan64 = np.zeros((n, b))
+        self._scan = np.zeros((n, b), np.float32)
+        self._state = np.zeros((n, STATE_DIM), np.float32)
+        self._episodes = np.zeros(n, np.int64)
+        self._worlds: list[World | None] = [None] * n
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        r = cfg.robot
+        self._prm = np.array([
+            cfg.dt, cfg.substeps, r.radius,
+            -1.0 if r.acc_lim_v is None else r.acc_lim_v,
+            -1.0 if r.acc_lim_w is None else r.acc_lim_w,
+            cfg.goal_tolerance, cfg.lidar.range_min, cfg.lidar.range_max,
+        ])
+
+    # --- read-only views ----------------------------------------------------------------
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(N, 3) current poses (x [m], y [m], θ [rad]), read-only view."""
+        return _ro(self._pose)
+
+    @property
+    def goal(self) -> np.ndarray:
+        """(N, 2) goals [m], read-only view."""
+        return _ro(self._goal)
+
+    @property
+    def steps(self) -> np.ndarray:
+        """(N,) steps taken in the current episodes, read-only view."""
+        return _ro(self._steps)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """(N, 2) applied (v [m/s], ω [rad/s]), read-only view."""
+        return _ro(self._vel)
+
+    @property
+    def clearance(self) -> np.ndarray:
+        """(N,) distance from each robot's disc to the nearest obstacle [m], read-only."""
+        return _ro(self._clear - self.config.robot.radius)
+
+    @property
+    def worlds(self) -> list[World | None]:
+        """The world of each env (None before its first reset)."""
+        return list(self._worlds)
+
+    def _goal_distance(self) -> np.ndarray:
+        return np.hypot(self._goal[:, 0] - self._pose[:, 0], self._goal[:, 1] - self._pose[:, 1])
+
+    def observe(self) -> dict[str, np.ndarray]:
+        """The current observation: `state` (N, 40) float32, `scan` (N, B) float32 (copies)."""
+        return {"state": self._state.copy(), "scan": self._scan.copy()}
+
+    # --- episodes -------------------------------------------------------------------------
+
+    def reset(
+        self,
+        env_ids: Sequence[int] | np.ndarray,
+        worlds: Sequence[World] | World,
+        starts: np.ndarray,
+        goals: np.ndarray,
+        seeds: Sequence[int] | np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Start new episodes in envs `env_ids` (K,) from `starts` (K, 3) toward `goals` (K, 2).
+
+        `worlds` is K worlds (or one shared by all K). `seeds` (K,) seeds the envs' noise
+        streams (only used when the lidar has noise or dropout). Returns `observe()`.
+        """
+        ids, worlds, starts, goals = self._check_reset(env_ids, worlds, starts, goals)
+        slots = np.array([self._pack.acquire(w) for w in worlds], np.int64)
+        seg, cir, _, _, meta, _ = self._pack.arrays()
+        scan = np.empty((len(ids), self.config.lidar.beams))
+        clear = np.empty(len(ids))
+        lid = self.config.lidar
+        _scan_batch(seg, cir, meta, slots, starts, self._dirs, lid.range_min, lid.range_max,
+                    scan, clear)
+        bad = np.flatnonzero(clear < self.config.robot.radius)
+        if bad.size:
+            for s in slots:
+                self._pack.release(int(s))
+            k = int(bad[0])
+            raise ValueError(
+                f"start pose {starts[k].tolist()} of env {int(ids[k])} overlaps the world's "
+                f"geometry (clearance {clear[k] - self.config.robot.radius:.3f} m)"
+            )
+        for i, s, w in zip(ids, slots, worlds, strict=True):
+            if self._slot[i] >= 0:
+                self._pack.release(int(self._slot[i]))
+            self._slot[i] = s
+            self._worlds[i] = w
+        self._maybe_compact()
+        self._pose[ids] = starts
+        self._pose[ids, 2] = np.pi - ((np.pi - starts[:, 2]) % (2 * np.pi))
+        self._goal[ids] = goals
+        self._vel[ids] = 0.0
+        self._steps[ids] = 0
+        self._ended[ids] = False
+        self._clear[ids] = clear
+        self._scan64[ids] = scan
+        self._seed_noise(ids, seeds)
+        self._episodes[ids] += 1
+        self._observe_rows(ids)
+        self._dist[ids] = self._goal_distance()[ids]
+        return self.observe()
+
+    def _check_reset(self, env_ids, worlds, starts, goals):
+        ids = np.asarray(env_ids)
+        if ids.ndim != 1 or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
+            raise ValueError(f"env_ids must be a 1-D integer array, got shape {ids.shape}")
+        ids = ids.astype(np.int64)
+        k = ids.size
+        if k and (ids.min() < 0 or ids.max() >= self.n_envs):
+            raise ValueError(f"env_ids must be in [0, {self.n_envs}), got {ids.min()}..{ids.max()}")
+        if np.unique(ids).size != k:
+            raise ValueError("env_ids contains duplicates")
+        if isinstance(worlds, World):
+            worlds = [worlds] * k
+        worlds = list(worlds)
+        if len(worlds) != k or not all(isinstance(w, World) for w in worlds):
+            raise ValueError(f"worlds must be {k} World objects, got {len(worlds)}")
+        starts = np.asarray(starts, dtype=np.float64)
+        goals = np.asarray(goals, dtype=np.float64)
+        if starts.shape != (k, 3):
+            raise ValueError(f"starts must have shape ({k}, 3), got {starts.shape}")
+        if goals.shape != (k, 2):
+            raise ValueError(f"goals must have shape ({k}, 2), got {goals.shape}")
+        if not (np.isfinite(starts).all() and np.isfinite(goals).all()):
+            raise ValueError("starts and goals must be finite (got NaN or Inf)")
+        return ids, worlds, np.ascontiguousarray(starts), goals
+
+    def _maybe_compact(self) -> None:
+        if self._pack.needs_compaction():
+            mapping = self._pack.compact()
+            live = self._slot >= 0
+            self._slot[live] = mapping[self._slot[live]]
+
+    def _seed_noise(self, ids: np.ndarray, seeds) -> None:
+        lid = self.config.lidar
+        if lid.noise_std == 0 and lid.dropout == 0:
+            return
+        if seeds is not None:
+            seeds = np.asarray(seeds).reshape(-1)
+            if seeds.shape != ids.shape:
+                raise ValueError(f"seeds must have shape {ids.shape}, got {seeds.shape}")
+        for j, i in enumerate(ids):
+            if seeds is not None:
+                ss = np.random.SeedSequence(int(seeds[j]))
+            else:
+                ss = np.random.SeedSequence(self.seed, spawn_key=(int(i), int(self._episodes[i])))
+            self._rngs[i] = np.random.default_rng(ss)
+
+    def _observe_rows(self, ids: np.ndarray) -> None:
+        """Apply noise to the exact scans of rows `ids` and rebuild their obs."""
+        lid = self.config.lidar
+        scan = self._scan64[ids]
+        if lid.noise_std > 0 or lid.dropout > 0:
+            for j, i in enumerate(ids):
+                rng = self._rngs[i]
+                assert rng is not None
+                if lid.noise_std > 0:
+                    scan[j] += rng.normal(0.0, lid.noise_std, scan.shape[1])
+                if lid.dropout > 0:
+                    scan[j][rng.random(scan.shape[1]) < lid.dropout] = lid.range_max
+            np.clip(scan, lid.range_min, lid.range_max, out=scan)
+        self._scan[ids] = scan
+        self._state[ids] = build_state(scan, self._pose[ids], self._goal[ids], self._vel[ids],
+                                       lid.state_beams)
+
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
+        """Advance every env (or only those with `active` (N,) bool True) by one control step.
+
+        Inactive envs do not move; their rows report their current observation, reward 0
+        and cause running. Every stepped env must have been reset and not have ended.
+        """
+        n, cfg = self.n_envs, self.config
+        act = check_actions(actions, n).astype(np.float64)
+        if active is None:
+            active = np.ones(n, bool)
+        else:
+            active = np.asarray(active)
+            if active.shape != (n,) or active.dtype != bool:
+                raise ValueError(f"active must be a bool array of shape ({n},)")
+        stale = active & ((self._slot < 0) | self._ended)
+        if stale.any():
+            i = int(np.flatnonzero(stale)[0])
+            what = "was never reset" if self._slot[i] < 0 else "has ended"
+            raise ValueError(f"env {i} {what}: reset it before stepping (or mark it inactive)")
+        cmd = np.empty((n, 2))
+        cmd[:, 0] = (act[:, 0] + 1.0) * 0.5 * cfg.robot.v_max
+        cmd[:, 1] = act[:, 1] * cfg.robot.w_max
+        cause = np.zeros(n, np.int8)
+        seg, cir, cs, items, meta, origin = self._pack.arrays()
+        _step_kernel(seg, cir, cs, items, meta, origin, self._slot, self._pose, self._vel,
+                     self._goal, cmd, active, self._prm, self._dirs, self._scan64, self._clear,
+                     cause)
+        ids = np.flatnonzero(active)
+        self._observe_rows(ids)
+        self._steps[ids] += 1
+        dist = self._goal_distance()
+        terms = reward_terms(dist, self._dist, self._scan, cmd, cause, cfg)
+        for t in terms.values():
+            t[~active] = 0.0
+        self._dist[ids] = dist[ids]
+        terminated = cause != CAUSE_RUNNING
+        truncated = active & ~terminated & (self._steps >= cfg.max_steps)
+        cause[truncated] = CAUSE_TIMEOUT
+        self._ended |= terminated | truncated
+        return StepResult(
+            obs=self.observe(),
+            reward=terms["r_distance"] + terms["r_collision"] + terms["r_velocity"]
+            + terms["r_arrive"],
+            reward_terms=terms,
+            terminated=terminated,
+            truncated=truncated,
+            cause=cause,
+            pose=self._pose.copy(),
+            velocity=self._vel.copy(),
+            goal=self._goal.copy(),
+            steps=self._steps.copy(),
+            clearance=self._clear - cfg.robot.radius,
+        )
+
+
+def build_state(
+    scan: np.ndarray, pose: np.ndarray, goal: np.ndarray, vel: np.ndarray, sectors: int
+) -> np.ndarray:
+    """The (K, 40) float32 state from scans (K, B), poses (K, 3), goals (K, 2), velocities (K, 2).
+
+    See the module docstring for the layout and the min-pooling sectors.
+    """
+    k, b = scan.shape
+    m = b // sectors
+    # Sector j holds beams [j·m − m//2, j·m − m//2 + m): roll so it starts at column j·m.
+    pooled = np.roll(scan, m // 2, axis=1).reshape(k, sectors, m).min(axis=2)
+    dx, dy = goal[:, 0] - pose[:, 0], goal[:, 1] - pose[:, 1]
+    bearing = np.arctan2(dy, dx) - pose[:, 2]
+    bearing = np.pi - ((np.pi - bearing) % (2 * np.pi))
+    out = np.empty((k, sectors + 4), np.float32)
+    out[:, :sectors] = pooled
+    out[:, sectors] = np.hypot(dx, dy)
+    out[:, sectors + 1] = bearing
+    out[:, sectors + 2 :] = vel
+    return out
+
+
+def reward_terms(
+    dist: np.ndarray,
+    prev_dist: np.ndarray,
+    scan: np.ndarray,
+    cmd: np.ndarray,
+    cause: np.ndarray,
+    cfg: SimConfig,
+) -> dict[str, np.ndarray]:
+    """The four reward terms (N,) float64 (DESIGN.md, `RewardConfig`).
+
+    Args:
+        dist, prev_dist: goal distance after and before the step [m].
+        scan: (N, B) observed ranges [m] (r_collision uses their min).
+        cmd: (N, 2) commanded (v [m/s], ω [rad/s]) of this step (r_velocity).
+        cause: (N,) CAUSE_* of this step (r_arrive).
+    """
+    rc = cfg.reward
+    m = scan.min(axis=1).astype(np.float64)
+    r_col = np.where(m <= rc.d_threshold, 2.0 * rc.r_c,
+                     np.where(m <= 2.0 * rc.d_threshold, rc.r_c, 0.0))
+    r_vel = (np.where(cmd[:, 0] < rc.v_slow, rc.linear_penalty, 0.0)
+             + np.where(np.abs(cmd[:, 1]) > rc.w_fast, rc.angular_penalty, 0.0))
+    r_arr = np.where(cause == CAUSE_SUCCESS, rc.r_success,
+                     np.where(cause == CAUSE_COLLISION, rc.r_fail, 0.0))
+    return {
+        "r_distance": rc.w_distance * (prev_dist - dist),
+        "r_collision": r_col,
+        "r_velocity": r_vel,
+        "r_arrive": r_arr,
+    }
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.setflags(write=False)
+    return v
