@@ -1,0 +1,101 @@
+"""The fast lidar against the brute-force reference, and its noise model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from navdata.sim.config import LidarConfig, SimConfig
+from navdata.sim.core import BatchSim
+from navdata.sim.lidar import cast_scans, scan_reference
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_soup_matches_reference_every_beam(seed, soup_world, free_poses):
+    world = soup_world(seed)
+    poses = free_poses(world, 300, seed)
+    fast, _ = cast_scans([world], poses, 360, 0.1, 6.5)
+    ref = scan_reference(world, poses, 360, 0.1, 6.5)
+    assert np.abs(fast - ref).max() <= 0.01
+
+
+def test_odd_beam_counts_and_ranges(soup_world, free_poses):
+    world = soup_world(7)
+    poses = free_poses(world, 100, 7)
+    for beams, rmin, rmax in [(7, 0.1, 6.5), (1000, 0.3, 2.0), (64, 0.05, 30.0)]:
+        fast, _ = cast_scans([world], poses, beams, rmin, rmax)
+        ref = scan_reference(world, poses, beams, rmin, rmax)
+        assert np.abs(fast - ref).max() <= 0.01
+        assert fast.min() >= rmin and fast.max() <= rmax
+
+
+def test_box_closed_form(box_world):
+    world = box_world(10, 8)
+    pose = np.array([[3.0, 2.0, 0.0]])
+    scan, clear = cast_scans([world], pose, 4, 0.1, 20.0)
+    # beams at 0, 90, 180, 270 degrees: walls at x=10, y=8, x=0, y=0
+    np.testing.assert_allclose(scan[0], [7.0, 6.0, 3.0, 2.0], atol=1e-12)
+    assert clear[0] == pytest.approx(2.0)
+    scan, _ = cast_scans([world], np.array([[3.0, 2.0, np.pi / 2]]), 4, 0.1, 20.0)
+    np.testing.assert_allclose(scan[0], [6.0, 3.0, 2.0, 7.0], atol=1e-12)
+
+
+def test_no_hit_reads_range_max_and_near_hit_range_min(box_world):
+    world = box_world(100, 100, circles=[[50.0, 50.15, 0.1]])
+    scan, _ = cast_scans([world], np.array([[50.0, 50.0, 0.0]]), 360, 0.1, 6.5)
+    assert scan[0, 0] == 6.5  # open space ahead
+    assert scan[0, 90] == pytest.approx(0.1)  # the disc's surface is 0.05 m away: clipped up
+
+
+def test_circle_closed_form(box_world):
+    world = box_world(100, 100, circles=[[53.0, 50.0, 0.5]])
+    scan, _ = cast_scans([world], np.array([[50.0, 50.0, 0.0]]), 360, 0.1, 6.5)
+    assert scan[0, 0] == pytest.approx(2.5)
+    ang = np.deg2rad(5.0)
+    proj, perp = 3 * np.cos(ang), 3 * np.sin(ang)
+    assert scan[0, 5] == pytest.approx(proj - np.sqrt(0.25 - perp**2))
+    assert scan[0, 10] == 6.5  # sin(10°)·3 = 0.52 > 0.5: misses
+
+
+def test_batch_of_different_worlds(soup_world, free_poses):
+    worlds = [soup_world(s) for s in range(5)]
+    poses = np.concatenate([free_poses(w, 20, s) for s, w in enumerate(worlds)])
+    per_pose = [w for w in worlds for _ in range(20)]
+    fast, _ = cast_scans(per_pose, poses, 360, 0.1, 6.5)
+    for s, w in enumerate(worlds):
+        ref = scan_reference(w, poses[20 * s : 20 * s + 20], 360, 0.1, 6.5)
+        assert np.abs(fast[20 * s : 20 * s + 20] - ref).max() <= 0.01
+
+
+def _noisy_sim(n, noise=0.05, dropout=0.1):
+    return BatchSim(n, SimConfig(lidar=LidarConfig(noise_std=noise, dropout=dropout)))
+
+
+def test_noise_deterministic_per_seed_and_independent_of_batch(box_world):
+    world = box_world()
+    starts = np.array([[2.0, 2.0, 0.3], [5.0, 4.0, 1.0], [7.0, 3.0, -2.0]])
+    goals = np.array([[8.0, 6.0]] * 3)
+    seeds = [11, 22, 33]
+    big = _noisy_sim(3)
+    obs = big.reset([0, 1, 2], world, starts, goals, seeds=seeds)
+    one = _noisy_sim(1)
+    obs1 = one.reset([0], world, starts[1:2], goals[1:2], seeds=[22])
+    np.testing.assert_array_equal(obs["scan"][1], obs1["scan"][0])
+    a = np.array([[0.2, 0.1]] * 3, np.float32)
+    np.testing.assert_array_equal(big.step(a).obs["scan"][1], one.step(a[:1]).obs["scan"][0])
+    again = _noisy_sim(3)
+    np.testing.assert_array_equal(again.reset([0, 1, 2], world, starts, goals, seeds=seeds)["scan"],
+                                  obs["scan"])
+
+
+def test_noise_statistics_and_dropout(box_world):
+    world = box_world(100, 100)
+    sim = _noisy_sim(1, noise=0.02, dropout=0.25)
+    exact, _ = cast_scans([world], np.array([[50.0, 97.0, 0.0]]), 360, 0.1, 6.5)
+    obs = sim.reset([0], world, np.array([[50.0, 97.0, 0.0]]), np.array([[50.0, 50.0]]), seeds=[1])
+    scan = obs["scan"][0].astype(np.float64)
+    hit = exact[0] < 6.0  # beams that see the wall at y = 100
+    dropped = hit & (scan == 6.5)
+    assert 0.1 < dropped.sum() / hit.sum() < 0.4
+    err = (scan - exact[0])[hit & ~dropped]
+    assert abs(err.mean()) < 0.01 and 0.01 < err.std() < 0.03
