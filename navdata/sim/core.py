@@ -24,7 +24,7 @@ j·10°, CCW from heading); [36] goal distance [m]; [37] goal bearing [rad] in
 (−π, π], CCW positive (goal to the robot's left is positive); [38:40] the velocity
 applied at the end of the previous step (v [m/s], ω [rad/s]), (0, 0) after reset.
 
-r_collision is computed from the min of the observed full scan (noise included).
+r_collision is computed from the min of the observed float32 full scan (noise included).
 """
 
 from __future__ import annotations
@@ -430,7 +430,8 @@ def reward_terms(
 
     Args:
         dist, prev_dist: goal distance after and before the step [m].
-        scan: (N, B) observed ranges [m] (r_collision uses their min).
+        scan: (N, B) observed float32 ranges [m] (r_collision uses their min, so the term
+            can be recomputed exactly from a stored observation).
         cmd: (N, 2) commanded (v [m/s], ω [rad/s]) of this step (r_velocity).
         cause: (N,) CAUSE_* of this step (r_arrive).
     """
