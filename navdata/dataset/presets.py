@@ -1,0 +1,254 @@
+"""Frozen, versioned dataset presets and the per-episode derivation of worlds and tasks.
+
+A preset fixes everything that defines a dataset except its size: families, the
+simulator config, the driver (expert, plus optional D4RL-style noise), the seed.
+Episode i's world, task and every random number it uses derive from
+(preset, i) only, never from the shard, worker or slot that runs it:
+
+- world index w = i // tasks_per_world, family = families[w % F],
+  world seed = train_lo + seed_offset + w // F (train seeds only, `SEED_SPLITS`);
+- tasks: `sample_tasks(world, tasks_per_world, seed=task_seed(w))`, episode takes
+  slot i % tasks_per_world;
+- action noise: counter-based hash of (episode key, frame, component), see `uniform`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from navdata.sim.config import SimConfig
+
+DRIVERS = ("expert", "goal-seeker")
+"""`expert`: navdata.experts.ExpertPolicy; `goal-seeker`: a scripted turn-toward-goal
+policy (a stand-in and a weak-behaviour baseline)."""
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A dataset recipe. Changing any field means a new name/version."""
+
+    name: str
+    """`<mix>-<driver>-v<N>` identifier."""
+    version: str
+    """Dataset version (semver) written into the metadata."""
+    families: tuple[str, ...]
+    """World families, cycled over world indices."""
+    driver: str = "expert"
+    """One of `DRIVERS`."""
+    sim: SimConfig = field(default_factory=SimConfig)
+    """Simulator config of every episode."""
+    expert: dict[str, Any] = field(default_factory=dict)
+    """Expert config overrides (ExpertConfig fields); {} = the expert's defaults."""
+    noise_std: float = 0.0
+    """Gaussian noise std added to the driver's normalised actions [action units, of 2]."""
+    random_prob: float = 0.0
+    """Probability, per step, that the action is replaced by a uniform one in [-1, 1]²."""
+    tasks_per_world: int = 8
+    """Episodes (start/goal tasks) per generated world."""
+    seed: int = 0
+    """Base seed of the preset's task sampling and noise."""
+    seed_offset: int = 0
+    """Offset into the train world-seed range [seeds]."""
+    task_clearance: float = 0.3
+    """Minimum start/goal clearance to geometry [m]."""
+    min_separation: float = 2.0
+    """Minimum straight-line start-goal distance [m]."""
+    shard_size: int = 32
+    """Episodes per shard (the unit of work, resumability and parallelism)."""
+    batch_envs: int = 16
+    """Simultaneous environments inside a shard's BatchSim [envs]."""
+
+    def __post_init__(self) -> None:
+        if self.driver not in DRIVERS:
+            raise ValueError(
+                f"preset {self.name}: driver must be one of {DRIVERS}, got {self.driver!r}"
+            )
+        if not self.families:
+            raise ValueError(f"preset {self.name}: no families")
+        if not (0.0 <= self.random_prob <= 1.0) or self.noise_std < 0:
+            raise ValueError(f"preset {self.name}: need 0 <= random_prob <= 1 and noise_std >= 0")
+        for name in ("tasks_per_world", "shard_size", "batch_envs"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"preset {self.name}: {name} must be >= 1")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["families"] = list(self.families)
+        return d
+
+    def tasks(self) -> list[str]:
+        """LeRobot task strings, one per family (task_index = position in families)."""
+        return [f"navigate to the goal in a {fam} world" for fam in self.families]
+
+
+_FAMILIES4 = ("corridor", "house", "office", "maze")
+
+_PRESETS: dict[str, Preset] = {}
+
+
+def _register(p: Preset) -> None:
+    _PRESETS[p.name] = p
+
+
+_register(Preset(name="corridor-expert-v1", version="1.0.0", families=("corridor",)))
+_register(Preset(name="universal-expert-v1", version="1.0.0", families=_FAMILIES4, seed=1))
+_register(
+    Preset(
+        name="corridor-noisy-v1", version="1.0.0", families=("corridor",),
+        noise_std=0.3, random_prob=0.2, seed=2, seed_offset=50_000,
+    )
+)
+_register(
+    Preset(
+        name="universal-noisy-v1", version="1.0.0", families=_FAMILIES4,
+        noise_std=0.3, random_prob=0.2, seed=3, seed_offset=50_000,
+    )
+)
+_register(
+    Preset(
+        name="smoke-v1", version="1.0.0", families=("corridor", "maze"),
+        driver="goal-seeker", sim=SimConfig(max_steps=40), noise_std=0.2, random_prob=0.1,
+        tasks_per_world=2, seed=9, shard_size=4, batch_envs=4,
+    )
+)
+"""smoke-v1: tiny episodes for tests and CI smoke runs (scripted driver, 40-step limit)."""
+
+
+def presets() -> dict[str, Preset]:
+    """All registered presets by name."""
+    return dict(_PRESETS)
+
+
+def get_preset(name: str) -> Preset:
+    try:
+        return _PRESETS[name]
+    except KeyError:
+        known = ", ".join(sorted(_PRESETS))
+        raise ValueError(f"unknown preset {name!r} (known: {known})") from None
+
+
+# --- counter-based randomness ------------------------------------------------------------
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+def splitmix64(x: np.ndarray) -> np.ndarray:
+    """The splitmix64 finaliser over uint64 arrays (wrapping arithmetic)."""
+    with np.errstate(over="ignore"):
+        z = np.asarray(x, dtype=np.uint64) + _GOLDEN
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return z ^ (z >> np.uint64(31))
+
+
+def episode_key(preset: Preset, episode: np.ndarray) -> np.ndarray:
+    """uint64 key of each episode index (N,), from the preset seed and the index only."""
+    base = splitmix64(np.array([preset.seed], dtype=np.uint64))
+    with np.errstate(over="ignore"):
+        return splitmix64(base ^ splitmix64(np.asarray(episode, dtype=np.uint64)))
+
+
+def uniform(key: np.ndarray, frame: np.ndarray, stream: int) -> np.ndarray:
+    """Uniform floats in [0, 1), (N,): a pure function of (key, frame, stream)."""
+    with np.errstate(over="ignore"):
+        k = splitmix64(key ^ np.uint64(stream) * _GOLDEN)
+        z = splitmix64(k + np.asarray(frame, dtype=np.uint64))
+    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+
+
+def perturb_actions(
+    preset: Preset, actions: np.ndarray, keys: np.ndarray, frames: np.ndarray
+) -> np.ndarray:
+    """D4RL-style degradation: a + N(0, noise_std²), clipped; with prob random_prob a
+    uniform action instead. actions (N, 2) in [-1, 1]²; keys, frames (N,)."""
+    a = np.asarray(actions, dtype=np.float64)
+    if preset.noise_std > 0:
+        u1 = 1.0 - uniform(keys, frames, 1)  # (0, 1]
+        u2 = uniform(keys, frames, 2)
+        r = np.sqrt(-2.0 * np.log(u1))
+        noise = np.stack([r * np.cos(2 * np.pi * u2), r * np.sin(2 * np.pi * u2)], axis=1)
+        a = np.clip(a + preset.noise_std * noise, -1.0, 1.0)
+    if preset.random_prob > 0:
+        pick = uniform(keys, frames, 3) < preset.random_prob
+        rand = np.stack([uniform(keys, frames, 4), uniform(keys, frames, 5)], axis=1) * 2 - 1
+        a = np.where(pick[:, None], rand, a)
+    return a.astype(np.float32)
+
+
+# --- worlds and tasks ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """Where episode `index` runs: its world and start/goal."""
+
+    index: int
+    family: str
+    task_index: int
+    """Index of the family in preset.families (the LeRobot task)."""
+    world_index: int
+    world_seed: int
+    task_slot: int
+    start: tuple[float, float, float]
+    """(x [m], y [m], θ [rad])."""
+    goal: tuple[float, float]
+    """(x [m], y [m])."""
+
+
+def world_of(preset: Preset, world_index: int) -> tuple[str, int]:
+    """(family, world seed) of a world index; train seeds only."""
+    from navdata.worlds import SEED_SPLITS
+
+    f = len(preset.families)
+    family = preset.families[world_index % f]
+    lo, hi = SEED_SPLITS["train"]
+    seed = int(lo) + preset.seed_offset + world_index // f
+    if seed >= int(hi):
+        raise ValueError(f"preset {preset.name}: world index {world_index} exceeds the train seeds")
+    return family, seed
+
+
+def task_seed(preset: Preset, world_index: int) -> int:
+    k = splitmix64(np.array([preset.seed * 1_000_003 + world_index + 1], dtype=np.uint64))
+    return int(k[0] >> np.uint64(33))
+
+
+class WorldCache:
+    """Generates each (family, seed) world and its task set once per process."""
+
+    def __init__(self, preset: Preset) -> None:
+        self.preset = preset
+        self._worlds: dict[int, Any] = {}
+        self._tasks: dict[int, Any] = {}
+
+    def world(self, world_index: int) -> Any:
+        if world_index not in self._worlds:
+            from navdata.worlds import generate
+
+            family, seed = world_of(self.preset, world_index)
+            self._worlds[world_index] = generate(family, seed)
+        return self._worlds[world_index]
+
+    def spec(self, index: int) -> EpisodeSpec:
+        p = self.preset
+        w, slot = divmod(int(index), p.tasks_per_world)
+        if w not in self._tasks:
+            from navdata.worlds.tasks import sample_tasks
+
+            self._tasks[w] = sample_tasks(
+                self.world(w), p.tasks_per_world, task_seed(p, w),
+                robot_radius=p.sim.robot.radius, clearance=p.task_clearance,
+                min_separation=p.min_separation,
+            )
+        family, seed = world_of(p, w)
+        t = self._tasks[w]
+        return EpisodeSpec(
+            index=int(index), family=family, task_index=p.families.index(family),
+            world_index=w, world_seed=seed, task_slot=slot,
+            start=tuple(float(x) for x in t.starts[slot]),  # type: ignore[arg-type]
+            goal=tuple(float(x) for x in t.goals[slot]),  # type: ignore[arg-type]
+        )
