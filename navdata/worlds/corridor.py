@@ -1,0 +1,181 @@
+"""`corridor`: the reference training world: long corridors with turns and junctions.
+
+Layout: a rectangle crossed by a lattice of corridors (an outer ring plus
+`blocks_x + 1` vertical and `blocks_y + 1` horizontal lanes) that leaves solid
+rectangular blocks between them. Random lane pieces between two neighbouring
+blocks are walled off (the blocks merge), which turns the regular lattice into
+long corridors with turns, T-junctions and crossings; merges follow a
+union-find forest over the blocks, so no corridor piece is ever enclosed. Boxes
+(some stacked against the walls) and cylinders are scattered in the corridors,
+each keeping at least `min_gap` to everything else, and the result is verified
+connected for the robot on the inflated grid.
+
+Block interiors are enclosed free space the robot can never reach;
+`sample_tasks` samples in the largest reachable component only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from navdata.worlds.layout import connectivity_ok, edges_from_labels, segments_from_edges
+from navdata.worlds.obstacles import ObstacleSpec, Placed, place_obstacles
+from navdata.worlds.params import MIN_PASSAGE, check_number, check_range
+from navdata.worlds.world import World
+
+VERSION = "corridor/1"
+CELL = 0.25
+"""Layout cell [m]; all corridor and block sizes are rounded to it."""
+
+
+@dataclass(frozen=True)
+class CorridorParams:
+    """Parameters of the corridor generator."""
+
+    corridor_width: float = 2.0
+    """Corridor width [m]; >= 0.8 (MIN_PASSAGE) so the robot fits with margin."""
+    blocks_x_min: int = 2
+    """Fewest solid blocks across x."""
+    blocks_x_max: int = 4
+    """Most solid blocks across x."""
+    blocks_y_min: int = 2
+    """Fewest solid blocks across y."""
+    blocks_y_max: int = 3
+    """Most solid blocks across y."""
+    block_min: float = 2.0
+    """Smallest block side [m]."""
+    block_max: float = 4.5
+    """Largest block side [m]."""
+    merge_fraction: float = 0.45
+    """Probability [-] that a lane piece between two neighbouring blocks is walled off."""
+    boxes_min: int = 4
+    """Fewest boxes attempted."""
+    boxes_max: int = 10
+    """Most boxes attempted."""
+    cylinders_min: int = 2
+    """Fewest cylinders attempted."""
+    cylinders_max: int = 7
+    """Most cylinders attempted."""
+    box_half_min: float = 0.15
+    """Smallest box half-size [m]."""
+    box_half_max: float = 0.3
+    """Largest box half-size [m]."""
+    cylinder_radius_min: float = 0.08
+    """Smallest cylinder radius [m]."""
+    cylinder_radius_max: float = 0.2
+    """Largest cylinder radius [m]."""
+    wall_backed: float = 0.4
+    """Probability [-] that a box stands against a corridor wall."""
+    min_gap: float = 0.8
+    """Smallest gap [m] any obstacle leaves to other geometry (>= MIN_PASSAGE)."""
+
+    def __post_init__(self) -> None:
+        check_number(self, "corridor_width", lo=MIN_PASSAGE, hi=6.0,
+                     why="2 x robot radius 0.105 m + margin")
+        check_range(self, "blocks_x_min", "blocks_x_max", lo=1, hi=10)
+        check_range(self, "blocks_y_min", "blocks_y_max", lo=1, hi=10)
+        check_range(self, "block_min", "block_max", lo=CELL, hi=20.0)
+        check_number(self, "merge_fraction", lo=0.0, hi=1.0)
+        check_range(self, "boxes_min", "boxes_max", lo=0, hi=200)
+        check_range(self, "cylinders_min", "cylinders_max", lo=0, hi=200)
+        check_range(self, "box_half_min", "box_half_max", lo=0.02, hi=2.0)
+        check_range(self, "cylinder_radius_min", "cylinder_radius_max", lo=0.02, hi=2.0)
+        check_number(self, "wall_backed", lo=0.0, hi=1.0)
+        check_number(self, "min_gap", lo=MIN_PASSAGE, hi=10.0, why="so obstacles leave a passage")
+
+
+def _lanes(rng: np.random.Generator, n_blocks: int, p: CorridorParams) -> np.ndarray:
+    """Cell widths of alternating lanes: corridor, block, corridor, ..., corridor."""
+    cw = max(1, int(round(p.corridor_width / CELL)))
+    lo, hi = max(1, int(round(p.block_min / CELL))), max(1, int(round(p.block_max / CELL)))
+    blocks = rng.integers(lo, hi + 1, size=n_blocks)
+    widths = np.full(2 * n_blocks + 1, cw)
+    widths[1::2] = blocks
+    return widths
+
+
+def _find(parent: list[int], i: int) -> int:
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+def corridor_labels(rng: np.random.Generator, p: CorridorParams) -> np.ndarray:
+    """Layout labels (R, C): 0 = corridor, -1 = solid block."""
+    nbx = int(rng.integers(p.blocks_x_min, p.blocks_x_max + 1))
+    nby = int(rng.integers(p.blocks_y_min, p.blocks_y_max + 1))
+    xe = np.concatenate([[0], np.cumsum(_lanes(rng, nbx, p))])  # lane edges (cells)
+    ye = np.concatenate([[0], np.cumsum(_lanes(rng, nby, p))])
+    labels = np.zeros((ye[-1], xe[-1]), dtype=np.int32)
+    for a in range(nby):
+        for b in range(nbx):
+            labels[ye[2 * a + 1] : ye[2 * a + 2], xe[2 * b + 1] : xe[2 * b + 2]] = -1
+    # Lane pieces between neighbouring blocks: (a, b) - (a, b+1) and (a, b) - (a+1, b).
+    pieces = [(a, b, 0) for a in range(nby) for b in range(nbx - 1)]
+    pieces += [(a, b, 1) for a in range(nby - 1) for b in range(nbx)]
+    parent = list(range(nbx * nby))
+    for k in rng.permutation(len(pieces)):
+        a, b, kind = pieces[k]
+        if rng.random() >= p.merge_fraction:
+            continue
+        u, v = a * nbx + b, (a * nbx + b + 1) if kind == 0 else ((a + 1) * nbx + b)
+        ru, rv = _find(parent, u), _find(parent, v)
+        if ru == rv:
+            continue
+        parent[ru] = rv
+        if kind == 0:
+            labels[ye[2 * a + 1] : ye[2 * a + 2], xe[2 * b + 2] : xe[2 * b + 3]] = -1
+        else:
+            labels[ye[2 * a + 2] : ye[2 * a + 3], xe[2 * b + 1] : xe[2 * b + 2]] = -1
+    return labels
+
+
+def generate_corridor(seed: int, params: CorridorParams | None = None) -> World:
+    """A corridor world for `seed` (see module docstring); pure and deterministic."""
+    p = params or CorridorParams()
+    rng = np.random.default_rng([seed, 0x434F5252])  # keyed by family ("CORR")
+    labels = corridor_labels(rng, p)
+    rows, cols = labels.shape
+    walls = segments_from_edges(*edges_from_labels(labels), CELL)
+    rr, cc = np.nonzero(labels == 0)
+    free_xy = np.column_stack([(cc + 0.5) * CELL, (rr + 0.5) * CELL])
+    spec = ObstacleSpec(
+        n_boxes=int(rng.integers(p.boxes_min, p.boxes_max + 1)),
+        n_cylinders=int(rng.integers(p.cylinders_min, p.cylinders_max + 1)),
+        box_half=(p.box_half_min, p.box_half_max),
+        cylinder_radius=(p.cylinder_radius_min, p.cylinder_radius_max),
+        wall_backed=p.wall_backed,
+        rotate=True,
+        min_gap=p.min_gap,
+    )
+    placed = Placed(walls, np.zeros((0, 3)))
+    place_obstacles(rng, placed, free_xy, spec, jitter=0.5 * CELL)
+    world = _world(seed, p, placed, cols, rows)
+    n_wall = len(walls)
+    # Gap rules keep the corridors open; the grid check is the safety net: drop the most
+    # recent obstacles until the corridors are connected for the robot again.
+    while not connectivity_ok(world, free_xy) and (
+        len(placed.segments) > n_wall or len(placed.circles)
+    ):
+        if len(placed.circles):
+            placed.circles = placed.circles[:-1]
+        else:
+            placed.segments = placed.segments[:-4]
+        world = _world(seed, p, placed, cols, rows)
+    return world
+
+
+def _world(seed: int, p: CorridorParams, placed: Placed, cols: int, rows: int) -> World:
+    return World(
+        family="corridor",
+        seed=seed,
+        generator_version=VERSION,
+        params=asdict(p),
+        bounds=(0.0, 0.0, cols * CELL, rows * CELL),
+        segments=placed.segments,
+        circles=placed.circles,
+        name=f"corridor-{seed}",
+    )

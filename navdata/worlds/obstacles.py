@@ -1,0 +1,140 @@
+"""Obstacle placement shared by the generators: boxes and cylinders that keep passages open.
+
+Every obstacle is placed by rejection sampling with an exact gap test
+(`navdata.worlds.layout.obstacle_gap`): a *free-standing* obstacle keeps at least
+`min_gap` [m] to all other geometry; a *wall-backed* one (furniture, boxes stacked
+along a corridor wall) stands flush against an axis-aligned wall and keeps
+`min_gap` to everything else. Positions inside `keep_out` discs (doorways) are
+rejected. The generator then verifies connectivity on the inflated grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from navdata.worlds.layout import _point_seg_dist, box_segments, obstacle_gap
+
+__all__ = ["ObstacleSpec", "Placed", "place_obstacles"]
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """What to scatter (sizes in metres)."""
+
+    n_boxes: int = 0
+    """Boxes to attempt."""
+    n_cylinders: int = 0
+    """Cylinders to attempt."""
+    box_half: tuple[float, float] = (0.15, 0.35)
+    """Range of box half-sizes [m] (each side drawn independently)."""
+    cylinder_radius: tuple[float, float] = (0.08, 0.25)
+    """Range of cylinder radii [m]."""
+    wall_backed: float = 0.0
+    """Probability [-] that a box stands flush against a wall instead of free-standing."""
+    rotate: bool = False
+    """Free-standing boxes get a random yaw (else axis-aligned)."""
+    min_gap: float = 0.8
+    """Smallest gap [m] an obstacle may leave to any other geometry."""
+    tries: int = 20
+    """Positions tried per obstacle before it is skipped."""
+
+
+@dataclass
+class Placed:
+    """Accumulated geometry: segments (S, 4) and circles (C, 3) [m]."""
+
+    segments: np.ndarray
+    circles: np.ndarray
+
+    def add_box(self, box: np.ndarray) -> None:
+        self.segments = np.concatenate([self.segments, box])
+
+    def add_circle(self, c: np.ndarray) -> None:
+        self.circles = np.concatenate([self.circles, c.reshape(1, 3)])
+
+
+def _keep_out_ok(xy: np.ndarray, reach: float, keep_out: np.ndarray) -> bool:
+    if len(keep_out) == 0:
+        return True
+    d = np.hypot(keep_out[:, 0] - xy[0], keep_out[:, 1] - xy[1]) - keep_out[:, 2]
+    return bool(d.min() >= reach)
+
+
+def _snap_to_wall(
+    xy: np.ndarray, hx: float, hy: float, walls: np.ndarray
+) -> tuple[float, float] | None:
+    """Move an axis-aligned box so its back side lies on the nearest axis-aligned wall,
+    fully backed by it; None if that is impossible."""
+    d = _point_seg_dist(xy[None], walls)[0]
+    k = int(np.argmin(d))
+    x0, y0, x1, y1 = walls[k]
+    if abs(y0 - y1) < 1e-9:  # horizontal wall
+        lo, hi = min(x0, x1), max(x0, x1)
+        if xy[0] - hx < lo or xy[0] + hx > hi:
+            return None
+        return float(xy[0]), float(y0 + (hy if xy[1] > y0 else -hy))
+    if abs(x0 - x1) < 1e-9:
+        lo, hi = min(y0, y1), max(y0, y1)
+        if xy[1] - hy < lo or xy[1] + hy > hi:
+            return None
+        return float(x0 + (hx if xy[0] > x0 else -hx)), float(xy[1])
+    return None
+
+
+def place_obstacles(
+    rng: np.random.Generator,
+    placed: Placed,
+    candidates: np.ndarray,
+    spec: ObstacleSpec,
+    *,
+    jitter: float = 0.0,
+    keep_out: np.ndarray | None = None,
+) -> list[tuple[str, int]]:
+    """Scatter boxes then cylinders into `placed` (mutated in place).
+
+    Args:
+        rng: the generator's random stream.
+        placed: geometry so far (walls, earlier obstacles); obstacles are appended.
+        candidates: (P, 2) [m] allowed centre positions (e.g. free layout cell centres).
+        spec: what to place.
+        jitter: uniform ± jitter [m] added to candidate positions.
+        keep_out: (K, 3) discs (x, y, r) [m] no obstacle may reach into (doorways).
+
+    Returns the list of ("box", first segment row) / ("circle", row) that were placed.
+    """
+    keep = np.zeros((0, 3)) if keep_out is None else np.asarray(keep_out).reshape(-1, 3)
+    walls = placed.segments.copy()
+    out: list[tuple[str, int]] = []
+    for _ in range(spec.n_boxes):
+        backed = bool(rng.random() < spec.wall_backed)
+        for _t in range(spec.tries):
+            xy = candidates[rng.integers(len(candidates))] + rng.uniform(-jitter, jitter, 2)
+            hx, hy = rng.uniform(*spec.box_half, size=2)
+            yaw = float(rng.uniform(0, np.pi)) if (spec.rotate and not backed) else 0.0
+            if backed:
+                snapped = _snap_to_wall(xy, hx, hy, walls)
+                if snapped is None:
+                    continue
+                xy = np.array(snapped)
+            if not _keep_out_ok(xy, float(np.hypot(hx, hy)), keep):
+                continue
+            box = box_segments(xy[0], xy[1], hx, hy, yaw)
+            gap = obstacle_gap(box, None, placed.segments, placed.circles, ignore_touching=backed)
+            if gap >= spec.min_gap:
+                out.append(("box", len(placed.segments)))
+                placed.add_box(box)
+                break
+    for _ in range(spec.n_cylinders):
+        for _t in range(spec.tries):
+            xy = candidates[rng.integers(len(candidates))] + rng.uniform(-jitter, jitter, 2)
+            r = float(rng.uniform(*spec.cylinder_radius))
+            if not _keep_out_ok(xy, r, keep):
+                continue
+            c = np.array([xy[0], xy[1], r])
+            if obstacle_gap(np.zeros((0, 4)), c, placed.segments, placed.circles) >= spec.min_gap:
+                out.append(("circle", len(placed.circles)))
+                placed.add_circle(c)
+                break
+    return out
