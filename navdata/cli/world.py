@@ -1,0 +1,91 @@
+"""`navdata world generate|show`: make a world file, draw one."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("world", help="generate and draw procedural worlds")
+    sub = p.add_subparsers(dest="world_command", metavar="ACTION")
+
+    g = sub.add_parser("generate", help="generate a world and write it as JSON")
+    g.add_argument("--family", required=True, help="corridor, house, office or maze")
+    g.add_argument("--seed", required=True, help="world seed (non-negative integer)")
+    g.add_argument(
+        "--param", action="append", default=[], metavar="KEY=VALUE",
+        help="override a generator parameter (repeatable), e.g. --param cell_size=2.0",
+    )
+    g.add_argument("--out", required=True, help="output world file (.json)")
+    g.set_defaults(func=_generate)
+
+    s = sub.add_parser("show", help="draw a world file (and a sampled start/goal) as PNG")
+    s.add_argument("world", help="world file (.json)")
+    s.add_argument("--out", required=True, help="output image (.png)")
+    s.add_argument("--seed", default="0", help="task sampling seed (default 0)")
+    s.add_argument("--tasks", default="1", help="number of start/goal pairs to draw (default 1)")
+    s.set_defaults(func=_show)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _int_arg(text: str, what: str) -> int:
+    try:
+        value = int(text, 10)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise ValueError(f"{what} must be a non-negative integer, got {text!r}")
+    return value
+
+
+def parse_params(items: list[str]) -> dict[str, Any]:
+    """``["key=value", ...]`` → dict; values are parsed as JSON (numbers, true/false)
+    where possible, else kept as strings."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--param expects KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key.strip()] = raw
+    return out
+
+
+def summary(world: Any) -> str:
+    """One line: family, seed, hash, segment and circle counts, size."""
+    w, h = world.size
+    return (
+        f"{world.family} seed={world.seed} version={world.generator_version} "
+        f"hash={world.content_hash[:12]} segments={len(world.segments)} "
+        f"circles={len(world.circles)} size={w:.2f}x{h:.2f} m"
+    )
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from navdata.worlds import generate
+
+    seed = _int_arg(args.seed, "--seed")
+    world = generate(args.family, seed, parse_params(args.param) or None)
+    path = world.save(args.out)
+    print(f"{summary(world)} -> {path}")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    from navdata.worlds import World, sample_tasks
+    from navdata.worlds.plot import save_world_png
+
+    seed = _int_arg(args.seed, "--seed")
+    n = _int_arg(args.tasks, "--tasks")
+    world = World.load(args.world)
+    tasks = sample_tasks(world, n, seed) if n > 0 else None
+    path = save_world_png(world, args.out, tasks=tasks)
+    print(f"{summary(world)} -> {path}")
+    return 0
