@@ -322,7 +322,7 @@ def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = 
     res = EvalResult(suite.name, suite.content_hash, eps, summary, sim_config.to_dict(),
                      config.to_dict(), steps, seconds)
     res.extra.update(submission=sub.describe(), isolation=_merge_isolation(isolation),
-                     workers=workers)
+                     workers=workers, suite_version=suite.version)
     log.info("%s on %s: %d episodes, %d env steps in %.1f s", sub.policy_id, suite.name,
              len(indices), steps, seconds)
     return res
