@@ -176,6 +176,7 @@ class BatchSim:
         self._scan64 = np.zeros((n, b))
         self._scan = np.zeros((n, b), np.float32)
         self._state = np.zeros((n, STATE_DIM), np.float32)
+        self._scan_min = np.zeros(n, np.float32)
         self._episodes = np.zeros(n, np.int64)
         self._worlds: list[World | None] = [None] * n
         self._rngs: list[np.random.Generator | None] = [None] * n
@@ -327,19 +328,17 @@ class BatchSim:
     def _observe_rows(self, ids: np.ndarray) -> None:
         """Apply noise to the exact scans of rows `ids` and rebuild their obs."""
         lid = self.config.lidar
-        scan = self._scan64[ids]
         if lid.noise_std > 0 or lid.dropout > 0:
-            for j, i in enumerate(ids):
-                rng = self._rngs[i]
+            for i in ids:
+                rng, row = self._rngs[i], self._scan64[i]
                 assert rng is not None
                 if lid.noise_std > 0:
-                    scan[j] += rng.normal(0.0, lid.noise_std, scan.shape[1])
+                    row += rng.normal(0.0, lid.noise_std, row.shape[0])
                 if lid.dropout > 0:
-                    scan[j][rng.random(scan.shape[1]) < lid.dropout] = lid.range_max
-            np.clip(scan, lid.range_min, lid.range_max, out=scan)
-        self._scan[ids] = scan
-        self._state[ids] = build_state(scan, self._pose[ids], self._goal[ids], self._vel[ids],
-                                       lid.state_beams)
+                    row[rng.random(row.shape[0]) < lid.dropout] = lid.range_max
+                np.clip(row, lid.range_min, lid.range_max, out=row)
+        _finish_rows(ids, self._scan64, self._pose, self._goal, self._vel, lid.state_beams,
+                     self._scan, self._state, self._scan_min)
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
         """Advance every env (or only those with `active` (N,) bool True) by one control step.
@@ -372,7 +371,7 @@ class BatchSim:
         self._observe_rows(ids)
         self._steps[ids] += 1
         dist = self._goal_distance()
-        terms = reward_terms(dist, self._dist, self._scan, cmd, cause, cfg)
+        terms = reward_terms(dist, self._dist, self._scan_min, cmd, cause, cfg)
         for t in terms.values():
             t[~active] = 0.0
         self._dist[ids] = dist[ids]
@@ -396,12 +395,37 @@ class BatchSim:
         )
 
 
+@numba.njit(cache=True, parallel=True)
+def _finish_rows(ids, scan64, pose, goal, vel, sectors, scan, state, scan_min):
+    """Rows `ids`: float32 scan, its min, and the 40-dim state (same as `build_state`)."""
+    b = scan64.shape[1]
+    m = b // sectors
+    for j in numba.prange(ids.shape[0]):
+        i = ids[j]
+        lo = np.inf
+        for k in range(b):
+            scan[i, k] = np.float32(scan64[i, k])
+            lo = min(lo, scan[i, k])
+        scan_min[i] = lo
+        for q in range(sectors):
+            best = np.inf
+            for k in range(q * m - m // 2, q * m - m // 2 + m):
+                best = min(best, scan[i, k + b if k < 0 else k])
+            state[i, q] = best
+        dx, dy = goal[i, 0] - pose[i, 0], goal[i, 1] - pose[i, 1]
+        state[i, sectors] = math.sqrt(dx * dx + dy * dy)
+        state[i, sectors + 1] = _wrap_angle(math.atan2(dy, dx) - pose[i, 2])
+        state[i, sectors + 2] = vel[i, 0]
+        state[i, sectors + 3] = vel[i, 1]
+
+
 def build_state(
     scan: np.ndarray, pose: np.ndarray, goal: np.ndarray, vel: np.ndarray, sectors: int
 ) -> np.ndarray:
     """The (K, 40) float32 state from scans (K, B), poses (K, 3), goals (K, 2), velocities (K, 2).
 
-    See the module docstring for the layout and the min-pooling sectors.
+    See the module docstring for the layout and the min-pooling sectors. (Plain numpy; the
+    simulator computes the same in numba, and a test checks they agree.)
     """
     k, b = scan.shape
     m = b // sectors
@@ -421,7 +445,7 @@ def build_state(
 def reward_terms(
     dist: np.ndarray,
     prev_dist: np.ndarray,
-    scan: np.ndarray,
+    scan_min: np.ndarray,
     cmd: np.ndarray,
     cause: np.ndarray,
     cfg: SimConfig,
@@ -430,13 +454,13 @@ def reward_terms(
 
     Args:
         dist, prev_dist: goal distance after and before the step [m].
-        scan: (N, B) observed float32 ranges [m] (r_collision uses their min, so the term
-            can be recomputed exactly from a stored observation).
+        scan_min: (N,) min of the observed float32 scan [m] (r_collision), so the term
+            can be recomputed exactly from a stored observation.
         cmd: (N, 2) commanded (v [m/s], ω [rad/s]) of this step (r_velocity).
         cause: (N,) CAUSE_* of this step (r_arrive).
     """
     rc = cfg.reward
-    m = scan.min(axis=1).astype(np.float64)
+    m = np.asarray(scan_min, dtype=np.float64)
     r_col = np.where(m <= rc.d_threshold, 2.0 * rc.r_c,
                      np.where(m <= 2.0 * rc.d_threshold, rc.r_c, 0.0))
     r_vel = (np.where(cmd[:, 0] < rc.v_slow, rc.linear_penalty, 0.0)

@@ -42,10 +42,39 @@ def beam_table(beams: int) -> np.ndarray:
     return np.stack([np.cos(ang), np.sin(ang)], axis=1)
 
 
+_ATAN_ERR = 5e-4
+"""Bound on |fast_atan2 − atan2| [rad] (the polynomial's measured max error is 2.1e-4);
+beam intervals are widened by twice it so no beam an item subtends is skipped."""
+
+
+@numba.njit(cache=True, inline="always")
+def fast_atan2(y, x):
+    """atan2 to within _ATAN_ERR, used only to pick candidate beams (never for ranges)."""
+    ax, ay = abs(x), abs(y)
+    mx, mn = max(ax, ay), min(ax, ay)
+    if mx == 0.0:
+        return 0.0
+    a = mn / mx
+    s = a * a
+    r = ((-0.0464964749 * s + 0.15931422) * s - 0.327622764) * s * a + a
+    if ay > ax:
+        r = 1.5707963267948966 - r
+    if x < 0.0:
+        r = 3.141592653589793 - r
+    if y < 0.0:
+        r = -r
+    return r
+
+
 @numba.njit(cache=True, inline="always")
 def _wrap_index(k, beams):
-    k = k % beams
-    return k + beams if k < 0 else k
+    # Candidate indices come from angles in [-3π/2 - ε, 2π + ε]: one add or subtract wraps
+    # them (cheaper than an integer modulo in the innermost loop); the loops are for safety.
+    while k < 0:
+        k += beams
+    while k >= beams:
+        k -= beams
+    return k
 
 
 @numba.njit(cache=True)
@@ -53,11 +82,13 @@ def _sweep_segment(ax, ay, bx, by, dirs, out):
     """Intersect the beams the robot-frame segment a-b subtends with it (min into out)."""
     beams = dirs.shape[0]
     step = 2.0 * math.pi / beams
-    a0 = math.atan2(ay, ax)
-    span = math.atan2(ax * by - ay * bx, ax * bx + ay * by)  # signed angle a -> b
+    a0 = fast_atan2(ay, ax)
+    span = fast_atan2(ax * by - ay * bx, ax * bx + ay * by)  # signed angle a -> b
     lo = a0 if span >= 0.0 else a0 + span
-    k0 = int(math.floor(lo / step)) - 1
-    k1 = int(math.floor((lo + abs(span)) / step)) + 1
+    if lo < -math.pi:
+        lo += 2.0 * math.pi
+    k0 = int(math.ceil((lo - 2.0 * _ATAN_ERR) / step))
+    k1 = int(math.floor((lo + abs(span) + 2.0 * _ATAN_ERR) / step))
     ex, ey = bx - ax, by - ay
     for kk in range(k0, k1 + 1):
         k = _wrap_index(kk, beams)
@@ -82,9 +113,9 @@ def _sweep_circle(px, py, r, dirs, out):
         return
     step = 2.0 * math.pi / beams
     half = math.asin(r / math.sqrt(dd))
-    phi = math.atan2(py, px)
-    k0 = int(math.floor((phi - half) / step)) - 1
-    k1 = int(math.floor((phi + half) / step)) + 1
+    phi = fast_atan2(py, px)
+    k0 = int(math.ceil((phi - half - _ATAN_ERR) / step)) - 1
+    k1 = int(math.floor((phi + half + _ATAN_ERR) / step)) + 1
     for kk in range(k0, k1 + 1):
         k = _wrap_index(kk, beams)
         proj = px * dirs[k, 0] + py * dirs[k, 1]

@@ -43,10 +43,8 @@ def test_r_collision_boundaries_exact():
 
     cfg = SimConfig(reward=RewardConfig(d_threshold=0.25))
     mins = [0.125, 0.25, 0.375, 0.5, 0.625]
-    scan = np.full((5, 8), 6.0, np.float32)
-    scan[:, 3] = mins
-    t = reward_terms(np.zeros(5), np.zeros(5), scan, np.full((5, 2), 0.2), np.zeros(5, np.int8),
-                     cfg)
+    t = reward_terms(np.zeros(5), np.zeros(5), np.array(mins, np.float32), np.full((5, 2), 0.2),
+                     np.zeros(5, np.int8), cfg)
     np.testing.assert_array_equal(t["r_collision"], [-2.0, -2.0, -1.0, -1.0, 0.0])
 
 
@@ -67,7 +65,7 @@ def test_reward_is_sum_of_terms_and_arrive_cases():
     cfg = SimConfig()
     cause = np.array([0, CAUSE_SUCCESS, CAUSE_COLLISION], np.int8)
     t = reward_terms(np.array([1.0, 0.1, 2.0]), np.array([1.1, 0.2, 2.0]),
-                     np.full((3, 8), 3.0, np.float32), np.array([[0.2, 0.0]] * 3), cause, cfg)
+                     np.full(3, 3.0, np.float32), np.array([[0.2, 0.0]] * 3), cause, cfg)
     np.testing.assert_array_equal(t["r_arrive"], [0.0, 100.0, -100.0])
 
 
@@ -81,6 +79,17 @@ def test_state_layout_min_pool_sectors(box_world):
     assert st.shape == (1, 40) and st.dtype == np.float32
     assert st[0, 0] == 1.0 and st[0, 1] == 2.0 and st[0, 2] == 0.5 and st[0, 3] == 5.0
     np.testing.assert_allclose(st[0, 36:], [1.0, 0.0, 0.1, -0.2], rtol=1e-6)
+
+
+def test_simulator_state_equals_build_state(soup_world, free_poses):
+    world = soup_world(3)
+    poses = free_poses(world, 64, 3)
+    goals = free_poses(world, 64, 4)[:, :2]
+    sim = BatchSim(64)
+    sim.reset(np.arange(64), world, poses, goals)
+    out = sim.step(np.random.default_rng(0).uniform(-1, 1, (64, 2)))
+    ref = build_state(out.obs["scan"], out.pose, out.goal, out.velocity, 36)
+    np.testing.assert_array_equal(out.obs["state"], ref)
 
 
 @pytest.mark.parametrize("goal, bearing", [((0.0, 1.0), np.pi / 2), ((0.0, -1.0), -np.pi / 2),
