@@ -43,6 +43,14 @@ class PipeTimeout(ProtocolError):
     """No complete frame arrived before the deadline."""
 
 
+class PayloadTooLarge(ProtocolError):
+    """A frame announced a bigger payload than allowed (`header` is what it said)."""
+
+    def __init__(self, message: str, header: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.header = header
+
+
 def encode_frame(header: Mapping[str, Any], arrays: Sequence[tuple[str, np.ndarray]] = ()) -> bytes:
     """One frame: `header` plus float32 `arrays` (listed in the header as name, shape)."""
     h = dict(header)
@@ -101,14 +109,16 @@ def read_frame(
         raise ProtocolError(f"bad frame magic {magic!r}")
     if hlen > MAX_HEADER_BYTES:
         raise ProtocolError(f"frame header too large ({hlen} bytes)")
-    if plen > max_payload:
-        raise ProtocolError(f"frame payload too large ({plen} bytes, at most {max_payload})")
     try:
         header = json.loads(_read_exact(fd, hlen, deadline).decode())
     except (UnicodeDecodeError, json.JSONDecodeError):
         raise ProtocolError("frame header is not valid JSON") from None
     if not isinstance(header, dict):
         raise ProtocolError("frame header is not a JSON object")
+    if plen > max_payload:
+        raise PayloadTooLarge(
+            f"frame payload too large ({plen} bytes, at most {max_payload})", header
+        )
     payload = _read_exact(fd, plen, deadline) if plen else b""
     return header, payload
 

@@ -42,7 +42,14 @@ from typing import Any
 
 import numpy as np
 
-from navdata.eval.protocol import PipeTimeout, ProtocolError, encode_frame, read_frame, write_frame
+from navdata.eval.protocol import (
+    PayloadTooLarge,
+    PipeTimeout,
+    ProtocolError,
+    encode_frame,
+    read_frame,
+    write_frame,
+)
 
 log = logging.getLogger(__name__)
 
@@ -206,6 +213,13 @@ class _OutputSink:
         return lines[-1][:300] if lines else ""
 
 
+def _shape(header: Mapping[str, Any]) -> str:
+    try:
+        return str(tuple(header["arrays"][0][1]))
+    except (KeyError, IndexError, TypeError):
+        return "?"
+
+
 class SandboxedPolicy:
     """A code submission running in a worker process (implements `navdata.policy.Policy`).
 
@@ -364,6 +378,12 @@ class SandboxedPolicy:
             if time.monotonic() >= self._deadline:
                 self._fail(f"total time limit of {self.config.total_timeout:g} s exceeded")
             self._fail(f"policy timed out (no answer within {timeout:g} s)")
+        except PayloadTooLarge as e:
+            self._kill()
+            if kind == "action" and e.header.get("type") == "action":
+                self._fail(f"policy returned actions of shape {_shape(e.header)}, "
+                           f"expected ({max_payload // 8}, 2)")
+            self._fail(f"worker protocol error: {e}")
         except ProtocolError as e:
             self._fail(self._death_reason(str(e)))
         if header.get("type") == "error":
@@ -410,8 +430,7 @@ class SandboxedPolicy:
         spec = header.get("arrays")
         if not (isinstance(spec, list) and len(spec) == 1 and isinstance(spec[0], list)
                 and len(spec[0]) == 2 and spec[0][1] == [n, 2] and len(payload) == n * 8):
-            shape = spec[0][1] if isinstance(spec, list) and spec and len(spec[0]) == 2 else "?"
-            self._fail(f"policy returned actions of shape {tuple(shape)}, expected ({n}, 2)")
+            self._fail(f"policy returned actions of shape {_shape(header)}, expected ({n}, 2)")
         return np.frombuffer(payload, "<f4").reshape(n, 2).copy()
 
     def _send(self, header: dict[str, Any], arrays: Sequence[tuple[str, np.ndarray]] = ()) -> None:
