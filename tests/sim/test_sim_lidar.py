@@ -99,3 +99,15 @@ def test_noise_statistics_and_dropout(box_world):
     assert 0.1 < dropped.sum() / hit.sum() < 0.4
     err = (scan - exact[0])[hit & ~dropped]
     assert abs(err.mean()) < 0.01 and 0.01 < err.std() < 0.03
+
+
+@pytest.mark.parametrize("family", ["corridor", "house", "office", "maze"])
+def test_every_family_matches_reference_every_beam(family, free_poses):
+    from navdata.worlds import generate
+
+    for seed in (0, 1):
+        world = generate(family, seed)
+        poses = free_poses(world, 150, seed)
+        fast, _ = cast_scans([world], poses, 360, 0.1, 6.5)
+        ref = scan_reference(world, poses, 360, 0.1, 6.5)
+        assert np.abs(fast - ref).max() <= 0.01, (family, seed)
