@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import shutil
 import time
 from collections.abc import Callable, Iterator
@@ -49,12 +50,22 @@ def _shard_paths(partial: Path, shard: int) -> tuple[Path, Path]:
     return base.with_suffix(".frames.parquet"), base.with_suffix(".episodes.parquet")
 
 
-def run_shard(preset_dict: dict[str, Any], shard: int, start: int, stop: int, partial: str) -> int:
+def run_shard(
+    preset_dict: dict[str, Any], shard: int, start: int, stop: int, partial: str,
+    threads: int | None = None,
+) -> int:
     """Worker task: simulate episodes [start, stop) and write the shard's part files.
 
-    Returns the number of frames. Top-level so spawn/Dask workers can import it.
+    `threads` caps numba's threads in this worker (so K workers do not oversubscribe
+    the cores); results do not depend on it. Returns the number of frames.
+    Top-level so spawn/Dask workers can import it.
     """
     from navdata.dataset.rollout import run_episodes
+
+    if threads is not None:
+        import numba
+
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
 
     preset = preset_from_dict(preset_dict)
     frames, episodes = run_episodes(preset, range(start, stop))
@@ -183,7 +194,9 @@ def _run_local(
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futs = {pool.submit(run_shard, pd, sh[0], sh[1], sh[2], str(partial)): sh for sh in todo}
+        th = _threads_per_worker(workers)
+        futs = {pool.submit(run_shard, pd, sh[0], sh[1], sh[2], str(partial), th): sh
+                for sh in todo}
         for f in as_completed(futs):
             done(futs[f], f.result())
 
@@ -202,7 +215,8 @@ def _run_dask(p: Preset, todo: list, partial: Path, workers: int, scheduler: str
     client = Client(cluster if cluster is not None else scheduler)
     try:
         pd = p.to_dict()
-        futs = [client.submit(run_shard, pd, sh[0], sh[1], sh[2], str(partial.resolve()),
+        th = _threads_per_worker(len(client.scheduler_info().get("workers", {})) or workers)
+        futs = [client.submit(run_shard, pd, sh[0], sh[1], sh[2], str(partial.resolve()), th,
                               key=f"navdata-shard-{p.name}-{sh[0]}", pure=False) for sh in todo]
         index = {f.key: sh for f, sh in zip(futs, todo, strict=True)}
         for f in as_completed(futs):
@@ -211,6 +225,10 @@ def _run_dask(p: Preset, todo: list, partial: Path, workers: int, scheduler: str
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _threads_per_worker(workers: int) -> int:
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
 def _parts(
@@ -256,7 +274,8 @@ def _finalize(p: Preset, episodes: int, shards: list, partial: Path, final: Path
 def _expert_config(p: Preset) -> dict[str, Any] | None:
     if p.driver != "expert":
         return None
-    from navdata.experts import ExpertConfig
+    from navdata.experts.policy import ExpertConfig, ExpertPolicy
 
-    cfg = ExpertConfig(**p.expert)
-    return dataclasses.asdict(cfg)
+    # the resolved config: DWA limits taken from the SimConfig it drives
+    resolved = ExpertPolicy(1, sim_config=p.sim, config=ExpertConfig(**p.expert)).config
+    return dataclasses.asdict(resolved)

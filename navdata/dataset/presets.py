@@ -42,7 +42,8 @@ class Preset:
     sim: SimConfig = field(default_factory=SimConfig)
     """Simulator config of every episode."""
     expert: dict[str, Any] = field(default_factory=dict)
-    """Expert config overrides (ExpertConfig fields); {} = the expert's defaults."""
+    """Top-level ExpertConfig field overrides; {} = the expert's defaults (the resolved
+    config is recorded in meta/navdata.json)."""
     noise_std: float = 0.0
     """Gaussian noise std added to the driver's normalised actions [action units, of 2]."""
     random_prob: float = 0.0
@@ -57,9 +58,9 @@ class Preset:
     """Minimum start/goal clearance to geometry [m]."""
     min_separation: float = 2.0
     """Minimum straight-line start-goal distance [m]."""
-    shard_size: int = 32
+    shard_size: int = 128
     """Episodes per shard (the unit of work, resumability and parallelism)."""
-    batch_envs: int = 16
+    batch_envs: int = 128
     """Simultaneous environments inside a shard's BatchSim [envs]."""
 
     def __post_init__(self) -> None:

@@ -45,10 +45,9 @@ class GoalSeeker:
 def make_driver(preset: Preset, n_envs: int) -> Policy:
     if preset.driver == "goal-seeker":
         return GoalSeeker()
-    from navdata.experts import ExpertConfig, ExpertPolicy
+    from navdata.experts.policy import ExpertConfig, ExpertPolicy
 
-    cfg = ExpertConfig(**preset.expert) if preset.expert else ExpertConfig()
-    return ExpertPolicy(n_envs, config=cfg, sim_config=preset.sim)
+    return ExpertPolicy(n_envs, sim_config=preset.sim, config=ExpertConfig(**preset.expert))
 
 
 class _Log:
