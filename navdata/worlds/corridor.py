@@ -34,22 +34,29 @@ CELL = 0.25
 class CorridorParams:
     """Parameters of the corridor generator."""
 
-    corridor_width: float = 2.0
-    """Corridor width [m]; >= 0.8 (MIN_PASSAGE) so the robot fits with margin."""
+    corridor_width_min: float = 1.6
+    """Narrowest corridor [m] (each lane draws its width); >= 0.8 (MIN_PASSAGE) so the
+    robot fits with margin."""
+    corridor_width_max: float = 2.4
+    """Widest corridor [m]."""
     blocks_x_min: int = 2
     """Fewest solid blocks across x."""
     blocks_x_max: int = 4
     """Most solid blocks across x."""
     blocks_y_min: int = 2
     """Fewest solid blocks across y."""
-    blocks_y_max: int = 3
+    blocks_y_max: int = 4
     """Most solid blocks across y."""
-    block_min: float = 2.0
+    block_min: float = 1.5
     """Smallest block side [m]."""
-    block_max: float = 4.5
+    block_max: float = 3.5
     """Largest block side [m]."""
-    merge_fraction: float = 0.45
-    """Probability [-] that a lane piece between two neighbouring blocks is walled off."""
+    merge_fraction: float = 0.5
+    """Probability [-] that a lane piece between two blocks, or between a block and the
+    outer wall, is walled off (turns corridors into bends, T-junctions, dead ends)."""
+    max_island: float = 0.2
+    """Largest share [-] of the world's area one walled-off island (merged blocks) may
+    take, so the corridors always stay the largest free region."""
     boxes_min: int = 4
     """Fewest boxes attempted."""
     boxes_max: int = 10
@@ -72,12 +79,14 @@ class CorridorParams:
     """Smallest gap [m] any obstacle leaves to other geometry (>= MIN_PASSAGE)."""
 
     def __post_init__(self) -> None:
-        check_number(self, "corridor_width", lo=MIN_PASSAGE, hi=6.0,
+        check_range(self, "corridor_width_min", "corridor_width_max", lo=MIN_PASSAGE, hi=6.0)
+        check_number(self, "corridor_width_min", lo=MIN_PASSAGE, hi=6.0,
                      why="2 x robot radius 0.105 m + margin")
         check_range(self, "blocks_x_min", "blocks_x_max", lo=1, hi=10)
         check_range(self, "blocks_y_min", "blocks_y_max", lo=1, hi=10)
         check_range(self, "block_min", "block_max", lo=CELL, hi=20.0)
         check_number(self, "merge_fraction", lo=0.0, hi=1.0)
+        check_number(self, "max_island", lo=0.0, hi=0.45)
         check_range(self, "boxes_min", "boxes_max", lo=0, hi=200)
         check_range(self, "cylinders_min", "cylinders_max", lo=0, hi=200)
         check_range(self, "box_half_min", "box_half_max", lo=0.02, hi=2.0)
@@ -88,12 +97,15 @@ class CorridorParams:
 
 def _lanes(rng: np.random.Generator, n_blocks: int, p: CorridorParams) -> np.ndarray:
     """Cell widths of alternating lanes: corridor, block, corridor, ..., corridor."""
-    cw = max(1, int(round(p.corridor_width / CELL)))
-    lo, hi = max(1, int(round(p.block_min / CELL))), max(1, int(round(p.block_max / CELL)))
-    blocks = rng.integers(lo, hi + 1, size=n_blocks)
-    widths = np.full(2 * n_blocks + 1, cw)
-    widths[1::2] = blocks
+    c_lo, c_hi = _cells(p.corridor_width_min), _cells(p.corridor_width_max)
+    b_lo, b_hi = _cells(p.block_min), _cells(p.block_max)
+    widths = rng.integers(c_lo, c_hi + 1, size=2 * n_blocks + 1)
+    widths[1::2] = rng.integers(b_lo, b_hi + 1, size=n_blocks)
     return widths
+
+
+def _cells(x: float) -> int:
+    return max(1, int(round(x / CELL)))
 
 
 def _find(parent: list[int], i: int) -> int:
@@ -104,32 +116,55 @@ def _find(parent: list[int], i: int) -> int:
 
 
 def corridor_labels(rng: np.random.Generator, p: CorridorParams) -> np.ndarray:
-    """Layout labels (R, C): 0 = corridor, -1 = solid block."""
+    """Layout labels (R, C): 0 = corridor, -1 = solid (blocks and walled-off lanes).
+
+    Lane pieces are walled off along a union-find forest over the blocks plus one
+    "outside" node, so the corridor network stays connected; an island (merged
+    blocks, or blocks merged with the outside) never exceeds `max_island` of the area.
+    """
     nbx = int(rng.integers(p.blocks_x_min, p.blocks_x_max + 1))
     nby = int(rng.integers(p.blocks_y_min, p.blocks_y_max + 1))
     xe = np.concatenate([[0], np.cumsum(_lanes(rng, nbx, p))])  # lane edges (cells)
     ye = np.concatenate([[0], np.cumsum(_lanes(rng, nby, p))])
     labels = np.zeros((ye[-1], xe[-1]), dtype=np.int32)
+    outside = nbx * nby
+    area = [0] * (outside + 1)
+
+    def xs(b: int) -> slice:  # columns of block column b (b = -1 / nbx: none)
+        return slice(xe[2 * b + 1], xe[2 * b + 2])
+
+    def ys(a: int) -> slice:
+        return slice(ye[2 * a + 1], ye[2 * a + 2])
+
     for a in range(nby):
         for b in range(nbx):
-            labels[ye[2 * a + 1] : ye[2 * a + 2], xe[2 * b + 1] : xe[2 * b + 2]] = -1
-    # Lane pieces between neighbouring blocks: (a, b) - (a, b+1) and (a, b) - (a+1, b).
-    pieces = [(a, b, 0) for a in range(nby) for b in range(nbx - 1)]
-    pieces += [(a, b, 1) for a in range(nby - 1) for b in range(nbx)]
-    parent = list(range(nbx * nby))
+            labels[ys(a), xs(b)] = -1
+            area[a * nbx + b] = (ys(a).stop - ys(a).start) * (xs(b).stop - xs(b).start)
+    # Lane pieces next to block (a, b): to the right (kind 0) and above (kind 1); at the
+    # border the neighbour is the outside.
+    pieces = [(a, b, 0) for a in range(nby) for b in range(-1, nbx)]
+    pieces += [(a, b, 1) for a in range(-1, nby) for b in range(nbx)]
+    parent = list(range(outside + 1))
+    limit = p.max_island * labels.size
     for k in rng.permutation(len(pieces)):
         a, b, kind = pieces[k]
         if rng.random() >= p.merge_fraction:
             continue
-        u, v = a * nbx + b, (a * nbx + b + 1) if kind == 0 else ((a + 1) * nbx + b)
+        if kind == 0:
+            u = a * nbx + b if b >= 0 else outside
+            v = a * nbx + b + 1 if b + 1 < nbx else outside
+            rs, cs = ys(a), slice(xe[2 * b + 2], xe[2 * b + 3])
+        else:
+            u = a * nbx + b if a >= 0 else outside
+            v = (a + 1) * nbx + b if a + 1 < nby else outside
+            rs, cs = slice(ye[2 * a + 2], ye[2 * a + 3]), xs(b)
         ru, rv = _find(parent, u), _find(parent, v)
-        if ru == rv:
+        piece = (rs.stop - rs.start) * (cs.stop - cs.start)
+        if ru == rv or area[ru] + area[rv] + piece > limit:
             continue
         parent[ru] = rv
-        if kind == 0:
-            labels[ye[2 * a + 1] : ye[2 * a + 2], xe[2 * b + 2] : xe[2 * b + 3]] = -1
-        else:
-            labels[ye[2 * a + 2] : ye[2 * a + 3], xe[2 * b + 1] : xe[2 * b + 2]] = -1
+        area[rv] += area[ru] + piece
+        labels[rs, cs] = -1
     return labels
 
 

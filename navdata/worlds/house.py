@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from navdata.worlds.layout import connectivity_ok, edges_from_labels, segments_from_edges
-from navdata.worlds.obstacles import ObstacleSpec, Placed, place_obstacles
+from navdata.worlds.obstacles import ObstacleSpec, Placed, nearest_wall, place_obstacles
 from navdata.worlds.params import MIN_PASSAGE, check_number, check_range
 from navdata.worlds.rooms import add_tables, bsp_rooms, cut_doors
 from navdata.worlds.world import World
@@ -84,24 +84,25 @@ def generate_house(seed: int, params: HouseParams | None = None) -> World:
     walls = segments_from_edges(wall_h, wall_v, CELL)
     placed = Placed(walls, np.zeros((0, 3)))
     keep_out = np.column_stack([doors, np.full(len(doors), p.door_width)])
-    n_rooms = int(labels.max()) + 1
-    for room in range(n_rooms):
-        rr, cc = np.nonzero(labels == room)
-        cand = np.column_stack([(cc + 0.5) * CELL, (rr + 0.5) * CELL])
+    rr, cc = np.nonzero(labels >= 0)
+    probes = np.column_stack([(cc + 0.5) * CELL, (rr + 0.5) * CELL])
+    probe_dist = nearest_wall(probes, walls)
+    room_of = labels[rr, cc]
+    for room in range(int(labels.max()) + 1):
+        sel = room_of == room
+        cand, dist = probes[sel], probe_dist[sel]
         spec = ObstacleSpec(
             n_boxes=int(rng.integers(p.wall_furniture_min, p.wall_furniture_max + 1)),
             box_half=(0.2, 0.5), wall_backed=1.0, min_gap=p.min_gap,
         )
-        place_obstacles(rng, placed, cand, spec, keep_out=keep_out)
+        place_obstacles(rng, placed, cand, spec, keep_out=keep_out, wall_dist=dist)
         spec = ObstacleSpec(
             n_boxes=int(rng.integers(0, p.free_furniture_max + 1)),
             box_half=(0.2, 0.45), rotate=True, min_gap=p.min_gap,
         )
-        place_obstacles(rng, placed, cand, spec, keep_out=keep_out)
+        place_obstacles(rng, placed, cand, spec, keep_out=keep_out, wall_dist=dist)
         if rng.random() < p.table_prob:
             add_tables(rng, placed, cand, 1, p.min_gap, keep_out)
-    rr, cc = np.nonzero(labels >= 0)
-    probes = np.column_stack([(cc + 0.5) * CELL, (rr + 0.5) * CELL])
     world = _world(seed, p, placed, cols, rows)
     n_wall = len(walls)
     while not connectivity_ok(world, probes) and (

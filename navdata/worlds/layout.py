@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from navdata.worlds.grid import free_components, inflate, occupancy_grid
@@ -93,50 +94,94 @@ def obstacle_gap(
     ignore_touching: bool = False,
 ) -> float:
     """Exact distance [m] between one obstacle (box sides (4, 4) or a circle (3,)) and
-    the other geometry (segments (S, 4), circles (C, 3)); inf if there is none.
+    the other geometry (segments (S, 4), circles (C, 3)); 0 if they overlap, inf if
+    there is no other geometry.
 
-    With `ignore_touching`, segments at distance < 1 mm (the wall a piece of furniture
-    stands against) are left out. Segment–segment distance between non-crossing
-    segments is attained at an endpoint, so endpoint distances give it exactly; a
-    crossing makes the obstacle overlap, reported as 0.
+    With `ignore_touching`, segments closer than 1 mm (the wall a piece of furniture
+    stands against) are left out. (A new obstacle lying wholly inside an existing box
+    is not detected; with gaps >= 0.8 m and boxes <= 1.6 m it cannot happen.)
     """
-    seg = segments.reshape(-1, 4)
-    cir = circles.reshape(-1, 3)
+    seg = np.ascontiguousarray(segments, dtype=np.float64).reshape(-1, 4)
+    cir = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
     if obs_circle is not None:
         c = np.asarray(obs_circle, dtype=np.float64)
-        d_seg = _point_seg_dist(c[None, :2], seg)[0] - c[2] if len(seg) else np.empty(0)
-        d_cir = np.hypot(cir[:, 0] - c[0], cir[:, 1] - c[1]) - cir[:, 2] - c[2]
-    else:
-        box = obs_segments.reshape(-1, 4)
-        corners = box[:, :2]
-        if len(seg):
-            ends = np.concatenate([seg[:, :2], seg[:, 2:]])
-            d1 = _point_seg_dist(corners, seg).min(axis=0)
-            d2 = _point_seg_dist(ends, box).min(axis=1).reshape(2, -1).min(axis=0)
-            d_seg = np.minimum(d1, d2)
-            inside = _inside_box(ends, box).reshape(2, -1).any(axis=0)
-            d_seg = np.where(inside, 0.0, d_seg)
-        else:
-            d_seg = np.empty(0)
-        d_cir = (
-            _point_seg_dist(cir[:, :2], box).min(axis=1) - cir[:, 2] if len(cir) else np.empty(0)
-        )
-        if len(cir):
-            d_cir = np.where(_inside_box(cir[:, :2], box), 0.0, d_cir)
-    if ignore_touching and len(d_seg):
-        d_seg = d_seg[d_seg >= 1e-3]
-    vals = np.concatenate([np.atleast_1d(d_seg), np.atleast_1d(d_cir)])
-    return float(max(vals.min(), 0.0)) if len(vals) else math.inf
+        return float(_circle_gap(c[0], c[1], c[2], seg, cir))
+    box = np.ascontiguousarray(obs_segments, dtype=np.float64).reshape(-1, 4)
+    return float(_box_gap(box, seg, cir, ignore_touching))
 
 
-def _inside_box(p: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Whether points (P, 2) lie inside the convex quad given by its 4 sides (4, 4)."""
-    a = box[:, :2]
-    d = box[:, 2:] - a
-    cross = d[None, :, 0] * (p[:, None, 1] - a[None, :, 1]) - d[None, :, 1] * (
-        p[:, None, 0] - a[None, :, 0]
+@numba.njit(cache=True)
+def _pt_seg(px, py, ax, ay, bx, by):
+    dx, dy = bx - ax, by - ay
+    dd = dx * dx + dy * dy
+    t = 0.0 if dd <= 0 else ((px - ax) * dx + (py - ay) * dy) / dd
+    t = min(max(t, 0.0), 1.0)
+    qx, qy = ax + t * dx - px, ay + t * dy - py
+    return math.sqrt(qx * qx + qy * qy)
+
+
+@numba.njit(cache=True)
+def _seg_seg(a, b):
+    """Distance between segments a, b (4,) each; 0 if they cross."""
+    def orient(px, py, qx, qy, rx, ry):
+        return (qx - px) * (ry - py) - (qy - py) * (rx - px)
+
+    o1 = orient(a[0], a[1], a[2], a[3], b[0], b[1])
+    o2 = orient(a[0], a[1], a[2], a[3], b[2], b[3])
+    o3 = orient(b[0], b[1], b[2], b[3], a[0], a[1])
+    o4 = orient(b[0], b[1], b[2], b[3], a[2], a[3])
+    if o1 * o2 < 0 and o3 * o4 < 0:
+        return 0.0
+    return min(
+        _pt_seg(a[0], a[1], b[0], b[1], b[2], b[3]),
+        _pt_seg(a[2], a[3], b[0], b[1], b[2], b[3]),
+        _pt_seg(b[0], b[1], a[0], a[1], a[2], a[3]),
+        _pt_seg(b[2], b[3], a[0], a[1], a[2], a[3]),
     )
-    return (cross > 0).all(axis=1) | (cross < 0).all(axis=1)
+
+
+@numba.njit(cache=True)
+def _in_box(px, py, box):
+    pos = 0
+    neg = 0
+    for k in range(box.shape[0]):
+        cr = (box[k, 2] - box[k, 0]) * (py - box[k, 1]) - (box[k, 3] - box[k, 1]) * (px - box[k, 0])
+        if cr > 0:
+            pos += 1
+        elif cr < 0:
+            neg += 1
+    return pos == box.shape[0] or neg == box.shape[0]
+
+
+@numba.njit(cache=True)
+def _box_gap(box, seg, cir, ignore_touching):
+    best = np.inf
+    for i in range(seg.shape[0]):
+        d = np.inf
+        for k in range(box.shape[0]):
+            d = min(d, _seg_seg(box[k], seg[i]))
+        if _in_box(seg[i, 0], seg[i, 1], box) or _in_box(seg[i, 2], seg[i, 3], box):
+            d = 0.0
+        if ignore_touching and d < 1e-3:
+            continue
+        best = min(best, d)
+    for i in range(cir.shape[0]):
+        d = np.inf
+        for k in range(box.shape[0]):
+            d = min(d, _pt_seg(cir[i, 0], cir[i, 1], box[k, 0], box[k, 1], box[k, 2], box[k, 3]))
+        d = 0.0 if _in_box(cir[i, 0], cir[i, 1], box) else d - cir[i, 2]
+        best = min(best, d)
+    return max(best, 0.0)
+
+
+@numba.njit(cache=True)
+def _circle_gap(cx, cy, r, seg, cir):
+    best = np.inf
+    for i in range(seg.shape[0]):
+        best = min(best, _pt_seg(cx, cy, seg[i, 0], seg[i, 1], seg[i, 2], seg[i, 3]) - r)
+    for i in range(cir.shape[0]):
+        best = min(best, math.hypot(cx - cir[i, 0], cy - cir[i, 1]) - r - cir[i, 2])
+    return max(best, 0.0)
 
 
 def connectivity_ok(
@@ -144,15 +189,16 @@ def connectivity_ok(
     probe_xy: np.ndarray,
     robot_radius: float = 0.105,
     resolution: float = 0.1,
-    min_fraction: float = 0.97,
+    max_pocket: float = 2.0,
 ) -> bool:
     """Whether the free space the layout meant to be usable is connected for the robot.
 
-    `probe_xy` (P, 2) [m] are points that should be reachable (e.g. centres of the
-    layout's free cells). On the grid inflated by robot_radius + half a cell diagonal,
-    the probes that fall on free cells must lie in one 4-connected component, up to
-    a fraction 1 - `min_fraction` of them (pockets behind furniture), and at least
-    half of all probes must be free at all.
+    `probe_xy` (P, 2) [m] are points that should be usable (e.g. centres of the
+    layout's free cells). On the grid inflated by robot_radius + half a cell diagonal
+    (4-connected), the component holding most probes must be the largest component
+    of the whole grid, and every other component holding a probe must be a pocket
+    of at most `max_pocket` [m²] (a box interior, a nook behind furniture), never a
+    cut-off room or corridor.
     """
     grid = occupancy_grid(world, resolution)
     inf = inflate(grid, robot_radius + 0.5 * math.sqrt(2) * resolution)
@@ -161,8 +207,12 @@ def connectivity_ok(
     rc = rc[grid.in_bounds(rc)]
     lab = labels[rc[:, 0], rc[:, 1]]
     lab = lab[lab >= 0]
-    if len(lab) < 0.5 * len(probe_xy) or len(lab) == 0:
+    if len(lab) == 0:
         return False
     counts = np.bincount(lab)
     main = int(np.argmax(counts))
-    return bool(counts[main] >= min_fraction * len(lab) and sizes[main] == sizes.max())
+    if sizes[main] != sizes.max():
+        return False
+    others = np.flatnonzero(counts > 0)
+    others = others[others != main]
+    return bool((sizes[others] * resolution**2 <= max_pocket).all())

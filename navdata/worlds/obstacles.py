@@ -16,7 +16,7 @@ import numpy as np
 
 from navdata.worlds.layout import _point_seg_dist, box_segments, obstacle_gap
 
-__all__ = ["ObstacleSpec", "Placed", "place_obstacles"]
+__all__ = ["ObstacleSpec", "Placed", "place_obstacles", "nearest_wall"]
 
 
 @dataclass(frozen=True)
@@ -43,16 +43,35 @@ class ObstacleSpec:
 
 @dataclass
 class Placed:
-    """Accumulated geometry: segments (S, 4) and circles (C, 3) [m]."""
+    """Accumulated geometry: segments (S, 4) and circles (C, 3) [m]. The first `n_walls`
+    segments (those given at construction) are the walls furniture may stand against."""
 
     segments: np.ndarray
     circles: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.n_walls = len(self.segments)
+
+    @property
+    def walls(self) -> np.ndarray:
+        return self.segments[: self.n_walls]
 
     def add_box(self, box: np.ndarray) -> None:
         self.segments = np.concatenate([self.segments, box])
 
     def add_circle(self, c: np.ndarray) -> None:
         self.circles = np.concatenate([self.circles, c.reshape(1, 3)])
+
+
+def nearest_wall(points: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """Distance [m] from points (P, 2) to the nearest of `walls` (S, 4) → (P,)."""
+    if len(walls) == 0 or len(points) == 0:
+        return np.full(len(points), np.inf)
+    out = np.empty(len(points))
+    step = max(1, 200_000 // len(walls))
+    for i in range(0, len(points), step):
+        out[i : i + step] = _point_seg_dist(points[i : i + step], walls).min(axis=1)
+    return out
 
 
 def _keep_out_ok(xy: np.ndarray, reach: float, keep_out: np.ndarray) -> bool:
@@ -91,6 +110,7 @@ def place_obstacles(
     *,
     jitter: float = 0.0,
     keep_out: np.ndarray | None = None,
+    wall_dist: np.ndarray | None = None,
 ) -> list[tuple[str, int]]:
     """Scatter boxes then cylinders into `placed` (mutated in place).
 
@@ -101,17 +121,29 @@ def place_obstacles(
         spec: what to place.
         jitter: uniform ± jitter [m] added to candidate positions.
         keep_out: (K, 3) discs (x, y, r) [m] no obstacle may reach into (doorways).
+        wall_dist: (P,) [m] precomputed distance of each candidate to the walls
+            (`placed.segments` at the time of the call), to save recomputing it.
 
     Returns the list of ("box", first segment row) / ("circle", row) that were placed.
     """
     keep = np.zeros((0, 3)) if keep_out is None else np.asarray(keep_out).reshape(-1, 3)
-    walls = placed.segments.copy()
+    walls = placed.walls
+    # Exact distance of every candidate to the walls: a cheap necessary condition that
+    # discards hopeless positions before the exact gap test.
+    if wall_dist is None:
+        wall_dist = nearest_wall(candidates, walls)
     out: list[tuple[str, int]] = []
     for _ in range(spec.n_boxes):
         backed = bool(rng.random() < spec.wall_backed)
+        hx, hy = rng.uniform(*spec.box_half, size=2)
+        if backed:
+            pool = np.flatnonzero(wall_dist <= max(hx, hy) + jitter + 0.5)
+        else:
+            pool = np.flatnonzero(wall_dist >= spec.min_gap + min(hx, hy) - jitter)
+        if len(pool) == 0:
+            continue
         for _t in range(spec.tries):
-            xy = candidates[rng.integers(len(candidates))] + rng.uniform(-jitter, jitter, 2)
-            hx, hy = rng.uniform(*spec.box_half, size=2)
+            xy = candidates[pool[rng.integers(len(pool))]] + rng.uniform(-jitter, jitter, 2)
             yaw = float(rng.uniform(0, np.pi)) if (spec.rotate and not backed) else 0.0
             if backed:
                 snapped = _snap_to_wall(xy, hx, hy, walls)
@@ -127,9 +159,12 @@ def place_obstacles(
                 placed.add_box(box)
                 break
     for _ in range(spec.n_cylinders):
+        r = float(rng.uniform(*spec.cylinder_radius))
+        pool = np.flatnonzero(wall_dist >= spec.min_gap + r - jitter)
+        if len(pool) == 0:
+            continue
         for _t in range(spec.tries):
-            xy = candidates[rng.integers(len(candidates))] + rng.uniform(-jitter, jitter, 2)
-            r = float(rng.uniform(*spec.cylinder_radius))
+            xy = candidates[pool[rng.integers(len(pool))]] + rng.uniform(-jitter, jitter, 2)
             if not _keep_out_ok(xy, r, keep):
                 continue
             c = np.array([xy[0], xy[1], r])

@@ -20,7 +20,7 @@ from navdata.worlds.layout import (
     edges_from_labels,
     segments_from_edges,
 )
-from navdata.worlds.obstacles import ObstacleSpec, Placed, place_obstacles
+from navdata.worlds.obstacles import ObstacleSpec, Placed, nearest_wall, place_obstacles
 from navdata.worlds.params import MIN_PASSAGE, check_number, check_range
 from navdata.worlds.rooms import bsp_rooms, cut_doors, shared_runs
 from navdata.worlds.world import World
@@ -161,18 +161,21 @@ def generate_office(seed: int, params: OfficeParams | None = None) -> World:
     n_fixed_seg = len(placed.segments)
     keep_out = np.column_stack([door_xy, np.full(len(door_xy), p.door_width)])
     open_label = -2 if open_block is None else int(labels[open_block[0], open_block[1]])
+    rr, cc = np.nonzero(labels >= 0)
+    probes = np.column_stack([(cc + 0.5) * CELL, (rr + 0.5) * CELL])
+    walls = placed.segments[:n_fixed]
+    room_of = labels[rr, cc]
     for room in range(1, int(labels.max()) + 1):
         if room == open_label:
             continue
-        rr, cc = np.nonzero(labels == room)
-        cand = np.column_stack([(cc + 0.5) * CELL, (rr + 0.5) * CELL])
+        sel = room_of == room
+        cand = probes[sel]
+        dist = nearest_wall(cand, walls)
         desk = ObstacleSpec(n_boxes=int(rng.integers(1, 3)), box_half=(0.3, 0.6),
                             wall_backed=1.0, min_gap=p.min_gap)
-        place_obstacles(rng, placed, cand, desk, keep_out=keep_out)
+        place_obstacles(rng, placed, cand, desk, keep_out=keep_out, wall_dist=dist)
         chair = ObstacleSpec(n_cylinders=1, cylinder_radius=(0.2, 0.28), min_gap=p.min_gap)
-        place_obstacles(rng, placed, cand, chair, keep_out=keep_out)
-    rr, cc = np.nonzero(labels >= 0)
-    probes = np.column_stack([(cc + 0.5) * CELL, (rr + 0.5) * CELL])
+        place_obstacles(rng, placed, cand, chair, keep_out=keep_out, wall_dist=dist)
     world = _world(seed, p, placed, cols, rows)
     while not connectivity_ok(world, probes) and (
         len(placed.segments) > n_fixed_seg or len(placed.circles)
@@ -182,7 +185,6 @@ def generate_office(seed: int, params: OfficeParams | None = None) -> World:
         else:
             placed.segments = placed.segments[:-4]
         world = _world(seed, p, placed, cols, rows)
-    del n_fixed
     return world
 
 
