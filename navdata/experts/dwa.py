@@ -25,8 +25,8 @@ Critics (each scores every candidate of every env; lower is better; weighted sum
 - ``progress``: distance [m] from the trajectory's end to the lookahead point, the
   point ``lookahead`` metres further along the global path than the robot (the goal
   when it is nearer).
-- ``heading``: |angle| between the end heading and the direction from the end to
-  the lookahead point, / π.
+- ``heading``: (1 − cos a)/2, a the angle between the end heading and the direction
+  from the end to the lookahead point.
 - ``speed``: (v_max − v) / v_max.
 
 When no candidate is legal the decision is a recovery: rotate in place toward the
@@ -240,13 +240,14 @@ def critic_progress(ex, ey, lx, ly):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, inline="always")
-def critic_heading(ex, ey, eth, lx, ly):  # type: ignore[no-untyped-def]
-    """|angle| between the end heading and the bearing to the lookahead point, / π."""
-    if math.hypot(lx - ex, ly - ey) < 1e-6:
+def critic_heading(ex, ey, ec, es, lx, ly):  # type: ignore[no-untyped-def]
+    """(1 − cos a) / 2, a the angle between the end heading (cos ec, sin es) and the
+    bearing from the end point to the lookahead point: 0 facing it, 1 facing away."""
+    dx, dy = lx - ex, ly - ey
+    d = math.sqrt(dx * dx + dy * dy)
+    if d < 1e-6:
         return 0.0
-    a = math.atan2(ly - ey, lx - ex) - eth
-    a = (a + math.pi) % (2.0 * math.pi) - math.pi
-    return abs(a) / math.pi
+    return 0.5 * (1.0 - (dx * ec + dy * es) / d)
 
 
 @njit(cache=True, inline="always")
@@ -304,8 +305,7 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
         for iw in range(iw0, iw1 + 1):
             base = iw * nv
             for j in range(base + iv0, base + iv1 + 1):
-                if row[j] < clear[j]:
-                    clear[j] = row[j]
+                clear[j] = min(clear[j], row[j])
     x, y, th = pose[0], pose[1], pose[2]
     c, sn = math.cos(th), math.sin(th)
     near, stray, la = _track(path, s, prog, x, y, window, lookahead)
@@ -314,20 +314,22 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
     j1 = near
     while j1 < path.shape[0] - 1 and s[j1] < s[near] + window:
         j1 += 1
-    local = np.empty((j1 - near + 1, 2))
-    for q in range(near, j1 + 1):
+    stride = 2  # every other path point: path_align to within ~ one path spacing
+    local = np.empty(((j1 - near) // stride + 1, 2))
+    for m in range(local.shape[0]):
+        q = near + m * stride
         px, py = path[q, 0] - x, path[q, 1] - y
-        local[q - near, 0] = c * px + sn * py
-        local[q - near, 1] = -sn * px + c * py
+        local[m, 0] = c * px + sn * py
+        local[m, 1] = -sn * px + c * py
     best, best_j, n_legal = 1e18, -1, 0
     for iw in range(iw0, iw1 + 1):
         for iv in range(iv0, iv1 + 1):
             j = iw * nv + iv
-            ex, ey, eth = ends[j, 0], ends[j, 1], ends[j, 2]
+            ex, ey, ec, es = ends[j, 0], ends[j, 1], ends[j, 2], ends[j, 3]
             ob, legal = critic_obstacle(clear[j] * 0.004, radius, margin, scale)
             al = critic_path_align(ex, ey, local)
             pr = critic_progress(ex, ey, lx, ly)
-            he = critic_heading(ex, ey, eth, lx, ly)
+            he = critic_heading(ex, ey, ec, es, lx, ly)
             sp = critic_speed(lv[iv], v_max)
             total = w_ob * ob + w_al * al + w_pr * pr + w_he * he + w_sp * sp
             if dbg.shape[0] > 1:
@@ -430,8 +432,8 @@ class DWADecision:
 
 @lru_cache(maxsize=8)
 def _ends(cfg: DWAConfig) -> np.ndarray:
-    r = rollouts(cfg)
-    return np.ascontiguousarray(r[:, -1, :])
+    e = rollouts(cfg)[:, -1, :]
+    return np.ascontiguousarray(np.stack([e[:, 0], e[:, 1], np.cos(e[:, 2]), np.sin(e[:, 2])], 1))
 
 
 def _params(cfg: DWAConfig) -> np.ndarray:

@@ -41,8 +41,9 @@ log = logging.getLogger(__name__)
 class ExpertConfig:
     """The expert: planner, local planner and the replanning rules."""
 
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
-    """A* parameters."""
+    planner: PlannerConfig = field(default_factory=lambda: PlannerConfig(resolution=0.1))
+    """A* parameters (0.1 m cells: 4x fewer than 0.05 m; a failed query is retried on a
+    grid of half the resolution, so narrow passages are still found)."""
     dwa: DWAConfig = field(default_factory=DWAConfig)
     """DWA parameters (v_max, w_max, robot_radius, control_period are overridden
     from the SimConfig the policy drives)."""
@@ -175,7 +176,12 @@ class ExpertPolicy:
         world = self._worlds[i]
         assert world is not None
         goal = self._goals[i]
-        res = plan(world, pose[:2], goal, self.sim_config.robot.radius, self.config.planner)
+        radius = self.sim_config.robot.radius
+        pcfg = self.config.planner
+        res = plan(world, pose[:2], goal, radius, pcfg)
+        if not res.success and "collision" not in res.reason and "bounds" not in res.reason:
+            fine = dataclasses.replace(pcfg, resolution=pcfg.resolution / 2)
+            res = plan(world, pose[:2], goal, radius, fine)
         if res.success:
             path = res.path
         else:

@@ -1,0 +1,129 @@
+"""Expert throughput: frames/s of sim step + DWA decision + (re)planning, N = 256 vs N = 1.
+
+Also A* planning time per query on house worlds (planning grid cached per world, its
+one-off build time reported separately). Worlds come from the train split; episodes
+are recycled from a fixed pool so every env is always busy.
+
+    .venv/bin/python benchmarks/expert_throughput.py [--steps 200] [--n 256]
+
+Last line: JSON {"frames_per_s": {"1": ..., "256": ...}, "astar_ms": {"median": ..., "p95": ...}}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from navdata.experts.astar import PlannerConfig, plan, planning_grid
+from navdata.experts.policy import ExpertConfig, ExpertPolicy
+from navdata.sim.core import BatchSim
+from navdata.worlds import FAMILIES, SEED_SPLITS, generate, sample_tasks
+
+
+def episode_pool(worlds_per_family: int, tasks_per_world: int) -> list[tuple]:
+    lo = SEED_SPLITS["train"][0]
+    pool = []
+    for fam in FAMILIES:
+        for k in range(worlds_per_family):
+            w = generate(fam, lo + k)
+            t = sample_tasks(w, tasks_per_world, lo + k)
+            pool += [(w, t.starts[j], t.goals[j]) for j in range(tasks_per_world)]
+    return pool
+
+
+def frames_per_s(n: int, steps: int, pool: list[tuple], warmup: int = 10) -> tuple[float, int]:
+    """Frames/s over `steps` batched steps with N envs; also returns episodes finished."""
+    sim = BatchSim(n)
+    pol = ExpertPolicy(n)
+    nxt = 0
+
+    def start(ids: np.ndarray) -> None:
+        nonlocal nxt
+        eps = [pool[(nxt + j) % len(pool)] for j in range(ids.size)]
+        nxt += ids.size
+        worlds = [e[0] for e in eps]
+        goals = np.stack([e[2] for e in eps])
+        sim.reset(ids, worlds, np.stack([e[1] for e in eps]), goals)
+        pol.reset(ids, worlds=worlds, goals=goals)
+
+    start(np.arange(n))
+    frames = finished = 0
+    t0 = 0.0
+    for k in range(warmup + steps):
+        if k == warmup:
+            t0 = time.perf_counter()
+            frames = finished = 0
+        obs = sim.observe()
+        obs["pose"], obs["goal"] = np.array(sim.pose), np.array(sim.goal)
+        out = sim.step(pol.act(obs))
+        frames += n
+        ended = np.flatnonzero(out.terminated | out.truncated)
+        finished += ended.size
+        if ended.size:
+            start(ended)
+    return frames / (time.perf_counter() - t0), finished
+
+
+def astar_times(
+    n_worlds: int, tasks: int, cfg: PlannerConfig
+) -> tuple[np.ndarray, np.ndarray, tuple]:
+    lo = SEED_SPLITS["train"][0]
+    q_ms, grid_ms = [], []
+    shape = (0, 0)
+    for k in range(n_worlds):
+        w = generate("house", lo + 500 + k)
+        t0 = time.perf_counter()
+        g = planning_grid(w, 0.105, cfg)
+        grid_ms.append(1e3 * (time.perf_counter() - t0))
+        shape = g.shape
+        t = sample_tasks(w, tasks, k)
+        for j in range(tasks):
+            t0 = time.perf_counter()
+            res = plan(w, t.starts[j, :2], t.goals[j], 0.105, cfg)
+            q_ms.append(1e3 * (time.perf_counter() - t0))
+            assert res.success, res.reason
+    return np.array(q_ms), np.array(grid_ms), shape
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=200, help="timed batched steps")
+    ap.add_argument("--n", type=int, default=256, help="batch size")
+    ap.add_argument("--astar-worlds", type=int, default=10)
+    args = ap.parse_args()
+    pool = episode_pool(worlds_per_family=8, tasks_per_world=16)
+    expert_planner = ExpertConfig().planner
+    for w, _, _ in pool[:: 16]:  # warm the planning-grid cache (its build time is reported)
+        planning_grid(w, 0.105, expert_planner)
+    frames_per_s(4, 5, pool, warmup=2)  # compile
+    fps_n, fin_n = frames_per_s(args.n, args.steps, pool)
+    fps_1, fin_1 = frames_per_s(1, max(100, args.steps), pool)
+    q, grid, shape = astar_times(args.astar_worlds, 10, PlannerConfig(resolution=0.05))
+    qe, grid_e, shape_e = astar_times(args.astar_worlds, 10, expert_planner)
+    print(f"{'N':>6} {'frames/s':>10} {'episodes':>9}")
+    print(f"{args.n:>6} {fps_n:>10.0f} {fin_n:>9}")
+    print(f"{1:>6} {fps_1:>10.0f} {fin_1:>9}")
+    print(f"speed-up N={args.n} over N=1: {fps_n / fps_1:.1f}x; reference (Gazebo, 0.5 s/frame): "
+          "2 frames/s")
+    print(f"A* on house worlds ({shape[0]}x{shape[1]} cells at 0.05 m, {q.size} queries): "
+          f"median {np.median(q):.2f} ms, p95 {np.percentile(q, 95):.2f} ms; "
+          f"planning grid build median {np.median(grid):.1f} ms per world (cached)")
+    print(f"A* as the expert plans ({shape_e[0]}x{shape_e[1]} cells at "
+          f"{expert_planner.resolution} m): median {np.median(qe):.2f} ms, "
+          f"p95 {np.percentile(qe, 95):.2f} ms; grid build median {np.median(grid_e):.1f} ms")
+    print(json.dumps({
+        "frames_per_s": {"1": round(fps_1, 1), str(args.n): round(fps_n, 1)},
+        "astar_ms": {"median": round(float(np.median(q)), 3),
+                     "p95": round(float(np.percentile(q, 95)), 3)},
+        "astar_ms_expert": {"resolution": expert_planner.resolution,
+                            "median": round(float(np.median(qe)), 3),
+                            "p95": round(float(np.percentile(qe, 95)), 3)},
+        "grid_build_ms": {"median": round(float(np.median(grid)), 1)},
+    }))
+
+
+if __name__ == "__main__":
+    main()
