@@ -269,8 +269,10 @@ def _run_chunk(submission: Any, suite: Suite, indices: list[int], sim_config: Si
     from navdata.eval.submission import Submission
 
     v_max = sim_config.robot.v_max
+    n = max(1, min(config.batch_size, len(indices)))
+    cfg = dataclasses.replace(sim_config, max_steps=max(suite.tasks[i].max_steps for i in indices))
     try:
-        policy = submission.build() if isinstance(submission, Submission) else submission
+        policy = submission.build(n, cfg) if isinstance(submission, Submission) else submission
     except PolicyFailure as e:
         rec = _Recorder(1, len(suite.tasks))
         for i in indices:

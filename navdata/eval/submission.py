@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from navdata.eval.sandbox import SandboxConfig, SandboxedPolicy, SubmissionError, parse_submission
+from navdata.sim.config import SimConfig
 
 BUILTINS = ("expert", "random", "goal-seeker")
 
@@ -44,12 +45,13 @@ class Submission:
     obj: Any = None
     """The in-process object (object kind)."""
 
-    def build(self) -> Any:
-        """Instantiate the policy (starts the sandbox worker for code submissions)."""
+    def build(self, n_envs: int = 1, sim_config: SimConfig | None = None) -> Any:
+        """Instantiate the policy for `n_envs` envs of `sim_config` (starts the sandbox
+        worker for code submissions)."""
         if self.kind == "object":
             return self.obj
         if self.kind == "builtin":
-            return make_builtin(self.spec)
+            return make_builtin(self.spec, n_envs, sim_config)
         if self.kind == "weights":
             from navdata.eval.mlp import load_weights_policy
 
@@ -72,17 +74,22 @@ class Submission:
         return d
 
 
-def make_builtin(name: str) -> Any:
-    from navdata.eval.reference import GoalSeekerPolicy, RandomPolicy
+def make_builtin(name: str, n_envs: int = 1, sim_config: SimConfig | None = None) -> Any:
+    """A reference policy by name, for `n_envs` envs driven with `sim_config`."""
+    from navdata.eval.reference import GoalSeekerConfig, GoalSeekerPolicy, RandomPolicy
 
+    sim_config = sim_config or SimConfig()
     if name == "random":
         return RandomPolicy(seed=0)
     if name == "goal-seeker":
-        return GoalSeekerPolicy()
+        return GoalSeekerPolicy(GoalSeekerConfig(w_max=sim_config.robot.w_max))
     if name == "expert":
-        from navdata.experts import ExpertPolicy
+        try:
+            from navdata.experts import ExpertPolicy
+        except ImportError:  # not re-exported (yet)
+            from navdata.experts.policy import ExpertPolicy
 
-        return ExpertPolicy()
+        return ExpertPolicy(n_envs, sim_config)
     raise SubmissionError(f"unknown built-in policy {name!r} (known: {', '.join(BUILTINS)})")
 
 
