@@ -18,7 +18,7 @@ import numpy as np
 
 from navdata.worlds.layout import connectivity_ok, edges_from_labels, segments_from_edges
 from navdata.worlds.obstacles import ObstacleSpec, Placed, nearest_wall, place_obstacles
-from navdata.worlds.params import MIN_PASSAGE, check_number, check_range
+from navdata.worlds.params import MIN_PASSAGE, check_int, check_number, check_range
 from navdata.worlds.rooms import add_tables, bsp_rooms, cut_doors
 from navdata.worlds.world import World
 
@@ -66,7 +66,7 @@ class HouseParams:
                      why="robot must pass; door must fit in the smallest wall")
         check_number(self, "extra_doors", lo=0.0, hi=1.0)
         check_range(self, "wall_furniture_min", "wall_furniture_max", lo=0, hi=20)
-        check_number(self, "free_furniture_max", lo=0, hi=20)
+        check_int(self, "free_furniture_max", lo=0, hi=20)
         check_number(self, "table_prob", lo=0.0, hi=1.0)
         check_number(self, "min_gap", lo=MIN_PASSAGE, hi=10.0, why="so furniture leaves a passage")
 

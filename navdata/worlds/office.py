@@ -67,6 +67,8 @@ class OfficeParams:
         check_range(self, "width_min", "width_max", lo=6.0, hi=60.0)
         check_range(self, "office_depth_min", "office_depth_max", lo=2.0, hi=20.0)
         check_range(self, "office_min", "office_max", lo=1.5, hi=20.0)
+        check_number(self, "hallway_width", lo=MIN_PASSAGE, hi=8.0, why="robot must pass")
+        check_number(self, "cross_hallway", lo=0.0, hi=1.0)
         check_number(self, "door_width", lo=MIN_PASSAGE, hi=self.office_min - 2 * CELL,
                      why="robot must pass; door must fit in the smallest wall")
         check_number(self, "open_plan", lo=0.0, hi=1.0)
