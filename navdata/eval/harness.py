@@ -58,6 +58,9 @@ class EvalConfig:
     """Policy failures (each fails the running episodes) before the rest is abandoned."""
     seed: int = 0
     """Base seed of the lidar noise streams (task i uses seed·1_000_003 + i)."""
+    start_method: str = "fork"
+    """multiprocessing start method of `workers > 1` (fork reuses the parent's compiled
+    numba kernels; use spawn for policies holding threads, e.g. torch)."""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -312,7 +315,7 @@ def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = 
         isolation = [iso]
     else:
         chunks = [indices[k::workers] for k in range(workers)]
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(workers, mp_context=get_context(config.start_method)) as pool:
             futs = [pool.submit(_run_chunk, sub, suite, c, sim_config, config) for c in chunks]
             results = [f.result() for f in futs]
         rows = {k: v for r in results for k, v in r[0].items()}

@@ -9,8 +9,8 @@ import pytest
 
 from navdata.eval.standard import SuiteBuildConfig, build_standard_suite
 
-TINY = SuiteBuildConfig(worlds_per_family=1, tasks_per_world=2, time_factor=2.0,
-                        min_steps=30, max_steps=80)
+TINY = SuiteBuildConfig(worlds_per_family=1, tasks_per_world=2, time_factor=3.0,
+                        min_steps=40, max_steps=250)
 
 
 @pytest.fixture(scope="session")
