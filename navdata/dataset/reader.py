@@ -207,7 +207,8 @@ class NavDataset:
             from navdata.dataset._optional import require
 
             torch = require("torch", "transitions(backend='torch')")
-            out = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in out.items()}
+            out = {k: torch.from_numpy(v if v.flags.writeable else v.copy())
+                   for k, v in out.items()}
         return out
 
 
