@@ -72,7 +72,8 @@ def test_tasks_and_episodes_tables_as_lerobot_reads_them(smoke_dir):
     hi = fmt.to_numpy(eps.column("dataset_to_index"))
     assert lo[0] == 0 and np.array_equal(lo[1:], hi[:-1])
     fam = eps.column("navdata/family").to_pylist()
-    assert eps.column("tasks").to_pylist() == [[f"navigate to the goal in a {f} world"] for f in fam]
+    want = [[f"navigate to the goal in a {f} world"] for f in fam]
+    assert eps.column("tasks").to_pylist() == want
 
 
 def test_stats_match_the_frames(smoke_dir):

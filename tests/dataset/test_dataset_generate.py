@@ -37,8 +37,8 @@ def test_same_bytes_for_1_worker_2_workers_and_dask(smoke_dir, tmp_path):
     with LocalCluster(n_workers=2, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
         dk = tmp_path / "dask"
-        generate("smoke-v1", SMOKE_EPISODES, dk, executor="dask", scheduler=cluster.scheduler_address,
-                 progress=False)
+        generate("smoke-v1", SMOKE_EPISODES, dk, executor="dask",
+                 scheduler=cluster.scheduler_address, progress=False)
     assert _tree_bytes(dk) == ref
     assert not (tmp_path / "two.partial").exists() and not (tmp_path / "dask.partial").exists()
 
@@ -172,7 +172,8 @@ def test_noisy_presets_perturb_and_mix_random_actions():
     assert (np.abs(out) <= 1).all()
     # 80 % N(0, 0.3²) and 20 % U(-1, 1): var = 0.8·0.09 + 0.2/3, std 0.372
     assert abs(float(out[:, 1].std()) - 0.372) < 0.015
-    assert np.array_equal(perturb_actions(get_preset("universal-expert-v1"), out, keys, frames), out)
+    clean = get_preset("universal-expert-v1")
+    assert np.array_equal(perturb_actions(clean, out, keys, frames), out)
 
 
 def test_generated_metadata_json_is_independent_of_executor(smoke_dir):

@@ -49,7 +49,8 @@ def compare(reader: str, got: dict[str, np.ndarray], exp: dict[str, np.ndarray])
             e = e.astype(np.float32)  # torch.tensor / numpy formatters deliver float64 as float32
         if not np.array_equal(g.astype(e.dtype), e):
             bad = np.flatnonzero((g.astype(e.dtype) != e).reshape(len(g), -1).any(1))
-            fail(f"{reader}: {feat} differs from the simulator at {bad.size} frames (first {bad[0]})")
+            fail(f"{reader}: {feat} differs from the simulator at {bad.size} frames "
+                 f"(first {bad[0]})")
     print(f"{reader} ok: {len(next(iter(got.values())))} frames, {len(got)} features", flush=True)
 
 
