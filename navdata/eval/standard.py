@@ -158,7 +158,7 @@ def build_standard_suites(out_dir: str | Path | None = None, *, check: bool = Fa
         built = build_standard_suite(split, config)
         path = out / f"{built.name}.json"
         if path.exists():
-            frozen = load_suite(path)
+            frozen = load_suite(path, resolve=False)
             diff = first_difference(frozen, built)
             if diff is not None:
                 raise SuiteError(

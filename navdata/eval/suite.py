@@ -185,8 +185,11 @@ def resolve_suite_path(name_or_path: str | Path) -> Path:
     )
 
 
-def load_suite(name_or_path: str | Path, *, check_clearance: bool = True) -> Suite:
-    """Read, hash-check and resolve a suite by name or path (see module docstring)."""
+def load_suite(name_or_path: str | Path, *, check_clearance: bool = True,
+               resolve: bool = True) -> Suite:
+    """Read, hash-check and resolve a suite by name or path (see module docstring).
+    With ``resolve=False`` only the document is checked (no worlds: `Suite.worlds` is
+    empty), which is how frozen suites are compared with a rebuild."""
     path = resolve_suite_path(name_or_path)
     try:
         doc = json.loads(path.read_text())
@@ -198,13 +201,13 @@ def load_suite(name_or_path: str | Path, *, check_clearance: bool = True) -> Sui
         ) from None
     try:
         return suite_from_dict(doc, base_dir=path.parent, path=path,
-                               check_clearance=check_clearance)
+                               check_clearance=check_clearance, resolve=resolve)
     except SuiteError as e:
         raise SuiteError(f"{path.name}: {e}") from None
 
 
 def suite_from_dict(doc: Any, *, base_dir: Path, path: Path | None = None,
-                    check_clearance: bool = True) -> Suite:
+                    check_clearance: bool = True, resolve: bool = True) -> Suite:
     """Parse and verify a suite document (see `load_suite`)."""
     if not isinstance(doc, dict):
         raise SuiteError("suite document is not a JSON object")
@@ -235,10 +238,12 @@ def suite_from_dict(doc: Any, *, base_dir: Path, path: Path | None = None,
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)
         raise SuiteError(f"duplicate task id {dup!r}")
-    worlds = _resolve_worlds(tasks, base_dir)
-    if check_clearance:
-        check_task_clearance(tasks, worlds, radius)
-    tasks = _fill_shortest(tasks, worlds, radius)
+    worlds: list[World] = []
+    if resolve:
+        worlds = _resolve_worlds(tasks, base_dir)
+        if check_clearance:
+            check_task_clearance(tasks, worlds, radius)
+        tasks = _fill_shortest(tasks, worlds, radius)
     return Suite(str(doc["name"]), str(doc.get("version", "1")), str(doc.get("description", "")),
                  radius, tuple(tasks), tuple(worlds), dict(doc.get("build", {})), path)
 
