@@ -1,0 +1,96 @@
+"""CLI verbs: eval --json, result files, leaderboard regeneration, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from navdata.cli import main
+from navdata.eval.leaderboard import HEADER, write_leaderboard
+from navdata.eval.mlp import random_mlp_weights, save_mlp
+from navdata.eval.results import read_episodes, read_summary
+
+
+def _one_line_error(capsys, argv, match):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("navdata: error:") and "\n" not in err, err
+    assert match in err, err
+
+
+def test_eval_json_and_result_files(tiny_suite_file, tmp_path, capsys):
+    out = tmp_path / "res" / "gs"
+    assert main(["eval", "--policy", "goal-seeker", "--suite", str(tiny_suite_file),
+                 "--out", str(out), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    summary = read_summary(out)
+    assert printed == summary
+    assert summary["suite"] == "navdata-v1-test" and summary["policy"] == "goal-seeker"
+    for group in [summary["overall"], *summary["families"].values()]:
+        assert {"success", "collision", "timeout", "spl"} <= group.keys()
+    assert set(summary["families"]) == {"corridor", "house", "office", "maze"}
+    eps = read_episodes(out)
+    assert len(eps["task_id"]) == 8 and eps["success"].dtype == bool
+    first = (out / "summary.json").read_bytes()
+    assert main(["eval", "--policy", "goal-seeker", "--suite", str(tiny_suite_file),
+                 "--out", str(out)]) == 0
+    assert (out / "summary.json").read_bytes() == first  # deterministic bytes
+
+
+def test_leaderboard_regenerates_from_results(tiny_suite_file, tmp_path, capsys):
+    res = tmp_path / "results"
+    for policy in ("goal-seeker", "random"):
+        assert main(["eval", "--policy", policy, "--suite", str(tiny_suite_file),
+                     "--out", str(res / policy)]) == 0
+    out = tmp_path / "LEADERBOARD.md"
+    assert main(["leaderboard", "--results", str(res), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert text.startswith(HEADER)
+    assert "## navdata-v1-test (suite version 1" in text
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and "`" in ln]
+    assert len(rows) == 2 and "`goal-seeker`" in rows[0] and "`random`" in rows[1]
+    assert "corridor" in text and "maze" in text
+    write_leaderboard(res, out)
+    assert out.read_text() == text
+    (res / "random" / "summary.json").unlink()
+    write_leaderboard(res, out)
+    assert "| `random` |" not in out.read_text()
+
+
+def test_weights_cli(tiny_suite_file, tmp_path, capsys):
+    path = save_mlp(tmp_path / "w" / "actor.safetensors", random_mlp_weights([40, 8, 2], 0),
+                    {"architecture": "mlp", "layers": [40, 8, 2]})
+    assert main(["eval", "--policy", str(path), "--suite", str(tiny_suite_file), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["policy"] == "actor" and s["policy_kind"] == "weights"
+    assert s["policy_config"]["layers"] == [40, 8, 2]
+    (tmp_path / "w" / "actor.json").write_text(json.dumps(
+        {"architecture": "mlp", "layers": [40, 16, 2]}))
+    _one_line_error(capsys, ["eval", "--policy", str(path), "--suite", str(tiny_suite_file)],
+                    "has shape (8, 40)")
+    (tmp_path / "w" / "actor.json").write_text(json.dumps({"architecture": "resnet"}))
+    _one_line_error(capsys, ["eval", "--policy", str(path), "--suite", str(tiny_suite_file)],
+                    "unknown architecture 'resnet'")
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["eval", "--policy", "/no/such/policy_dir", "--suite", "SUITE"],
+     "policy path does not exist: /no/such/policy_dir"),
+    (["eval", "--policy", "random", "--suite", "no-such-suite"], "unknown suite 'no-such-suite'"),
+    (["eval", "--policy", "random", "--suite", "SUITE", "--workers", "0"], "--workers"),
+    (["leaderboard", "--results", "/no/such/results"], "results directory not found"),
+    (["suite", "show", "/no/such/suite.json"], "suite file not found"),
+], ids=["missing-policy", "unknown-suite", "bad-workers", "no-results", "no-suite-file"])
+def test_cli_one_line_errors(capsys, tiny_suite_file, argv, match):
+    argv = [str(tiny_suite_file) if a == "SUITE" else a for a in argv]
+    _one_line_error(capsys, argv, match)
+
+
+def test_cli_wrong_suite_hash(capsys, tiny_suite_file, tmp_path):
+    doc = json.loads(tiny_suite_file.read_text())
+    doc["tasks"][0]["goal"][0] += 0.01
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    _one_line_error(capsys, ["eval", "--policy", "random", "--suite", str(bad)],
+                    "content_hash mismatch")
