@@ -134,3 +134,64 @@ def run_episodes(
         start(ended)
     return [r for r in results if r is not None]
 
+
+
+def family_episodes(family: str, n: int, first_seed: int | None = None) -> list[Episode]:
+    """n episodes of a family: world seeds first_seed, first_seed + 1, ... (default: the
+    start of the train split), one task each from `sample_tasks(world, 1, seed)` with its
+    default arguments."""
+    from navdata.worlds import SEED_SPLITS, generate, sample_tasks
+
+    lo = SEED_SPLITS["train"][0] if first_seed is None else int(first_seed)
+    eps = []
+    for seed in range(lo, lo + n):
+        w = generate(family, seed)
+        t = sample_tasks(w, 1, seed)
+        eps.append(Episode(w, t.starts[0], t.goals[0]))
+    return eps
+
+
+@dataclass(frozen=True)
+class QualitySummary:
+    """Rates over a set of episodes (fractions) and SPL with a bootstrap 95% CI."""
+
+    n: int
+    success: float
+    collision: float
+    timeout: float
+    spl: float
+    spl_ci95: tuple[float, float]
+    mean_steps: float
+
+    def to_dict(self) -> dict:
+        return {
+            "n": self.n, "success": self.success, "collision": self.collision,
+            "timeout": self.timeout, "spl": self.spl, "spl_ci95": list(self.spl_ci95),
+            "mean_steps": self.mean_steps,
+        }
+
+
+def spl_values(outcomes: Sequence[EpisodeOutcome], shortest: Sequence[float]) -> np.ndarray:
+    """Per-episode SPL: success · S / max(P, S), S the shortest collision-free path length."""
+    out = []
+    for o, s in zip(outcomes, shortest, strict=True):
+        ok = o.cause == 1 and np.isfinite(s) and s > 0
+        out.append(s / max(o.path_length, s) if ok else 0.0)
+    return np.array(out)
+
+
+def summarize(
+    outcomes: Sequence[EpisodeOutcome], shortest: Sequence[float], seed: int = 0
+) -> QualitySummary:
+    """Success / collision / timeout rates and SPL (mean, bootstrap 95% CI, 2000 resamples)."""
+    causes = np.array([o.cause for o in outcomes])
+    spl = spl_values(outcomes, shortest)
+    rng = np.random.default_rng(seed)
+    boots = spl[rng.integers(0, spl.size, (2000, spl.size))].mean(axis=1)
+    lo, hi = np.percentile(boots, [2.5, 97.5])
+    return QualitySummary(
+        n=int(causes.size), success=float((causes == 1).mean()),
+        collision=float((causes == 2).mean()), timeout=float((causes == 3).mean()),
+        spl=float(spl.mean()), spl_ci95=(float(lo), float(hi)),
+        mean_steps=float(np.mean([o.steps for o in outcomes])),
+    )
