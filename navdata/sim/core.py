@@ -39,7 +39,7 @@ import numpy as np
 from navdata.policy import check_actions
 from navdata.sim.config import STATE_DIM, SimConfig
 from navdata.sim.geometry import WorldPack, grid_min_distance
-from navdata.sim.lidar import _scan_batch, beam_table, scan_env
+from navdata.sim.lidar import _scan_batch, _scan_batch_serial, beam_table, scan_env
 from navdata.worlds.world import World
 
 CAUSE_RUNNING = 0
@@ -48,6 +48,9 @@ CAUSE_COLLISION = 2
 CAUSE_TIMEOUT = 3
 CAUSE_NAMES = ("running", "success", "collision", "timeout")
 """Cause code -> name (`CAUSE_NAMES[cause]`)."""
+
+PARALLEL_MIN_ENVS = 64
+"""Envs per step from which the kernels run on all numba threads (fewer run on one)."""
 
 REWARD_TERMS = ("r_distance", "r_collision", "r_velocity", "r_arrive")
 
@@ -133,17 +136,35 @@ def _drive_env(seg, cir, cs, items, mrow, ox, oy, pose, vel, goal, cv, cw, prm):
     return cause
 
 
+@numba.njit(cache=True)
+def _step_env(i, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm, dirs,
+              scan64, clear, cause, finish, obs):
+    """Env i: drive, scan and (when `finish`, i.e. no noise) its observation row."""
+    s = slot[i]
+    cause[i] = _drive_env(seg, cir, cs, items, meta[s], origin[s, 0], origin[s, 1], pose[i],
+                          vel[i], goal[i], cmd[i, 0], cmd[i, 1], prm)
+    clear[i] = scan_env(seg, cir, meta[s], pose[i, 0], pose[i, 1], pose[i, 2], dirs, prm[6],
+                        prm[7], scan64[i])
+    if finish:
+        _finish_row(i, scan64, pose, goal, vel, obs[0], obs[1], obs[2])
+
+
+# The same loop twice: threads pay off only for many envs (a parallel region costs a
+# thread wake-up, which on a loaded machine can be a scheduler quantum).
 @numba.njit(cache=True, parallel=True)
-def _step_kernel(seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, active, prm,
-                 dirs, scan, clear, cause):
-    for i in numba.prange(pose.shape[0]):
-        if not active[i]:
-            continue
-        s = slot[i]
-        cause[i] = _drive_env(seg, cir, cs, items, meta[s], origin[s, 0], origin[s, 1], pose[i],
-                              vel[i], goal[i], cmd[i, 0], cmd[i, 1], prm)
-        clear[i] = scan_env(seg, cir, meta[s], pose[i, 0], pose[i, 1], pose[i, 2], dirs,
-                            prm[6], prm[7], scan[i])
+def _step_parallel(ids, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm, dirs,
+                   scan64, clear, cause, finish, obs):
+    for j in numba.prange(ids.shape[0]):
+        _step_env(ids[j], seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm,
+                  dirs, scan64, clear, cause, finish, obs)
+
+
+@numba.njit(cache=True)
+def _step_serial(ids, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm, dirs,
+                 scan64, clear, cause, finish, obs):
+    for j in range(ids.shape[0]):
+        _step_env(ids[j], seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm,
+                  dirs, scan64, clear, cause, finish, obs)
 
 
 class BatchSim:
@@ -248,8 +269,9 @@ class BatchSim:
         scan = np.empty((len(ids), self.config.lidar.beams))
         clear = np.empty(len(ids))
         lid = self.config.lidar
-        _scan_batch(seg, cir, meta, slots, starts, self._dirs, lid.range_min, lid.range_max,
-                    scan, clear)
+        scan_batch = _scan_batch if len(ids) >= PARALLEL_MIN_ENVS else _scan_batch_serial
+        scan_batch(seg, cir, meta, slots, starts, self._dirs, lid.range_min, lid.range_max,
+                   scan, clear)
         bad = np.flatnonzero(clear < self.config.robot.radius)
         if bad.size:
             for s in slots:
@@ -325,10 +347,14 @@ class BatchSim:
                 ss = np.random.SeedSequence(self.seed, spawn_key=(int(i), int(self._episodes[i])))
             self._rngs[i] = np.random.default_rng(ss)
 
+    @property
+    def _noisy(self) -> bool:
+        return self.config.lidar.noise_std > 0 or self.config.lidar.dropout > 0
+
     def _observe_rows(self, ids: np.ndarray) -> None:
         """Apply noise to the exact scans of rows `ids` and rebuild their obs."""
         lid = self.config.lidar
-        if lid.noise_std > 0 or lid.dropout > 0:
+        if self._noisy:
             for i in ids:
                 rng, row = self._rngs[i], self._scan64[i]
                 assert rng is not None
@@ -337,8 +363,8 @@ class BatchSim:
                 if lid.dropout > 0:
                     row[rng.random(row.shape[0]) < lid.dropout] = lid.range_max
                 np.clip(row, lid.range_min, lid.range_max, out=row)
-        _finish_rows(ids, self._scan64, self._pose, self._goal, self._vel, lid.state_beams,
-                     self._scan, self._state, self._scan_min)
+        _finish_rows(ids, self._scan64, self._pose, self._goal, self._vel, self._scan,
+                     self._state, self._scan_min)
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepResult:
         """Advance every env (or only those with `active` (N,) bool True) by one control step.
@@ -364,11 +390,13 @@ class BatchSim:
         cmd[:, 1] = act[:, 1] * cfg.robot.w_max
         cause = np.zeros(n, np.int8)
         seg, cir, cs, items, meta, origin = self._pack.arrays()
-        _step_kernel(seg, cir, cs, items, meta, origin, self._slot, self._pose, self._vel,
-                     self._goal, cmd, active, self._prm, self._dirs, self._scan64, self._clear,
-                     cause)
         ids = np.flatnonzero(active)
-        self._observe_rows(ids)
+        kernel = _step_parallel if ids.size >= PARALLEL_MIN_ENVS else _step_serial
+        kernel(ids, seg, cir, cs, items, meta, origin, self._slot, self._pose, self._vel,
+               self._goal, cmd, self._prm, self._dirs, self._scan64, self._clear, cause,
+               not self._noisy, (self._scan, self._state, self._scan_min))
+        if self._noisy:
+            self._observe_rows(ids)
         self._steps[ids] += 1
         dist = self._goal_distance()
         terms = reward_terms(dist, self._dist, self._scan_min, cmd, cause, cfg)
@@ -395,28 +423,33 @@ class BatchSim:
         )
 
 
-@numba.njit(cache=True, parallel=True)
-def _finish_rows(ids, scan64, pose, goal, vel, sectors, scan, state, scan_min):
-    """Rows `ids`: float32 scan, its min, and the 40-dim state (same as `build_state`)."""
+@numba.njit(cache=True)
+def _finish_row(i, scan64, pose, goal, vel, scan, state, scan_min):
+    """Row i: float32 scan, its min, and the 40-dim state (the same as `build_state`)."""
     b = scan64.shape[1]
+    sectors = state.shape[1] - 4
     m = b // sectors
-    for j in numba.prange(ids.shape[0]):
-        i = ids[j]
-        lo = np.inf
-        for k in range(b):
-            scan[i, k] = np.float32(scan64[i, k])
-            lo = min(lo, scan[i, k])
-        scan_min[i] = lo
-        for q in range(sectors):
-            best = np.inf
-            for k in range(q * m - m // 2, q * m - m // 2 + m):
-                best = min(best, scan[i, k + b if k < 0 else k])
-            state[i, q] = best
-        dx, dy = goal[i, 0] - pose[i, 0], goal[i, 1] - pose[i, 1]
-        state[i, sectors] = math.sqrt(dx * dx + dy * dy)
-        state[i, sectors + 1] = _wrap_angle(math.atan2(dy, dx) - pose[i, 2])
-        state[i, sectors + 2] = vel[i, 0]
-        state[i, sectors + 3] = vel[i, 1]
+    lo = np.inf
+    for k in range(b):
+        scan[i, k] = np.float32(scan64[i, k])
+        lo = min(lo, scan[i, k])
+    scan_min[i] = lo
+    for q in range(sectors):
+        best = np.inf
+        for k in range(q * m - m // 2, q * m - m // 2 + m):
+            best = min(best, scan[i, k + b if k < 0 else k])
+        state[i, q] = best
+    dx, dy = goal[i, 0] - pose[i, 0], goal[i, 1] - pose[i, 1]
+    state[i, sectors] = math.sqrt(dx * dx + dy * dy)
+    state[i, sectors + 1] = _wrap_angle(math.atan2(dy, dx) - pose[i, 2])
+    state[i, sectors + 2] = vel[i, 0]
+    state[i, sectors + 3] = vel[i, 1]
+
+
+@numba.njit(cache=True)
+def _finish_rows(ids, scan64, pose, goal, vel, scan, state, scan_min):
+    for j in range(ids.shape[0]):
+        _finish_row(ids[j], scan64, pose, goal, vel, scan, state, scan_min)
 
 
 def build_state(

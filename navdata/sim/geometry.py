@@ -16,13 +16,31 @@ caches them).
 from __future__ import annotations
 
 import math
+import os
 from collections import OrderedDict
 from dataclasses import dataclass
 
 import numba
+import numba.np.ufunc.parallel as _numba_parallel
 import numpy as np
 
 from navdata.worlds.world import World
+
+
+def _prefer_workqueue_threads() -> None:
+    """Use numba's `workqueue` threading layer unless the user chose one.
+
+    Measured here (2 shared cores, load ~4): the default OpenMP layer spin-waits, and a
+    parallel kernel on a loaded machine ran 2-5x slower than with `workqueue`
+    (benchmarks/sim_throughput.py, docs/bench/sim.md); `workqueue` is also fork-safe,
+    which GNU OpenMP is not. It does not allow concurrent parallel calls from several
+    Python threads: set NUMBA_THREADING_LAYER=omp (or tbb) for that.
+    """
+    if "NUMBA_THREADING_LAYER" not in os.environ and not _numba_parallel._is_initialized:
+        numba.config.THREADING_LAYER = "workqueue"
+
+
+_prefer_workqueue_threads()
 
 GRID_CELL = 0.5
 """Acceleration-grid cell size [m]: about 2.5 robot radii, so a collision query reads

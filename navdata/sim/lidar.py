@@ -159,6 +159,13 @@ def _scan_batch(seg, cir, meta, env_slot, poses, dirs, range_min, range_max, out
                             dirs, range_min, range_max, out[i])
 
 
+@numba.njit(cache=True)
+def _scan_batch_serial(seg, cir, meta, env_slot, poses, dirs, range_min, range_max, out, clear):
+    for i in range(poses.shape[0]):
+        clear[i] = scan_env(seg, cir, meta[env_slot[i]], poses[i, 0], poses[i, 1], poses[i, 2],
+                            dirs, range_min, range_max, out[i])
+
+
 def cast_scans(
     worlds: list[World], poses: np.ndarray, beams: int, range_min: float, range_max: float
 ) -> tuple[np.ndarray, np.ndarray]:
