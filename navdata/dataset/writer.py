@@ -86,6 +86,7 @@ def write_dataset(
     tasks: list[str],
     navdata_meta: dict[str, Any],
     render_card: Callable[[dict[str, Any]], str] | None = None,
+    max_frames_per_file: int | None = None,
 ) -> fmt.Info:
     """Write a whole dataset into `root` (created; must not exist or be empty).
 
@@ -98,12 +99,13 @@ def write_dataset(
         tasks: task strings; frame `task_index` indexes this list.
         navdata_meta: JSON-able navdata metadata; `files` (sha256s) is added.
         render_card: summary dict -> README.md text, or None for no card.
+        max_frames_per_file: override of the size-derived file budget [frames] (tests).
     """
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     features = fmt.frame_features(scan_beams)
     schema = fmt.frame_schema(features)
-    max_frames = frames_per_file(features)
+    max_frames = max_frames_per_file or frames_per_file(features)
     moments = {k: _Moments() for k in features}
     buf = _FileBuffer()
     file_no = 0
