@@ -97,9 +97,10 @@ def obstacle_gap(
     the other geometry (segments (S, 4), circles (C, 3)); 0 if they overlap, inf if
     there is no other geometry.
 
-    With `ignore_touching`, segments closer than 1 mm (the wall a piece of furniture
-    stands against) are left out. (A new obstacle lying wholly inside an existing box
-    is not detected; with gaps >= 0.8 m and boxes <= 1.6 m it cannot happen.)
+    With `ignore_touching`, segments that touch (closer than 1 mm) without crossing or
+    entering the box (the wall a piece of furniture stands against) are left out.
+    (A new obstacle lying wholly inside an existing box is not detected; with gaps
+    >= 0.8 m and boxes <= 1.6 m it cannot happen.)
     """
     seg = np.ascontiguousarray(segments, dtype=np.float64).reshape(-1, 4)
     cir = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
@@ -122,7 +123,7 @@ def _pt_seg(px, py, ax, ay, bx, by):
 
 @numba.njit(cache=True)
 def _seg_seg(a, b):
-    """Distance between segments a, b (4,) each; 0 if they cross."""
+    """Distance between segments a, b (4,) each; -1 if they properly cross."""
     def orient(px, py, qx, qy, rx, ry):
         return (qx - px) * (ry - py) - (qy - py) * (rx - px)
 
@@ -131,7 +132,7 @@ def _seg_seg(a, b):
     o3 = orient(b[0], b[1], b[2], b[3], a[0], a[1])
     o4 = orient(b[0], b[1], b[2], b[3], a[2], a[3])
     if o1 * o2 < 0 and o3 * o4 < 0:
-        return 0.0
+        return -1.0
     return min(
         _pt_seg(a[0], a[1], b[0], b[1], b[2], b[3]),
         _pt_seg(a[2], a[3], b[0], b[1], b[2], b[3]),
@@ -161,8 +162,9 @@ def _box_gap(box, seg, cir, ignore_touching):
         for k in range(box.shape[0]):
             d = min(d, _seg_seg(box[k], seg[i]))
         if _in_box(seg[i, 0], seg[i, 1], box) or _in_box(seg[i, 2], seg[i, 3], box):
-            d = 0.0
-        if ignore_touching and d < 1e-3:
+            d = -1.0
+        # Overlaps (crossing, inside: -1) always count; mere contact may be ignored.
+        if ignore_touching and 0.0 <= d < 1e-3:
             continue
         best = min(best, d)
     for i in range(cir.shape[0]):

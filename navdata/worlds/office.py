@@ -38,8 +38,9 @@ class OfficeParams:
     """Smallest building extent along x [m]."""
     width_max: float = 24.0
     """Largest building extent along x [m]."""
-    office_depth_min: float = 3.5
-    """Smallest depth of the office blocks on either side of the main hallway [m]."""
+    office_depth_min: float = 4.0
+    """Smallest depth of the office blocks on either side of the main hallway [m]
+    (4 m leaves room for one cubicle row with aisles in an open-plan block)."""
     office_depth_max: float = 6.0
     """Largest such depth [m]."""
     office_min: float = 2.5
