@@ -1,0 +1,96 @@
+"""`navdata sim run`: drive robots in a world with a simple policy and report what happened."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+POLICIES = ("random", "forward", "goal")
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("sim", help="run the batched simulator")
+    sub = p.add_subparsers(dest="sim_command", metavar="ACTION")
+    r = sub.add_parser("run", help="run episodes with a simple policy and summarise them")
+    src = r.add_mutually_exclusive_group(required=True)
+    src.add_argument("--family", help="generate the world: corridor, house, office or maze")
+    src.add_argument("--world", help="a world file (.json) instead of --family")
+    r.add_argument("--seed", default="0", help="world seed with --family; task seed (default 0)")
+    r.add_argument("--envs", default="4", help="episodes run side by side (default 4)")
+    r.add_argument("--policy", default="goal", help=f"one of {', '.join(POLICIES)} (default goal)")
+    r.add_argument("--max-steps", default="500", help="step limit per episode (default 500)")
+    r.set_defaults(func=_run)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _int_arg(text: str, what: str, minimum: int) -> int:
+    try:
+        value = int(text, 10)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {text!r}") from None
+    if value < minimum:
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {text!r}")
+    return value
+
+
+def goal_seeking_actions(state: np.ndarray) -> np.ndarray:
+    """A naive scripted policy on the 40-dim state: turn toward the goal; facing a wall,
+    stop and turn toward the more open side (sector 9 is left, 27 right)."""
+    bearing = state[:, 37].astype(np.float64)
+    front = state[:, [34, 35, 0, 1, 2]].min(axis=1)
+    blocked = front < 0.4
+    open_side = np.where(state[:, 9] >= state[:, 27], 1.0, -1.0)
+    turn = np.where(blocked, open_side, np.clip(bearing, -1.0, 1.0))
+    speed = np.where(~blocked & (np.abs(bearing) < 0.6), 1.0, -1.0)
+    return np.stack([speed, turn], axis=1).astype(np.float32)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from navdata.sim.config import SimConfig
+    from navdata.sim.core import CAUSE_NAMES, BatchSim
+    from navdata.worlds import generate, sample_tasks
+    from navdata.worlds.world import World
+
+    seed = _int_arg(args.seed, "--seed", 0)
+    n = _int_arg(args.envs, "--envs", 1)
+    max_steps = _int_arg(args.max_steps, "--max-steps", 1)
+    if args.policy not in POLICIES:
+        raise ValueError(f"unknown policy {args.policy!r} (expected one of {', '.join(POLICIES)})")
+    world = World.load(args.world) if args.world else generate(args.family, seed)
+    cfg = SimConfig(max_steps=max_steps)
+    tasks = sample_tasks(world, n, seed, robot_radius=cfg.robot.radius)
+    sim = BatchSim(n, cfg, seed=seed)
+    obs = sim.reset(np.arange(n), world, tasks.starts, tasks.goals)
+    rng = np.random.default_rng(seed)
+    active = np.ones(n, bool)
+    ret = np.zeros(n)
+    cause = np.zeros(n, np.int8)
+    while active.any():
+        if args.policy == "random":
+            act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        elif args.policy == "forward":
+            act = np.tile(np.array([[1.0, 0.0]], np.float32), (n, 1))
+        else:
+            act = goal_seeking_actions(obs["state"])
+        out = sim.step(act, active=active)
+        obs = out.obs
+        ret += out.reward
+        ended = active & (out.terminated | out.truncated)
+        cause[ended] = out.cause[ended]
+        active &= ~ended
+    steps = sim.steps.copy()
+    for i in range(n):
+        print(f"env {i}: {CAUSE_NAMES[cause[i]]} after {steps[i]} steps, return {ret[i]:.1f}")
+    summary = {
+        "world": world.content_hash, "family": world.family, "policy": args.policy,
+        "episodes": n, "causes": {c: int((cause == k).sum()) for k, c in enumerate(CAUSE_NAMES)},
+        "mean_return": float(ret.mean()), "mean_steps": float(steps.mean()),
+    }
+    print(json.dumps(summary))
+    return 0
