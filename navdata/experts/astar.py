@@ -50,8 +50,10 @@ class PlannerConfig:
 
     resolution: float = 0.05
     """Planning grid cell size [m]."""
-    safety_margin: float = 0.02
-    """Added to the robot radius for the grid's free mask [m]: cells closer are occupied."""
+    safety_margin: float = 0.08
+    """Added to the robot radius for the grid's free mask [m]: cells closer are occupied
+    (0.08: paths keep >= 0.185 m from walls, the narrowest generated passage, 0.8 m,
+    still has a 0.43 m wide free band)."""
     clearance_weight: float = 3.0
     """Peak extra cost factor next to the inflated obstacle edge [-]; 0 = shortest path."""
     inflation_decay: float = 6.0

@@ -20,13 +20,15 @@ Critics (each scores every candidate of every env; lower is better; weighted sum
   obstacle_scale)²``. Clearances come from a precomputed table over
   (beam, range bin, candidate) that stores a lower bound of the exact distance
   (conservative by at most range_bin/2 + 4 mm), so one env's obstacle scores are a
-  few hundred vectorised min operations.
+  few hundred vectorised min operations. A candidate that gets no closer to the scan
+  points than standing still is legal as long as it stays 2 mm clear, so a robot
+  pressed against a wall can always turn away.
 - ``path_align``: distance [m] from the trajectory's end to the local global path.
 - ``progress``: distance [m] from the trajectory's end to the lookahead point, the
   point ``lookahead`` metres further along the global path than the robot (the goal
   when it is nearer).
 - ``heading``: (1 − cos a)/2, a the angle between the end heading and the direction
-  from the end to the lookahead point.
+  from the end to the path point ``heading_lookahead`` ahead of the robot.
 - ``speed``: (v_max − v) / v_max.
 
 When no candidate is legal the decision is a recovery: rotate in place toward the
@@ -76,14 +78,19 @@ class DWAConfig:
     """Angular-velocity samples across the window [-]."""
     robot_radius: float = 0.105
     """Footprint radius [m]."""
-    collision_margin: float = 0.015
-    """Extra clearance a legal trajectory keeps from every scan point [m]."""
+    collision_margin: float = 0.01
+    """Extra clearance a legal trajectory keeps from every scan point [m] (on top of the
+    table's conservatism of up to range_bin/2 + 4 mm); a trajectory that gets no closer
+    than standing still does (and stays 2 mm clear) is legal too."""
     obstacle_scale: float = 0.35
     """Clearance beyond the radius at which the obstacle critic reaches 0 [m]."""
     range_bin: float = 0.02
     """Range quantisation of the clearance table [m]."""
     lookahead: float = 0.8
-    """Lookahead distance along the global path [m]."""
+    """Lookahead distance along the global path for the progress critic [m]."""
+    heading_lookahead: float = 0.35
+    """Distance along the path of the point the heading critic faces [m] (short, so the
+    robot turns along the path before a corner rather than toward what lies past it)."""
     path_window: float = 1.6
     """Length of the global path searched for the robot's position and for path_align [m]."""
     weights: tuple[float, float, float, float, float] = (1.0, 1.2, 3.0, 0.6, 0.4)
@@ -94,7 +101,7 @@ class DWAConfig:
     def __post_init__(self) -> None:
         for name in ("v_max", "w_max", "acc_lim_v", "acc_lim_w", "control_period",
                      "sim_time", "sim_dt", "robot_radius", "obstacle_scale", "range_bin",
-                     "lookahead", "path_window", "recovery_w"):
+                     "lookahead", "heading_lookahead", "path_window", "recovery_w"):
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
                 raise ValueError(f"DWAConfig.{name} must be positive, got {val!r}")
@@ -281,16 +288,22 @@ def _track(path, s, prog, x, y, window, lookahead):  # type: ignore[no-untyped-d
         if d < best:
             best, near = d, j
         j += 1
-    la = near
-    while la < n - 1 and s[la] < s[near] + lookahead:
-        la += 1
-    return near, math.sqrt(best), la
+    return near, math.sqrt(best), _ahead(s, near, lookahead)
 
 
 @njit(cache=True)
-def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out, dbg):  # type: ignore[no-untyped-def]  # noqa: E501
+def _ahead(s, i, dist):  # type: ignore[no-untyped-def]
+    """First path index at least `dist` [m] of arc length past index i (or the last)."""
+    j = i
+    while j < s.size - 1 and s[j] < s[i] + dist:
+        j += 1
+    return j
+
+
+@njit(cache=True)
+def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out, dbg, debug):  # type: ignore[no-untyped-def]  # noqa: E501
     (v_max, acc_v, acc_w, period, radius, margin, scale, dr, lookahead, window,
-     w_ob, w_al, w_pr, w_he, w_sp, rec_w) = prm[:16]
+     w_ob, w_al, w_pr, w_he, w_sp, rec_w, head_la) = prm[:17]
     nv = lv.size
     iv0, iv1 = _window(lv, vel[0], acc_v * period)
     iw0, iw1 = _window(lw, vel[1], acc_w * period)
@@ -306,11 +319,19 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
             base = iw * nv
             for j in range(base + iv0, base + iv1 + 1):
                 clear[j] = min(clear[j], row[j])
+    # Standing still (v = 0) keeps the current clearance: a candidate that gets no closer
+    # than that is legal too, so a robot squeezed against a wall can turn and move away.
+    still = np.inf
+    if lv[0] <= 0.0:
+        still = clear[iw0 * nv] * 0.004
     x, y, th = pose[0], pose[1], pose[2]
     c, sn = math.cos(th), math.sin(th)
     near, stray, la = _track(path, s, prog, x, y, window, lookahead)
     dx, dy = path[la, 0] - x, path[la, 1] - y
     lx, ly = c * dx + sn * dy, -sn * dx + c * dy
+    ha = _ahead(s, near, head_la)
+    dx, dy = path[ha, 0] - x, path[ha, 1] - y
+    hx, hy = c * dx + sn * dy, -sn * dx + c * dy
     j1 = near
     while j1 < path.shape[0] - 1 and s[j1] < s[near] + window:
         j1 += 1
@@ -326,13 +347,16 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
         for iv in range(iv0, iv1 + 1):
             j = iw * nv + iv
             ex, ey, ec, es = ends[j, 0], ends[j, 1], ends[j, 2], ends[j, 3]
-            ob, legal = critic_obstacle(clear[j] * 0.004, radius, margin, scale)
+            cj = clear[j] * 0.004
+            ob, legal = critic_obstacle(cj, radius, margin, scale)
+            if not legal and cj >= still and cj > radius + 0.002:
+                legal = True
             al = critic_path_align(ex, ey, local)
             pr = critic_progress(ex, ey, lx, ly)
-            he = critic_heading(ex, ey, ec, es, lx, ly)
+            he = critic_heading(ex, ey, ec, es, hx, hy)
             sp = critic_speed(lv[iv], v_max)
             total = w_ob * ob + w_al * al + w_pr * pr + w_he * he + w_sp * sp
-            if dbg.shape[0] > 1:
+            if debug:
                 dbg[i, j, 0], dbg[i, j, 1], dbg[i, j, 2] = ob, al, pr
                 dbg[i, j, 3], dbg[i, j, 4], dbg[i, j, 5] = he, sp, total if legal else np.inf
             if legal:
@@ -350,11 +374,12 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
 
 
 @njit(cache=True, parallel=True)
-def _decide_batch(table, lv, lw, ends, poses, vels, scans, paths, s, offs, progs, prm, out, dbg):  # type: ignore[no-untyped-def]  # noqa: E501
+def _decide_batch(table, lv, lw, ends, poses, vels, scans, paths, s, offs, progs, prm, out, dbg,
+                  debug):  # type: ignore[no-untyped-def]  # noqa: E501
     for i in numba.prange(poses.shape[0]):
         a, b = offs[i], offs[i + 1]
         _decide_env(i, table, lv, lw, ends, poses[i], vels[i], scans[i], paths[a:b], s[a:b],
-                    progs[i], prm, out[i], dbg)
+                    progs[i], prm, out[i], dbg, debug)
 
 
 # --- the batched API --------------------------------------------------------------------
@@ -440,7 +465,7 @@ def _params(cfg: DWAConfig) -> np.ndarray:
     return np.array(
         [cfg.v_max, cfg.acc_lim_v, cfg.acc_lim_w, cfg.control_period, cfg.robot_radius,
          cfg.collision_margin, cfg.obstacle_scale, cfg.range_bin, cfg.lookahead,
-         cfg.path_window, *cfg.weights, cfg.recovery_w],
+         cfg.path_window, *cfg.weights, cfg.recovery_w, cfg.heading_lookahead],
         dtype=np.float64,
     )
 
@@ -481,7 +506,7 @@ def decide(
     k = lat.size
     dbg = np.full((n, k, len(CRITICS) + 1), np.inf) if debug else np.zeros((1, 1, 6))
     _decide_batch(table, lat.v_levels, lat.w_levels, _ends(cfg), poses, vel, scans, pts, s,
-                  offs, prog, _params(cfg), out, dbg)
+                  offs, prog, _params(cfg), out, dbg, debug)
     best = out[:, 2].astype(np.int64)
     scores: dict[str, np.ndarray] = {}
     if debug:
