@@ -20,6 +20,7 @@ the batch composition.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -58,6 +59,10 @@ class EvalConfig:
     """Policy failures (each fails the running episodes) before the rest is abandoned."""
     seed: int = 0
     """Base seed of the lidar noise streams (task i uses seed·1_000_003 + i)."""
+    blas_threads: int | None = 1
+    """BLAS threads during the run (in-process policies' matmuls; via threadpoolctl when
+    installed). Multi-threaded BLAS on small batches is up to 30x slower on a loaded
+    2-core machine; None leaves the library default."""
     start_method: str = "fork"
     """multiprocessing start method of `workers > 1` (fork reuses the parent's compiled
     numba kernels; use spawn for policies holding threads, e.g. torch)."""
@@ -266,6 +271,18 @@ def episodes_table(rows: Mapping[int, Mapping[str, Any]]) -> dict[str, np.ndarra
     return out
 
 
+def blas_limit(threads: int | None) -> contextlib.AbstractContextManager[Any]:
+    """Limit BLAS threads inside the context (no-op without threadpoolctl or for None)."""
+    if threads is None:
+        return contextlib.nullcontext()
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        log.debug("threadpoolctl not installed: BLAS threads not limited")
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=threads, user_api="blas")
+
+
 def _run_chunk(submission: Any, suite: Suite, indices: list[int], sim_config: SimConfig,
                config: EvalConfig) -> tuple[dict[int, dict[str, Any]], int, dict[str, Any]]:
     """Build the policy, run `indices`, close it; never raises for policy failures."""
@@ -282,7 +299,8 @@ def _run_chunk(submission: Any, suite: Suite, indices: list[int], sim_config: Si
             _unrun_row(rec, i, suite.tasks[i], v_max, f"not run: {e}")
         return rec.rows, 0, {"kind": "subprocess", "start_failed": str(e)}
     try:
-        rows, steps = run_tasks(policy, suite, indices, sim_config, config)
+        with blas_limit(config.blas_threads):
+            rows, steps = run_tasks(policy, suite, indices, sim_config, config)
         iso = policy.isolation() if hasattr(policy, "isolation") else {"kind": "in-process"}
         return rows, steps, iso
     finally:
