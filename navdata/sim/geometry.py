@@ -49,6 +49,10 @@ at most 2 x 2 cells."""
 COMPILE_CACHE_SIZE = 4096
 """Compiled worlds kept in memory (least recently used evicted)."""
 
+COMPACT_MIN_ROWS = 100_000
+"""A `WorldPack` compacts once dead worlds hold more than this many rows and more than
+the live ones (so compaction is amortised O(1) per added row)."""
+
 # Columns of WorldPack.meta (int64 (W, 8)).
 M_SEG_OFF, M_SEG_CNT, M_CIR_OFF, M_CIR_CNT, M_NX, M_NY, M_CELL_OFF, M_ITEM_OFF = range(8)
 
@@ -229,6 +233,7 @@ class WorldPack:
         self._refs: list[int] = []
         self._slot_of: dict[str, int] = {}
         self._dead_rows = 0
+        self._live_rows = 0
         self._arrays: tuple[np.ndarray, ...] | None = None
 
     def acquire(self, world: World) -> int:
@@ -246,6 +251,7 @@ class WorldPack:
             del self._slot_of[cw.content_hash]
             self._worlds[slot] = None
             self._dead_rows += _rows(cw)
+            self._live_rows -= _rows(cw)
 
     def _add(self, cw: CompiledWorld) -> int:
         meta = [
@@ -259,12 +265,12 @@ class WorldPack:
         self._worlds.append(cw)
         self._refs.append(0)
         self._slot_of[cw.content_hash] = len(self._worlds) - 1
+        self._live_rows += _rows(cw)
         self._arrays = None
         return len(self._worlds) - 1
 
     def needs_compaction(self) -> bool:
-        live = sum(_rows(w) for w in self._worlds if w is not None)
-        return self._dead_rows > max(live, 100_000)
+        return self._dead_rows > max(self._live_rows, COMPACT_MIN_ROWS)
 
     def compact(self) -> np.ndarray:
         """Drop dead slots; return int64 mapping old slot -> new slot (-1 for dead)."""
@@ -276,6 +282,11 @@ class WorldPack:
                 mapping[i] = self._add(cw)
                 self._refs[mapping[i]] = old_refs[i]
         return mapping
+
+    @property
+    def n_slots(self) -> int:
+        """Slots in the arena, live or dead."""
+        return len(self._worlds)
 
     def world(self, slot: int) -> CompiledWorld:
         cw = self._worlds[slot]
