@@ -140,7 +140,9 @@ class World:
             raise WorldFileError("world document is not a JSON object")
         fmt = d.get("format")
         if fmt != WORLD_FORMAT_VERSION:
-            raise WorldFileError(f"unsupported world format {fmt!r} (expected {WORLD_FORMAT_VERSION})")
+            raise WorldFileError(
+                f"unsupported world format {fmt!r} (expected {WORLD_FORMAT_VERSION})"
+            )
         try:
             w = cls(
                 family=str(d["family"]),
@@ -172,7 +174,9 @@ class World:
         try:
             d = json.loads(text)
         except json.JSONDecodeError as e:
-            raise WorldFileError(f"world file is not valid JSON ({e.msg} at line {e.lineno})") from None
+            raise WorldFileError(
+                f"world file is not valid JSON ({e.msg} at line {e.lineno})"
+            ) from None
         return cls.from_dict(d, verify=verify)
 
     def save(self, path: str | Path) -> Path:
