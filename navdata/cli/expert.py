@@ -1,0 +1,81 @@
+"""`navdata expert run`: drive one episode with the A* + DWA expert and plot it."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("expert", help="the A* + DWA expert")
+    sub = p.add_subparsers(dest="expert_command", metavar="ACTION")
+    r = sub.add_parser("run", help="drive one episode with the expert, plot and summarise it")
+    src = r.add_mutually_exclusive_group(required=True)
+    src.add_argument("--family", help="generate the world: corridor, house, office or maze")
+    src.add_argument("--world", help="a world file (.json) instead of --family")
+    r.add_argument("--seed", default="0", help="world seed with --family (default 0)")
+    r.add_argument("--task-seed", default=None,
+                   help="seed of sample_tasks (default: the world seed)")
+    r.add_argument("--out", default=None, help="PNG of world, global path and trajectory")
+    r.add_argument("--max-steps", default="500", help="step limit (default 500)")
+    r.set_defaults(func=_run)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _int_arg(text: str, what: str, minimum: int) -> int:
+    try:
+        value = int(str(text), 10)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {text!r}") from None
+    if value < minimum:
+        raise ValueError(f"{what} must be an integer >= {minimum}, got {text!r}")
+    return value
+
+
+def _run(args: argparse.Namespace) -> int:
+    from navdata.experts.astar import shortest_path_length
+    from navdata.experts.policy import ExpertPolicy
+    from navdata.experts.rollout import Episode, run_episodes
+    from navdata.sim.config import SimConfig
+    from navdata.worlds import generate, sample_tasks
+    from navdata.worlds.world import World
+
+    seed = _int_arg(args.seed, "--seed", 0)
+    task_seed = seed if args.task_seed is None else _int_arg(args.task_seed, "--task-seed", 0)
+    max_steps = _int_arg(args.max_steps, "--max-steps", 1)
+    if args.out is not None and Path(args.out).suffix.lower() != ".png":
+        raise ValueError(f"--out must be a .png file, got {args.out!r}")
+    world = World.load(args.world) if args.world else generate(args.family, seed)
+    tasks = sample_tasks(world, 1, task_seed)
+    sim_config = SimConfig(max_steps=max_steps)
+    policy = ExpertPolicy(1, sim_config)
+    ep = Episode(world, tasks.starts[0], tasks.goals[0])
+    out = run_episodes([ep], n_envs=1, record=True, policy=policy)[0]
+    shortest = shortest_path_length(world, ep.start[:2], ep.goal)
+    print(f"world {world.family} seed {world.seed} ({world.content_hash[:12]}), task seed "
+          f"{task_seed}: start {ep.start.round(3).tolist()} goal {ep.goal.round(3).tolist()}")
+    print(f"outcome: {out.cause_name} after {out.steps} steps; path length "
+          f"{out.path_length:.2f} m (shortest {shortest:.2f} m); return {out.ret:.1f}; "
+          f"replans {out.replans}")
+    if args.out is not None:
+        import matplotlib.pyplot as plt
+
+        from navdata.worlds.plot import plot_world
+
+        ax = plot_world(
+            world, tasks=tasks, path=policy.path(0), trajectory=out.trajectory,
+            title=f"{world.family} seed {world.seed}: expert {out.cause_name} in {out.steps} "
+                  f"steps",
+        )
+        ax.legend(loc="upper right", fontsize=7)
+        fig = ax.figure
+        fig.tight_layout()
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.out, dpi=100)
+        plt.close(fig)
+        print(f"wrote {args.out}")
+    return 0 if out.cause == 1 else 1
