@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 import pyarrow as pa
 
@@ -35,22 +36,22 @@ class _Moments:
     vmax: np.ndarray | None = None
 
     def add(self, x: np.ndarray) -> None:
-        x = np.asarray(x, dtype=np.float64).reshape(len(x), -1)
+        x = np.ascontiguousarray(x).reshape(len(x), -1)
+        if x.dtype == np.bool_:
+            x = x.view(np.uint8)
         n = x.shape[0]
         if n == 0:
             return
-        mean_b = x.mean(axis=0)
-        m2_b = ((x - mean_b) ** 2).sum(axis=0)
+        mean_b, m2_b, lo, hi = _block_moments(x)
         if self.count == 0:
-            self.count, self.mean, self.m2 = n, mean_b, m2_b
-            self.vmin, self.vmax = x.min(axis=0), x.max(axis=0)
+            self.count, self.mean, self.m2, self.vmin, self.vmax = n, mean_b, m2_b, lo, hi
             return
         tot = self.count + n
         delta = mean_b - self.mean
         self.mean = self.mean + delta * (n / tot)
         self.m2 = self.m2 + m2_b + delta**2 * (self.count * n / tot)
-        self.vmin = np.minimum(self.vmin, x.min(axis=0))
-        self.vmax = np.maximum(self.vmax, x.max(axis=0))
+        self.vmin = np.minimum(self.vmin, lo)
+        self.vmax = np.maximum(self.vmax, hi)
         self.count = tot
 
     def to_dict(self) -> dict[str, list[float] | list[int]]:
@@ -64,6 +65,31 @@ class _Moments:
             "std": std.tolist(),
             "count": [self.count],
         }
+
+
+@numba.njit(cache=True)
+def _block_moments(x):
+    """Two-pass mean and M2 (sum of squared deviations), min, max per column, in float64,
+    without (N, D) temporaries. x (N, D) numeric, N >= 1."""
+    n, d = x.shape
+    mean = np.zeros(d)
+    lo = np.empty(d)
+    hi = np.empty(d)
+    for j in range(d):
+        lo[j] = hi[j] = x[0, j]
+    for i in range(n):
+        for j in range(d):
+            v = float(x[i, j])
+            mean[j] += v
+            lo[j] = min(lo[j], v)
+            hi[j] = max(hi[j], v)
+    mean /= n
+    m2 = np.zeros(d)
+    for i in range(n):
+        for j in range(d):
+            dv = float(x[i, j]) - mean[j]
+            m2[j] += dv * dv
+    return mean, m2, lo, hi
 
 
 @dataclass
