@@ -326,6 +326,9 @@ def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = 
         raise ValueError("no tasks to evaluate")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if abs(sim_config.robot.radius - suite.robot_radius) > 1e-9:
+        raise ValueError(f"suite {suite.name} was built for robot radius {suite.robot_radius} m, "
+                         f"the sim config has {sim_config.robot.radius} m")
     t0 = time.perf_counter()
     workers = min(workers, len(indices))
     if workers == 1:

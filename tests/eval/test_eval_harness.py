@@ -121,3 +121,29 @@ def test_workers_give_same_results(tiny_suite):
     for k in ("success", "collision", "steps", "path_length", "spl"):
         np.testing.assert_array_equal(one.episodes[k], two.episodes[k])
     assert one.summary == two.summary
+
+
+def test_total_time_limit_records_every_task(tiny_suite, tmp_path, write_policy):
+    body = "import time\ntime.sleep(0.3)\n" + GOAL_SEEK.strip()
+    cfg = SandboxConfig(step_timeout=2.0, total_timeout=1.5, memory_limit=1 << 30)
+    sub = load_submission(str(write_policy(tmp_path, body)), sandbox=cfg)
+    res = evaluate(sub, tiny_suite, config=EvalConfig(batch_size=2))
+    e = res.episodes
+    assert len(e["task_id"]) == 8 and e["failed"].any()
+    reasons = " ".join(e["failure_reason"][e["failed"]])
+    assert "total time limit" in reasons and "not run" in reasons
+
+
+def test_module_factory_submission(tiny_suite):
+    sub = load_submission("navdata.eval.reference:GoalSeekerPolicy", sandbox=FAST)
+    assert sub.kind == "code"
+    res = evaluate(sub, tiny_suite)
+    ref = evaluate("goal-seeker", tiny_suite)
+    np.testing.assert_array_equal(res.episodes["steps"], ref.episodes["steps"])
+
+
+def test_robot_radius_must_match_suite(tiny_suite):
+    from navdata.sim.config import RobotConfig, SimConfig
+
+    with pytest.raises(ValueError, match="built for robot radius 0.105"):
+        evaluate("random", tiny_suite, sim_config=SimConfig(robot=RobotConfig(radius=0.2)))
