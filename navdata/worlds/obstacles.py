@@ -127,49 +127,62 @@ def place_obstacles(
     Returns the list of ("box", first segment row) / ("circle", row) that were placed.
     """
     keep = np.zeros((0, 3)) if keep_out is None else np.asarray(keep_out).reshape(-1, 3)
-    walls = placed.walls
     # Exact distance of every candidate to the walls: a cheap necessary condition that
     # discards hopeless positions before the exact gap test.
     if wall_dist is None:
-        wall_dist = nearest_wall(candidates, walls)
+        wall_dist = nearest_wall(candidates, placed.walls)
     out: list[tuple[str, int]] = []
     for _ in range(spec.n_boxes):
-        backed = bool(rng.random() < spec.wall_backed)
-        hx, hy = rng.uniform(*spec.box_half, size=2)
-        if backed:
-            pool = np.flatnonzero(wall_dist <= max(hx, hy) + jitter + 0.5)
-        else:
-            pool = np.flatnonzero(wall_dist >= spec.min_gap + min(hx, hy) - jitter)
-        if len(pool) == 0:
-            continue
-        for _t in range(spec.tries):
-            xy = candidates[pool[rng.integers(len(pool))]] + rng.uniform(-jitter, jitter, 2)
-            yaw = float(rng.uniform(0, np.pi)) if (spec.rotate and not backed) else 0.0
-            if backed:
-                snapped = _snap_to_wall(xy, hx, hy, walls)
-                if snapped is None:
-                    continue
-                xy = np.array(snapped)
-            if not _keep_out_ok(xy, float(np.hypot(hx, hy)), keep):
-                continue
-            box = box_segments(xy[0], xy[1], hx, hy, yaw)
-            gap = obstacle_gap(box, None, placed.segments, placed.circles, ignore_touching=backed)
-            if gap >= spec.min_gap:
-                out.append(("box", len(placed.segments)))
-                placed.add_box(box)
-                break
+        row = len(placed.segments)
+        if _try_box(rng, placed, candidates, wall_dist, spec, jitter, keep):
+            out.append(("box", row))
     for _ in range(spec.n_cylinders):
-        r = float(rng.uniform(*spec.cylinder_radius))
-        pool = np.flatnonzero(wall_dist >= spec.min_gap + r - jitter)
-        if len(pool) == 0:
-            continue
-        for _t in range(spec.tries):
-            xy = candidates[pool[rng.integers(len(pool))]] + rng.uniform(-jitter, jitter, 2)
-            if not _keep_out_ok(xy, r, keep):
-                continue
-            c = np.array([xy[0], xy[1], r])
-            if obstacle_gap(np.zeros((0, 4)), c, placed.segments, placed.circles) >= spec.min_gap:
-                out.append(("circle", len(placed.circles)))
-                placed.add_circle(c)
-                break
+        row = len(placed.circles)
+        if _try_cylinder(rng, placed, candidates, wall_dist, spec, jitter, keep):
+            out.append(("circle", row))
     return out
+
+
+def _try_box(rng, placed: Placed, candidates, wall_dist, spec: ObstacleSpec, jitter, keep) -> bool:
+    backed = bool(rng.random() < spec.wall_backed)
+    hx, hy = rng.uniform(*spec.box_half, size=2)
+    if backed:
+        pool = np.flatnonzero(wall_dist <= max(hx, hy) + jitter + 0.5)
+    else:
+        pool = np.flatnonzero(wall_dist >= spec.min_gap + min(hx, hy) - jitter)
+    if len(pool) == 0:
+        return False
+    for _t in range(spec.tries):
+        xy = candidates[pool[rng.integers(len(pool))]] + rng.uniform(-jitter, jitter, 2)
+        yaw = float(rng.uniform(0, np.pi)) if (spec.rotate and not backed) else 0.0
+        if backed:
+            snapped = _snap_to_wall(xy, hx, hy, placed.walls)
+            if snapped is None:
+                continue
+            xy = np.array(snapped)
+        if not _keep_out_ok(xy, float(np.hypot(hx, hy)), keep):
+            continue
+        box = box_segments(xy[0], xy[1], hx, hy, yaw)
+        gap = obstacle_gap(box, None, placed.segments, placed.circles, ignore_touching=backed)
+        if gap >= spec.min_gap:
+            placed.add_box(box)
+            return True
+    return False
+
+
+def _try_cylinder(
+    rng, placed: Placed, candidates, wall_dist, spec: ObstacleSpec, jitter, keep
+) -> bool:
+    r = float(rng.uniform(*spec.cylinder_radius))
+    pool = np.flatnonzero(wall_dist >= spec.min_gap + r - jitter)
+    if len(pool) == 0:
+        return False
+    for _t in range(spec.tries):
+        xy = candidates[pool[rng.integers(len(pool))]] + rng.uniform(-jitter, jitter, 2)
+        if not _keep_out_ok(xy, r, keep):
+            continue
+        c = np.array([xy[0], xy[1], r])
+        if obstacle_gap(np.zeros((0, 4)), c, placed.segments, placed.circles) >= spec.min_gap:
+            placed.add_circle(c)
+            return True
+    return False

@@ -192,3 +192,35 @@ def test_seed_splits():
     spans = sorted(SEED_SPLITS.values())
     assert all(a[1] <= b[0] for a, b in zip(spans, spans[1:], strict=False))
     assert np.int64(5) == generate("maze", np.int64(5)).seed
+
+
+# Pinned outputs of the current generator versions. If one of these fails, the
+# generator's output changed: bump its VERSION (GENERATOR_VERSIONS), update the pins,
+# and tell the eval owner to rebuild the frozen suites under worlds/.
+PINNED = {
+    "corridor": ("corridor/1", "926262db38311f98", "2b287d18ae148b1d"),
+    "house": ("house/1", "5d2df8a98ec0fcff", "20114e70247fee2a"),
+    "office": ("office/1", "c5cf17b5c5986b8e", "779945ba0a59ab08"),
+    "maze": ("maze/1", "88aa8855abcc495c", "7e75abe4cc1b73f1"),
+}
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_generator_output_pinned_per_version(family):
+    version, h0, h1 = PINNED[family]
+    assert GENERATOR_VERSIONS[family] == version
+    assert generate(family, 0).content_hash[:16] == h0
+    assert generate(family, 123456).content_hash[:16] == h1
+
+
+def test_same_bytes_in_a_fresh_process_with_other_hash_seed():
+    import os
+    import subprocess
+    import sys
+
+    code = ("from navdata.worlds import generate, FAMILIES;"
+            "print(' '.join(generate(f, 42).content_hash for f in FAMILIES))")
+    env = dict(os.environ, PYTHONHASHSEED="12345")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert out == [generate(f, 42).content_hash for f in FAMILIES]

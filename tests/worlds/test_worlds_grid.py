@@ -121,3 +121,26 @@ def test_bad_resolution():
         occupancy_grid(_world(), 0.0)
     with pytest.raises(ValueError, match="resolution"):
         occupancy_grid(_world(), float("nan"))
+
+
+def test_obstacle_gap_exact_cases():
+    from navdata.worlds.layout import box_segments, obstacle_gap
+
+    wall = np.array([[0.0, 0.0, 4.0, 0.0]])
+    none = np.zeros((0, 3))
+    box = box_segments(2.0, 0.5, 0.3, 0.2)  # bottom side at y = 0.3
+    assert obstacle_gap(box, None, wall, none) == pytest.approx(0.3)
+    flush = box_segments(2.0, 0.2, 0.3, 0.2)  # standing on the wall
+    assert obstacle_gap(flush, None, wall, none) == pytest.approx(0.0, abs=1e-12)
+    assert obstacle_gap(flush, None, wall, none, ignore_touching=True) == np.inf
+    crossing = np.array([[2.0, -1.0, 2.0, 1.0]])  # a wall through the box
+    assert obstacle_gap(flush, None, crossing, none, ignore_touching=True) == 0.0
+    inner = box_segments(2.0, 0.1, 0.1, 0.1)  # a small box inside the new one
+    assert obstacle_gap(box_segments(2.0, 0.2, 0.4, 0.2), None, inner, none, True) == 0.0
+    circ = np.array([[2.0, 2.0, 0.5]])
+    assert obstacle_gap(box, None, np.zeros((0, 4)), circ) == pytest.approx(2.0 - 0.7 - 0.5)
+    assert obstacle_gap(np.zeros((0, 4)), np.array([2.0, 1.0, 0.25]), wall, circ) == (
+        pytest.approx(0.25)
+    )
+    rot = box_segments(1.0, 1.0, 0.5, 0.5, np.pi / 4)  # corner at distance 1 - 0.5√2
+    assert obstacle_gap(rot, None, wall, none) == pytest.approx(1.0 - 0.5 * np.sqrt(2))
