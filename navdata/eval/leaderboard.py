@@ -54,6 +54,12 @@ def _rows(entries: list[tuple[Path, dict[str, Any]]]) -> list[dict[str, Any]]:
     return rows
 
 
+def _family_order(names: set[str]) -> list[str]:
+    from navdata.worlds import FAMILIES
+
+    return [f for f in FAMILIES if f in names] + sorted(names - set(FAMILIES))
+
+
 def render(entries: list[tuple[Path, dict[str, Any]]], base: Path | None = None) -> str:
     """The Markdown text of the leaderboard for these result summaries."""
     lines = [HEADER, "# navdata leaderboard\n",
@@ -69,7 +75,7 @@ def render(entries: list[tuple[Path, dict[str, Any]]], base: Path | None = None)
     for (suite, shash), group in sorted(by_suite.items()):
         rows = _rows(group)
         version = rows[0].get("suite_version") or "?"
-        fams = sorted({f for r in rows for f in r["families"]})
+        fams = _family_order({f for r in rows for f in r["families"]})
         lines.append(f"## {suite} (suite version {version}, hash `{shash[:12]}`)\n")
         head = ["#", "policy", "kind", *fams, "success (95% CI)", "SPL", "BARN", "collision",
                 "timeout", "episodes", "result"]
