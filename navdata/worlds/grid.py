@@ -111,59 +111,47 @@ def segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
     return np.hypot(p[:, 0] - q[:, 0], p[:, 1] - q[:, 1])
 
 
-_NEIGH = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
-
-
-def _mark_segments(occ: np.ndarray, segments: np.ndarray, origin, res: float, reach: float):
-    if len(segments) == 0:
-        return
+@numba.njit(cache=True)
+def _mark_segments(occ, segments, ox, oy, res, reach):
+    # Walk each segment in steps of res/2: any cell whose centre is within `reach`
+    # (<= 0.71 res) of the segment is then within one cell of a sample's cell.
     h, w = occ.shape
-    step = res / 4.0
-    lengths = np.hypot(segments[:, 2] - segments[:, 0], segments[:, 3] - segments[:, 1])
-    n_pts = np.ceil(lengths / step).astype(np.int64) + 1
-    seg_idx = np.repeat(np.arange(len(segments)), n_pts)
-    starts = np.cumsum(n_pts) - n_pts
-    k = np.arange(seg_idx.size) - np.repeat(starts, n_pts)
-    t = k / np.maximum(np.repeat(n_pts, n_pts) - 1, 1)
-    s = segments[seg_idx]
-    px = s[:, 0] + t * (s[:, 2] - s[:, 0])
-    py = s[:, 1] + t * (s[:, 3] - s[:, 1])
-    col = np.floor((px - origin[0]) / res).astype(np.int64)
-    row = np.floor((py - origin[1]) / res).astype(np.int64)
-    # Any cell whose centre is within `reach` (≤ 1 cell) of the segment is a neighbour of
-    # a cell holding a sample point, because samples are res/4 apart.
-    rows = (row[:, None] + _NEIGH[None, :, 0]).ravel()
-    cols = (col[:, None] + _NEIGH[None, :, 1]).ravel()
-    sidx = np.repeat(seg_idx, len(_NEIGH))
-    ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-    rows, cols, sidx = rows[ok], cols[ok], sidx[ok]
-    flat = np.unique(rows * w * len(segments) + cols * len(segments) + sidx)
-    sidx = flat % len(segments)
-    cell = flat // len(segments)
-    rows, cols = cell // w, cell % w
-    centres = np.stack(
-        [origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res], axis=1
-    )
-    hit = segment_distance(centres, segments[sidx]) <= reach
-    occ[rows[hit], cols[hit]] = True
+    for i in range(segments.shape[0]):
+        x0, y0, x1, y1 = segments[i, 0], segments[i, 1], segments[i, 2], segments[i, 3]
+        dx, dy = x1 - x0, y1 - y0
+        dd = dx * dx + dy * dy
+        n = int(math.ceil(math.sqrt(dd) / (0.5 * res))) + 1
+        for k in range(n):
+            t = k / (n - 1) if n > 1 else 0.0
+            col = int(math.floor((x0 + t * dx - ox) / res))
+            row = int(math.floor((y0 + t * dy - oy) / res))
+            for r in range(max(row - 1, 0), min(row + 2, h)):
+                for c in range(max(col - 1, 0), min(col + 2, w)):
+                    if occ[r, c]:
+                        continue
+                    cx, cy = ox + (c + 0.5) * res, oy + (r + 0.5) * res
+                    u = 0.0 if dd <= 0 else ((cx - x0) * dx + (cy - y0) * dy) / dd
+                    u = min(max(u, 0.0), 1.0)
+                    ex, ey = x0 + u * dx - cx, y0 + u * dy - cy
+                    if math.sqrt(ex * ex + ey * ey) <= reach:
+                        occ[r, c] = True
 
 
-def _mark_circles(occ: np.ndarray, circles: np.ndarray, origin, res: float, reach: float):
-    if len(circles) == 0:
-        return
+@numba.njit(cache=True)
+def _mark_circles(occ, circles, ox, oy, res, reach):
     h, w = occ.shape
-    k = int(np.ceil((circles[:, 2].max() + reach) / res)) + 1
-    off = np.arange(-k, k + 1)
-    dr, dc = np.meshgrid(off, off, indexing="ij")
-    crow = np.floor((circles[:, 1] - origin[1]) / res).astype(np.int64)
-    ccol = np.floor((circles[:, 0] - origin[0]) / res).astype(np.int64)
-    rows = crow[:, None] + dr.ravel()[None, :]
-    cols = ccol[:, None] + dc.ravel()[None, :]
-    cx = origin[0] + (cols + 0.5) * res
-    cy = origin[1] + (rows + 0.5) * res
-    dist = np.hypot(cx - circles[:, 0:1], cy - circles[:, 1:2]) - circles[:, 2:3]
-    hit = (dist <= reach) & (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-    occ[rows[hit], cols[hit]] = True
+    for i in range(circles.shape[0]):
+        x, y, rad = circles[i, 0], circles[i, 1], circles[i, 2]
+        ext = rad + reach
+        r0 = max(int(math.floor((y - ext - oy) / res)), 0)
+        r1 = min(int(math.floor((y + ext - oy) / res)) + 1, h)
+        c0 = max(int(math.floor((x - ext - ox) / res)), 0)
+        c1 = min(int(math.floor((x + ext - ox) / res)) + 1, w)
+        for r in range(r0, r1):
+            for c in range(c0, c1):
+                cx, cy = ox + (c + 0.5) * res, oy + (r + 0.5) * res
+                if math.sqrt((cx - x) ** 2 + (cy - y) ** 2) - rad <= reach:
+                    occ[r, c] = True
 
 
 def occupancy_grid(world: World, resolution: float = 0.05) -> OccupancyGrid:
@@ -184,8 +172,8 @@ def occupancy_grid(world: World, resolution: float = 0.05) -> OccupancyGrid:
     origin = (xmin, ymin)
     occ = np.zeros((h, w), dtype=bool)
     reach = 0.5 * math.sqrt(2.0) * res + 1e-12
-    _mark_segments(occ, world.segments, origin, res, reach)
-    _mark_circles(occ, world.circles, origin, res, reach)
+    _mark_segments(occ, world.segments, xmin, ymin, res, reach)
+    _mark_circles(occ, world.circles, xmin, ymin, res, reach)
     cx = xmin + (np.arange(w) + 0.5) * res
     cy = ymin + (np.arange(h) + 0.5) * res
     occ[:, cx > xmax] = True
