@@ -86,6 +86,25 @@ def _point_seg_dist(p: np.ndarray, seg: np.ndarray) -> np.ndarray:
     return np.sqrt(((ap - t[..., None] * d) ** 2).sum(-1))
 
 
+@numba.njit(cache=True)
+def nearest_segment(px: float, py: float, seg: np.ndarray) -> tuple[int, float]:
+    """Index of, and distance [m] to, the segment (S, 4) nearest to point (px, py)
+    (first one on ties; (-1, inf) if there are none). Same arithmetic as
+    `_point_seg_dist`, so both agree bit for bit."""
+    best, k = np.inf, -1
+    for i in range(seg.shape[0]):
+        dx, dy = seg[i, 2] - seg[i, 0], seg[i, 3] - seg[i, 1]
+        dd = dx * dx + dy * dy
+        ax, ay = px - seg[i, 0], py - seg[i, 1]
+        t = (ax * dx + ay * dy) / (dd if dd > 0 else 1.0)
+        t = min(max(t, 0.0), 1.0)
+        ex, ey = ax - t * dx, ay - t * dy
+        d = math.sqrt(ex * ex + ey * ey)
+        if d < best:
+            best, k = d, i
+    return k, best
+
+
 def obstacle_gap(
     obs_segments: np.ndarray,
     obs_circle: np.ndarray | None,

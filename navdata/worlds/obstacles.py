@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navdata.worlds.layout import _point_seg_dist, box_segments, obstacle_gap
+from navdata.worlds.layout import _point_seg_dist, box_segments, nearest_segment, obstacle_gap
 
 __all__ = ["ObstacleSpec", "Placed", "place_obstacles", "nearest_wall"]
 
@@ -86,8 +86,9 @@ def _snap_to_wall(
 ) -> tuple[float, float] | None:
     """Move an axis-aligned box so its back side lies on the nearest axis-aligned wall,
     fully backed by it; None if that is impossible."""
-    d = _point_seg_dist(xy[None], walls)[0]
-    k = int(np.argmin(d))
+    k, _ = nearest_segment(float(xy[0]), float(xy[1]), walls)
+    if k < 0:
+        return None
     x0, y0, x1, y1 = walls[k]
     if abs(y0 - y1) < 1e-9:  # horizontal wall
         lo, hi = min(x0, x1), max(x0, x1)
