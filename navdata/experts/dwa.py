@@ -19,7 +19,7 @@ Critics (each scores every candidate of every env; lower is better; weighted sum
   point); otherwise it scores ``(1 − min(clearance − radius, obstacle_scale) /
   obstacle_scale)²``. Clearances come from a precomputed table over
   (beam, range bin, candidate) that stores a lower bound of the exact distance
-  (conservative by at most range_bin/2 + 4 mm), so one env's obstacle scores are a
+  (conservative by at most range_bin + 4 mm), so one env's obstacle scores are a
   few hundred vectorised min operations. A candidate that gets no closer to the scan
   points than standing still is legal as long as it stays 2 mm clear, so a robot
   pressed against a wall can always turn away.
@@ -80,7 +80,7 @@ class DWAConfig:
     """Footprint radius [m]."""
     collision_margin: float = 0.01
     """Extra clearance a legal trajectory keeps from every scan point [m] (on top of the
-    table's conservatism of up to range_bin/2 + 4 mm); a trajectory that gets no closer
+    table's conservatism of up to range_bin + 4 mm); a trajectory that gets no closer
     than standing still does (and stays 2 mm clear) is legal too."""
     obstacle_scale: float = 0.35
     """Clearance beyond the radius at which the obstacle critic reaches 0 [m]."""
