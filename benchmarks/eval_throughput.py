@@ -7,7 +7,8 @@ evaluated in-process with numpy as a weights-only submission would be). The batc
 harness runs the whole suite (all tasks in one BatchSim, `EvalConfig.batch_size`); the
 reference loop runs `--loop-tasks` tasks per family one at a time (batch_size=1, the
 same harness code), and its rates are per-episode/per-step so they compare directly.
-The last line is JSON.
+Then the same MLP as a sandboxed code submission (worker process, pipe protocol) on the
+whole suite. The last line is JSON.
 """
 
 from __future__ import annotations
@@ -17,12 +18,15 @@ import json
 import logging
 import os
 import platform
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from navdata.eval.harness import EvalConfig, evaluate
 from navdata.eval.mlp import MLPPolicy, random_mlp_weights
+from navdata.eval.submission import load_submission
 from navdata.eval.suite import load_suite
 
 LAYERS = [40, 256, 256, 256, 2]
@@ -43,6 +47,32 @@ def _run(suite, batch_size: int, seed: int) -> dict[str, float]:
             "success": res.summary["overall"]["success"]}
 
 
+SANDBOXED_POLICY = """
+from navdata.eval.mlp import MLPPolicy, random_mlp_weights
+
+LAYERS = {layers}
+
+
+def make_policy():
+    cfg = {{"architecture": "mlp", "layers": LAYERS, "activation": "relu", "output": "tanh"}}
+    return MLPPolicy(random_mlp_weights(LAYERS, {seed}), cfg)
+"""
+
+
+def _run_sandboxed(suite, batch_size: int, seed: int) -> dict[str, float]:
+    """The same MLP as a code submission: one sandboxed worker process, pipe protocol."""
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "policy.py").write_text(SANDBOXED_POLICY.format(layers=LAYERS, seed=seed))
+        t0 = time.perf_counter()
+        res = evaluate(load_submission(tmp), suite, config=EvalConfig(batch_size=batch_size))
+        dt = time.perf_counter() - t0
+    assert not res.episodes["failed"].any(), res.episodes["failure_reason"][:3]
+    n = len(suite.tasks)
+    return {"tasks": n, "seconds": dt, "episodes_per_s": n / dt,
+            "env_steps": res.env_steps, "env_steps_per_s": res.env_steps / dt,
+            "success": res.summary["overall"]["success"]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--suite", default="navdata-v1-test")
@@ -57,9 +87,11 @@ def main() -> None:
     _run(suite.subset(1), args.batch_size, args.seed)  # warm-up: numba compile, caches
     batched = _run(suite, args.batch_size, args.seed)
     loop = _run(suite.subset(args.loop_tasks), 1, args.seed)
+    sandboxed = _run_sandboxed(suite, args.batch_size, args.seed)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
     print(f"suite {suite.name}: {len(suite.tasks)} tasks, loaded in {load_s:.1f} s")
-    for name, r in (("batched", batched), ("one-at-a-time", loop)):
+    runs = (("batched", batched), ("one-at-a-time", loop), ("sandboxed", sandboxed))
+    for name, r in runs:
         print(f"{name:>14}: {r['tasks']} episodes in {r['seconds']:.2f} s = "
               f"{r['episodes_per_s']:.1f} episodes/s, {r['env_steps']} env steps = "
               f"{r['env_steps_per_s']:.0f} env-steps/s (success {r['success']:.3f})")
@@ -74,6 +106,8 @@ def main() -> None:
         "loop_episodes_per_s": round(loop["episodes_per_s"], 2),
         "loop_env_steps_per_s": round(loop["env_steps_per_s"], 1),
         "speedup_env_steps": round(batched["env_steps_per_s"] / loop["env_steps_per_s"], 2),
+        "sandboxed_suite_seconds": round(sandboxed["seconds"], 3),
+        "sandboxed_episodes_per_s": round(sandboxed["episodes_per_s"], 2),
     }))
 
 
