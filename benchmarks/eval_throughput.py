@@ -8,7 +8,8 @@ harness runs the whole suite (all tasks in one BatchSim, `EvalConfig.batch_size`
 reference loop runs `--loop-tasks` tasks per family one at a time (batch_size=1, the
 same harness code), and its rates are per-episode/per-step so they compare directly.
 Then the same MLP as a sandboxed code submission (worker process, pipe protocol) on the
-whole suite. The last line is JSON.
+whole suite, and the batched run again with the BLAS library's default thread count
+(instead of `EvalConfig.blas_threads=1`). The last line is JSON.
 """
 
 from __future__ import annotations
@@ -37,9 +38,10 @@ def _policy(seed: int) -> MLPPolicy:
     return MLPPolicy(random_mlp_weights(LAYERS, seed), cfg)
 
 
-def _run(suite, batch_size: int, seed: int) -> dict[str, float]:
+def _run(suite, batch_size: int, seed: int, blas_threads: int | None = 1) -> dict[str, float]:
     t0 = time.perf_counter()
-    res = evaluate(_policy(seed), suite, config=EvalConfig(batch_size=batch_size))
+    cfg = EvalConfig(batch_size=batch_size, blas_threads=blas_threads)
+    res = evaluate(_policy(seed), suite, config=cfg)
     dt = time.perf_counter() - t0
     n = len(suite.tasks)
     return {"tasks": n, "seconds": dt, "episodes_per_s": n / dt,
@@ -88,9 +90,11 @@ def main() -> None:
     batched = _run(suite, args.batch_size, args.seed)
     loop = _run(suite.subset(args.loop_tasks), 1, args.seed)
     sandboxed = _run_sandboxed(suite, args.batch_size, args.seed)
+    default_blas = _run(suite, args.batch_size, args.seed, blas_threads=None)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
     print(f"suite {suite.name}: {len(suite.tasks)} tasks, loaded in {load_s:.1f} s")
-    runs = (("batched", batched), ("one-at-a-time", loop), ("sandboxed", sandboxed))
+    runs = (("batched", batched), ("one-at-a-time", loop), ("sandboxed", sandboxed),
+            ("default BLAS", default_blas))
     for name, r in runs:
         print(f"{name:>14}: {r['tasks']} episodes in {r['seconds']:.2f} s = "
               f"{r['episodes_per_s']:.1f} episodes/s, {r['env_steps']} env steps = "
@@ -108,6 +112,7 @@ def main() -> None:
         "speedup_env_steps": round(batched["env_steps_per_s"] / loop["env_steps_per_s"], 2),
         "sandboxed_suite_seconds": round(sandboxed["seconds"], 3),
         "sandboxed_episodes_per_s": round(sandboxed["episodes_per_s"], 2),
+        "default_blas_suite_seconds": round(default_blas["seconds"], 3),
     }))
 
 
