@@ -16,6 +16,7 @@ only on (preset, episodes, shard_size), not on executor or workers.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import logging
 import os
 import shutil
@@ -216,8 +217,10 @@ def _run_dask(p: Preset, todo: list, partial: Path, workers: int, scheduler: str
     try:
         pd = p.to_dict()
         th = _threads_per_worker(len(client.scheduler_info().get("workers", {})) or workers)
-        futs = [client.submit(run_shard, pd, sh[0], sh[1], sh[2], str(partial.resolve()), th,
-                              key=f"navdata-shard-{p.name}-{sh[0]}", pure=False) for sh in todo]
+        where = str(partial.resolve())
+        tag = hashlib.sha256(where.encode()).hexdigest()[:12]  # distinct jobs, distinct keys
+        futs = [client.submit(run_shard, pd, sh[0], sh[1], sh[2], where, th,
+                              key=f"navdata-shard-{tag}-{sh[0]}", pure=False) for sh in todo]
         index = {f.key: sh for f, sh in zip(futs, todo, strict=True)}
         for f in as_completed(futs):
             done(index[f.key], f.result())

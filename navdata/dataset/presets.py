@@ -58,10 +58,12 @@ class Preset:
     """Minimum start/goal clearance to geometry [m]."""
     min_separation: float = 2.0
     """Minimum straight-line start-goal distance [m]."""
-    shard_size: int = 128
+    shard_size: int = 256
     """Episodes per shard (the unit of work, resumability and parallelism)."""
-    batch_envs: int = 128
-    """Simultaneous environments inside a shard's BatchSim [envs]."""
+    batch_envs: int = 64
+    """Simultaneous environments inside a shard's BatchSim [envs]; slots are refilled as
+    episodes end, so shard_size > batch_envs keeps the batch full (measured: 256/64 ran
+    about 1.7x faster than 128/128 on universal-expert-v1)."""
 
     def __post_init__(self) -> None:
         if self.driver not in DRIVERS:
