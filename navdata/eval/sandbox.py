@@ -114,7 +114,8 @@ class CodeSubmission:
         if self.root is not None:
             for path in sorted(_files(self.root)):
                 h.update(str(path.relative_to(self.root)).encode() + b"\0")
-                h.update(hashlib.sha256(path.read_bytes()).digest())
+                data = os.readlink(path).encode() if path.is_symlink() else path.read_bytes()
+                h.update(hashlib.sha256(data).digest())
         return h.hexdigest()
 
 
@@ -123,6 +124,7 @@ def _files(root: Path) -> list[Path]:
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames[:] = sorted(d for d in dirnames if d not in _SKIP)
         out.extend(Path(dirpath) / f for f in filenames if not f.endswith(".pyc"))
+        out.extend(Path(dirpath) / d for d in dirnames if (Path(dirpath) / d).is_symlink())
     return out
 
 
@@ -309,13 +311,16 @@ class SandboxedPolicy:
                                 "fsize_bytes": cfg.file_size_limit, "factory": sub.factory}
         if sub.kind == "file":
             assert sub.root is not None
-            size = sum(p.stat().st_size for p in _files(sub.root))
+            size = sum(p.lstat().st_size for p in _files(sub.root))
             if size > cfg.copy_limit:
                 raise SubmissionError(
                     f"submission directory {sub.root} is too large ({size} bytes)"
                 )
             dest = tmp / "submission"
-            shutil.copytree(sub.root, dest, ignore=shutil.ignore_patterns(*_SKIP, "*.pyc"))
+            # symlinks stay links: the worker (nobody) must not read what they point at
+            # through a copy made by the harness (root)
+            shutil.copytree(sub.root, dest, symlinks=True,
+                            ignore=shutil.ignore_patterns(*_SKIP, "*.pyc"))
             spec.update(kind="file", path=str(dest / sub.entry))
         else:
             spec.update(kind="module", module=sub.entry, sys_path=[os.getcwd()])

@@ -130,3 +130,27 @@ def test_policy_hash_follows_code(tmp_path, write_policy):
     assert parse_submission(str(d)).policy_hash == h1
     (d / "policy.py").write_text((d / "policy.py").read_text() + "\n# changed\n")
     assert parse_submission(str(d)).policy_hash != h1
+
+
+def test_symlinked_secret_is_not_readable(tmp_path, write_policy):
+    if os.geteuid() != 0:
+        pytest.skip("needs root (the worker runs as nobody)")
+    secret = tmp_path / "secret.txt"
+    secret.write_text("s3cret")
+    secret.chmod(0o600)
+    body = """
+import os
+here = os.path.dirname(os.path.abspath(__file__))
+assert os.path.lexists(os.path.join(here, "link.txt"))
+try:
+    open(os.path.join(here, "link.txt")).read()
+    leaked = True
+except OSError:
+    leaked = False
+return np.full((n, 2), -0.5 if leaked else 0.5, np.float32)
+"""
+    d = write_policy(tmp_path, body)
+    os.symlink(secret, d / "link.txt")
+    with SandboxedPolicy(str(d), FAST) as p:
+        a = p.act(_obs(1))
+    assert a[0, 0] == 0.5
