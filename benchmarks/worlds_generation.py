@@ -1,6 +1,7 @@
 """World generation and grid derivation speed.
 
-Prints, per family: ms per generated world, segment / circle counts and world sizes;
+Prints, per family: ms per generated world (wall clock and process CPU time, which is
+what to compare on a shared machine), segment / circle counts and world sizes;
 then the cost of deriving the planning grid (occupancy at 0.05 m + inflation by the
 robot radius) against a reference computed in the same run: brute-force
 rasterisation (distance of every cell centre to every primitive, numpy) plus
@@ -56,9 +57,10 @@ def main() -> None:
     inflate(occupancy_grid(generate("maze", 0)), 0.1)
     result: dict = {"worlds_per_family": args.worlds, "families": {}}
     for fam in FAMILIES:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         worlds = [generate(fam, s) for s in range(args.worlds)]
         ms = (time.perf_counter() - t0) / args.worlds * 1e3
+        cpu_ms = (time.process_time() - c0) / args.worlds * 1e3
         seg = np.array([len(w.segments) for w in worlds])
         cir = np.array([len(w.circles) for w in worlds])
         size = np.array([w.size for w in worlds])
@@ -68,12 +70,13 @@ def main() -> None:
         task_ms = (time.perf_counter() - t0) / 10 * 1e3
         result["families"][fam] = {
             "ms_per_world": round(ms, 2),
+            "cpu_ms_per_world": round(cpu_ms, 2),
             "segments": [int(seg.min()), int(np.median(seg)), int(seg.max())],
             "circles": [int(cir.min()), int(np.median(cir)), int(cir.max())],
             "size_m": [round(float(size.min()), 2), round(float(size.max()), 2)],
             "sample_tasks_100_ms": round(task_ms, 2),
         }
-        print(f"{fam:9s} {ms:7.2f} ms/world  segments min/med/max {seg.min()}/"
+        print(f"{fam:9s} {ms:7.2f} ms/world ({cpu_ms:.2f} CPU)  segments min/med/max {seg.min()}/"
               f"{int(np.median(seg))}/{seg.max()}  circles {cir.min()}/{int(np.median(cir))}/"
               f"{cir.max()}  size {size.min():.1f}-{size.max():.1f} m  "
               f"sample_tasks(100) {task_ms:.1f} ms")
