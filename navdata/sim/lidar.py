@@ -37,9 +37,10 @@ two segments despite rounding (both the fast and the reference caster use it).""
 
 
 def beam_table(beams: int) -> np.ndarray:
-    """(beams, 2) float64 unit directions of the beams in the robot frame."""
+    """(2, beams) float64 beam directions in the robot frame: row 0 cos, row 1 sin (rows
+    contiguous so the per-segment beam loop vectorises)."""
     ang = np.arange(beams) * (2.0 * np.pi / beams)
-    return np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return np.ascontiguousarray(np.stack([np.cos(ang), np.sin(ang)]))
 
 
 _ATAN_ERR = 5e-4
@@ -77,35 +78,53 @@ def _wrap_index(k, beams):
     return k
 
 
-@numba.njit(cache=True)
-def _sweep_segment(ax, ay, bx, by, dirs, out):
+@numba.njit(cache=True, error_model="numpy")
+def _segment_run(ax, ay, ex, ey, nt, cosb, sinb, out):
+    """Every beam of the (sliced) tables against the robot-frame segment a + s·e.
+
+    Ray k hits where t·u = a + s·e: t = nt / den, s = ns / den with den = u × e,
+    nt = a × e (the same for every beam), ns = a × u. The s test is done multiplied by
+    den² so only t needs a division; a parallel beam (den = 0) gives t = ±inf or NaN,
+    which fails the tests. Written without early exits so LLVM vectorises it.
+    """
+    for k in range(out.shape[0]):
+        ux, uy = cosb[k], sinb[k]
+        den = ux * ey - uy * ex
+        ns_den = (ax * uy - ay * ux) * den
+        d2 = den * den
+        t = nt / den
+        ok = (t > 0.0) and (ns_den >= -_S_EPS * d2) and (ns_den <= (1.0 + _S_EPS) * d2) \
+            and (t < out[k])
+        out[k] = t if ok else out[k]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sweep_segment(ax, ay, bx, by, cosb, sinb, out):
     """Intersect the beams the robot-frame segment a-b subtends with it (min into out)."""
-    beams = dirs.shape[0]
+    beams = out.shape[0]
     step = 2.0 * math.pi / beams
     a0 = fast_atan2(ay, ax)
     span = fast_atan2(ax * by - ay * bx, ax * bx + ay * by)  # signed angle a -> b
     lo = a0 if span >= 0.0 else a0 + span
-    if lo < -math.pi:
+    if lo < 0.0:
         lo += 2.0 * math.pi
     k0 = int(math.ceil((lo - 2.0 * _ATAN_ERR) / step))
     k1 = int(math.floor((lo + abs(span) + 2.0 * _ATAN_ERR) / step))
+    n = min(k1 - k0 + 1, beams)
+    k0 = _wrap_index(k0, beams)
     ex, ey = bx - ax, by - ay
-    for kk in range(k0, k1 + 1):
-        k = _wrap_index(kk, beams)
-        ux, uy = dirs[k, 0], dirs[k, 1]
-        den = ux * ey - uy * ex
-        if den == 0.0:
-            continue
-        t = (ax * ey - ay * ex) / den
-        s = (ax * uy - ay * ux) / den
-        if t > 0.0 and -_S_EPS <= s <= 1.0 + _S_EPS and t < out[k]:
-            out[k] = t
+    nt = ax * ey - ay * ex
+    hi = min(k0 + n, beams)
+    _segment_run(ax, ay, ex, ey, nt, cosb[k0:hi], sinb[k0:hi], out[k0:hi])
+    if k0 + n > beams:
+        hi = k0 + n - beams
+        _segment_run(ax, ay, ex, ey, nt, cosb[:hi], sinb[:hi], out[:hi])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _sweep_circle(px, py, r, dirs, out):
     """Intersect the beams the robot-frame circle subtends with it (min into out)."""
-    beams = dirs.shape[0]
+    beams = dirs.shape[1]
     dd = px * px + py * py
     if dd <= r * r:  # lidar inside the disc: every beam is blocked at once
         for k in range(beams):
@@ -118,7 +137,7 @@ def _sweep_circle(px, py, r, dirs, out):
     k1 = int(math.floor((phi + half + _ATAN_ERR) / step)) + 1
     for kk in range(k0, k1 + 1):
         k = _wrap_index(kk, beams)
-        proj = px * dirs[k, 0] + py * dirs[k, 1]
+        proj = px * dirs[0, k] + py * dirs[1, k]
         disc = r * r - dd + proj * proj
         if proj > 0.0 and disc >= 0.0:
             t = proj - math.sqrt(disc)
@@ -126,7 +145,7 @@ def _sweep_circle(px, py, r, dirs, out):
                 out[k] = t
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out):
     """Exact scan of one env into out (B,); return the lidar centre's clearance [m]."""
     c, s = math.cos(th), math.sin(th)
@@ -139,7 +158,7 @@ def scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out):
             continue
         dx0, dy0, dx1, dy1 = seg[j, 0] - x, seg[j, 1] - y, seg[j, 2] - x, seg[j, 3] - y
         _sweep_segment(c * dx0 + s * dy0, -s * dx0 + c * dy0,
-                       c * dx1 + s * dy1, -s * dx1 + c * dy1, dirs, out)
+                       c * dx1 + s * dy1, -s * dx1 + c * dy1, dirs[0], dirs[1], out)
     for j in range(meta_row[M_CIR_OFF], meta_row[M_CIR_OFF] + meta_row[M_CIR_CNT]):
         dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
         d = math.sqrt(dx * dx + dy * dy) - r
