@@ -81,10 +81,10 @@ def test_unreachable_goal_is_counted_not_raised() -> None:
 
 
 def test_small_scale_quality_bar() -> None:
-    """6 train-split tasks per family: all must succeed, none may collide."""
+    """10 train-split tasks per family: all must succeed, none may collide."""
     for fam in FAMILIES:
-        eps = family_episodes(fam, 6, first_seed=100)
-        outs = run_episodes(eps, n_envs=6)
+        eps = family_episodes(fam, 10, first_seed=100)
+        outs = run_episodes(eps, n_envs=10)
         shortest = [shortest_path_length(e.world, e.start[:2], e.goal) for e in eps]
         q = summarize(outs, shortest)
         assert q.collision == 0.0, (fam, [o.cause_name for o in outs])
