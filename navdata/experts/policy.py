@@ -45,8 +45,8 @@ class ExpertConfig:
     """A* parameters (0.1 m cells: 4x fewer than 0.05 m; a failed query is retried on a
     grid of half the resolution, so narrow passages are still found)."""
     dwa: DWAConfig = field(default_factory=DWAConfig)
-    """DWA parameters (v_max, w_max, robot_radius, control_period are overridden
-    from the SimConfig the policy drives)."""
+    """DWA parameters (v_max, w_max, robot_radius, control_period, and the acceleration
+    limits when the robot has them, are overridden from the SimConfig the policy drives)."""
     path_spacing: float = 0.05
     """Spacing of the resampled global path the DWA tracks [m]."""
     replan_stray: float = 0.5
@@ -94,6 +94,8 @@ class ExpertPolicy:
         dwa = dataclasses.replace(
             cfg.dwa, v_max=r.v_max, w_max=r.w_max, robot_radius=r.radius,
             control_period=sim.dt,
+            acc_lim_v=cfg.dwa.acc_lim_v if r.acc_lim_v is None else r.acc_lim_v,
+            acc_lim_w=cfg.dwa.acc_lim_w if r.acc_lim_w is None else r.acc_lim_w,
         )
         self.config = dataclasses.replace(cfg, dwa=dwa)
         self._worlds: list[World | None] = [None] * n

@@ -154,3 +154,24 @@ def test_plan_no_free_space() -> None:
     world = box_world(size=0.15)
     res = astar.plan(world, [0.075, 0.075], [0.08, 0.08])
     assert not res.success and "no free space" in res.reason
+
+
+@pytest.mark.parametrize("family", ["corridor", "house", "office", "maze"])
+def test_processed_paths_are_collision_free_in_generated_worlds(family: str) -> None:
+    """Every point of the pruned path (sampled every 5 mm) keeps the robot's radius from
+    the exact geometry, checked with the worlds package's own exact_clearance."""
+    from navdata.worlds import exact_clearance, generate, sample_tasks
+
+    for seed in (3, 4):
+        world = generate(family, seed)
+        tasks = sample_tasks(world, 4, seed)
+        for cfg in (astar.PlannerConfig(), astar.PlannerConfig(resolution=0.1)):
+            for s, g in zip(tasks.starts, tasks.goals, strict=True):
+                res = astar.plan(world, s[:2], g, 0.105, cfg)
+                assert res.success, res.reason
+                np.testing.assert_allclose(res.path[0], s[:2])
+                np.testing.assert_allclose(res.path[-1], g)
+                dense = astar.resample_path(res.path, 0.005)
+                assert exact_clearance(world, dense).min() >= 0.105
+        length = astar.shortest_path_length(world, tasks.starts[0, :2], tasks.goals[0])
+        assert np.linalg.norm(tasks.goals[0] - tasks.starts[0, :2]) <= length < math.inf
