@@ -100,7 +100,7 @@ def main() -> None:
         planning_grid(w, 0.105, expert_planner)
     frames_per_s(4, 5, pool, warmup=2)  # compile
     fps_n, fin_n = frames_per_s(args.n, args.steps, pool)
-    fps_1, fin_1 = frames_per_s(1, max(100, args.steps), pool)
+    fps_1, fin_1 = frames_per_s(1, max(500, args.steps), pool)  # several episodes
     q, grid, shape = astar_times(args.astar_worlds, 10, PlannerConfig(resolution=0.05))
     qe, grid_e, shape_e = astar_times(args.astar_worlds, 10, expert_planner)
     print(f"{'N':>6} {'frames/s':>10} {'episodes':>9}")
