@@ -124,6 +124,10 @@ def sample_tasks(
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"sample_tasks: n must be a positive integer, got {n!r}")
+    if isinstance(max_rounds, bool) or not isinstance(max_rounds, (int, np.integer)) or (
+        max_rounds < 1
+    ):
+        raise ValueError(f"sample_tasks: max_rounds must be a positive integer, got {max_rounds!r}")
     seed = check_seed(seed)
     robot_radius = _check_positive("robot_radius", robot_radius)
     clearance = _check_positive("clearance", clearance, allow_zero=True)

@@ -102,6 +102,10 @@ def test_sample_tasks_bad_input():
         sample_tasks(w, 1, 0, clearance=-1.0)
     with pytest.raises(ValueError, match="robot_radius"):
         sample_tasks(w, 1, 0, robot_radius=float("nan"))
+    with pytest.raises(ValueError, match="max_rounds"):
+        sample_tasks(w, 1, 0, max_rounds=0)
+    with pytest.raises(ValueError, match="resolution"):
+        sample_tasks(w, 1, 0, resolution=0.0)
 
 
 def test_sample_tasks_impossible_constraints_fail_fast():
