@@ -160,102 +160,129 @@ def _call_policy(policy: Any, fn: str, *args: Any, **kwargs: Any) -> Any:
         raise PolicyFailure(f"policy raised {msg}") from e
 
 
-def _observation(sim: Any, obs: Mapping[str, np.ndarray], privileged: bool) -> dict:
-    out = dict(obs)
-    if privileged:
-        out["pose"] = np.array(sim.pose)
-        out["goal"] = np.array(sim.goal)
-    return out
+class _EpisodeLoop:
+    """State of one `run_tasks` call: the sim, which task runs in which env, the rows."""
 
+    def __init__(self, policy: Any, suite: Suite, indices: Sequence[int],
+                 sim_config: SimConfig, config: EvalConfig) -> None:
+        from navdata.sim.core import BatchSim
 
-def run_tasks(policy: Any, suite: Suite, indices: Sequence[int], sim_config: SimConfig,
-              config: EvalConfig) -> tuple[dict[int, dict[str, Any]], int]:
-    """Run the tasks `indices` of `suite`; return ({task index: episode row}, env steps)."""
-    from navdata.sim.core import CAUSE_NAMES, BatchSim
+        self.policy, self.suite, self.config = policy, suite, config
+        n = self.n = max(1, min(config.batch_size, len(indices)))
+        self.cfg = dataclasses.replace(
+            sim_config, max_steps=max(suite.tasks[i].max_steps for i in indices))
+        self.sim = BatchSim(n, config=self.cfg, seed=config.seed)
+        self.privileged = bool(getattr(policy, "privileged", False))
+        self.pending = deque(int(i) for i in indices)
+        self.slot_task = np.full(n, -1, np.int64)
+        self.limit = np.zeros(n, np.int64)
+        self.active = np.zeros(n, bool)
+        self.rec = _Recorder(n, len(suite.tasks))
+        self.failures = self.env_steps = 0
+        self.obs: dict[str, np.ndarray] = {}
 
-    tasks = suite.tasks
-    n = max(1, min(config.batch_size, len(indices)))
-    cfg = dataclasses.replace(sim_config, max_steps=max(tasks[i].max_steps for i in indices))
-    sim = BatchSim(n, config=cfg, seed=config.seed)
-    privileged = bool(getattr(policy, "privileged", False))
-    pending = deque(int(i) for i in indices)
-    slot_task = np.full(n, -1, np.int64)
-    limit = np.zeros(n, np.int64)
-    active = np.zeros(n, bool)
-    rec = _Recorder(n, len(tasks))
-    dt, v_max = cfg.dt, cfg.robot.v_max
-    failures, env_steps = 0, 0
-    obs: dict[str, np.ndarray] = {}
-
-    def fill(free: np.ndarray) -> None:
-        nonlocal obs
-        take = free[: len(pending)]
+    def fill(self) -> None:
+        """Start pending tasks in the inactive envs (and tell the policy)."""
+        take = np.flatnonzero(~self.active)[: len(self.pending)]
         if take.size == 0:
             return
-        idx = np.array([pending.popleft() for _ in take], np.int64)
+        tasks = self.suite.tasks
+        idx = np.array([self.pending.popleft() for _ in take], np.int64)
         starts = np.array([tasks[i].start for i in idx])
         goals = np.array([tasks[i].goal for i in idx])
-        ws = [suite.worlds[i] for i in idx]
-        seeds = config.seed * 1_000_003 + idx
-        obs = sim.reset(take, ws, starts, goals, seeds=seeds)
-        slot_task[take], limit[take], active[take] = idx, [tasks[i].max_steps for i in idx], True
-        rec.start(take, np.asarray(sim.clearance))
-        _call_policy(policy, "reset", take.astype(np.int64),
-                     worlds=ws if privileged else None, goals=goals if privileged else None)
+        worlds = [self.suite.worlds[i] for i in idx]
+        self.obs = self.sim.reset(take, worlds, starts, goals,
+                                  seeds=self.config.seed * 1_000_003 + idx)
+        self.slot_task[take] = idx
+        self.limit[take] = [tasks[i].max_steps for i in idx]
+        self.active[take] = True
+        self.rec.start(take, np.asarray(self.sim.clearance))
+        priv = self.privileged
+        _call_policy(self.policy, "reset", take.astype(np.int64),
+                     worlds=worlds if priv else None, goals=goals if priv else None)
 
-    def fail_running(reason: str) -> None:
-        nonlocal failures
-        failures += 1
-        for s in np.flatnonzero(active):
-            _finish_row(rec, int(s), int(slot_task[s]), tasks[slot_task[s]], "failed",
-                        int(sim.steps[s]), dt, v_max, math.nan, reason)
-        active[:] = False
-        log.warning("policy failure %d: %s", failures, reason)
-        if failures > config.max_policy_failures or getattr(policy, "time_exhausted", False):
-            while pending:
-                i = pending.popleft()
-                _unrun_row(rec, i, tasks[i], v_max, f"not run: policy failed ({reason})")
+    def _finish(self, slot: int, cause: str, goal_dist: float, reason: str = "") -> None:
+        task_index = int(self.slot_task[slot])
+        _finish_row(self.rec, slot, task_index, self.suite.tasks[task_index], cause,
+                    int(self.sim.steps[slot]), self.cfg.dt, self.cfg.robot.v_max, goal_dist,
+                    reason)
+
+    def fail_running(self, reason: str) -> None:
+        """The policy failed: fail the running episodes; restart it or give up."""
+        self.failures += 1
+        for s in np.flatnonzero(self.active):
+            self._finish(int(s), "failed", math.nan, reason)
+        self.active[:] = False
+        log.warning("policy failure %d: %s", self.failures, reason)
+        policy = self.policy
+        if (self.failures > self.config.max_policy_failures
+                or getattr(policy, "time_exhausted", False)):
+            while self.pending:
+                i = self.pending.popleft()
+                _unrun_row(self.rec, i, self.suite.tasks[i], self.cfg.robot.v_max,
+                           f"not run: policy failed ({reason})")
             return
         if hasattr(policy, "restart"):
             try:
                 policy.restart()
             except PolicyFailure as e:
-                fail_running(str(e))
+                self.fail_running(str(e))
 
-    while True:
-        if pending and not active.all():
-            try:
-                fill(np.flatnonzero(~active))
-            except PolicyFailure as e:
-                fail_running(str(e))
-                continue
-        if not active.any():
-            break
+    def actions(self) -> np.ndarray:
+        """The policy's checked actions for all envs (PolicyFailure on bad output)."""
+        obs = dict(self.obs)
+        if self.privileged:
+            obs["pose"] = np.array(self.sim.pose)
+            obs["goal"] = np.array(self.sim.goal)
+        raw = _call_policy(self.policy, "act", obs)
         try:
-            raw = _call_policy(policy, "act", _observation(sim, obs, privileged))
-            try:
-                actions = check_actions(raw, n)
-            except ValueError as e:
-                raise PolicyFailure(str(e)) from None
-        except PolicyFailure as e:
-            fail_running(str(e))
-            continue
-        actions[~active] = 0.0
-        prev = np.array(sim.pose)
-        out = sim.step(actions, active)
-        env_steps += int(active.sum())
-        rec.step(active, prev, out)
-        obs = out.obs
-        steps = out.steps
-        ended = active & (out.terminated | out.truncated | (steps >= limit))
+            actions = check_actions(raw, self.n)
+        except ValueError as e:
+            raise PolicyFailure(str(e)) from None
+        actions[~self.active] = 0.0
+        return actions
+
+    def step(self, actions: np.ndarray) -> None:
+        from navdata.sim.core import CAUSE_NAMES, CAUSE_RUNNING
+
+        active = self.active
+        prev = np.array(self.sim.pose)
+        out = self.sim.step(actions, active)
+        self.env_steps += int(active.sum())
+        self.rec.step(active, prev, out)
+        self.obs = out.obs
+        ended = active & (out.terminated | out.truncated | (out.steps >= self.limit))
         gdist = np.hypot(out.goal[:, 0] - out.pose[:, 0], out.goal[:, 1] - out.pose[:, 1])
         for s in np.flatnonzero(ended):
             c = int(out.cause[s])
-            name = CAUSE_NAMES[c] if c != 0 else "timeout"
-            _finish_row(rec, int(s), int(slot_task[s]), tasks[slot_task[s]], name,
-                        int(steps[s]), dt, v_max, float(gdist[s]))
+            self._finish(int(s), "timeout" if c == CAUSE_RUNNING else CAUSE_NAMES[c],
+                         float(gdist[s]))
         active &= ~ended
-    return rec.rows, env_steps
+
+    def run(self) -> None:
+        while True:
+            if self.pending and not self.active.all():
+                try:
+                    self.fill()
+                except PolicyFailure as e:
+                    self.fail_running(str(e))
+                    continue
+            if not self.active.any():
+                return
+            try:
+                actions = self.actions()
+            except PolicyFailure as e:
+                self.fail_running(str(e))
+                continue
+            self.step(actions)
+
+
+def run_tasks(policy: Any, suite: Suite, indices: Sequence[int], sim_config: SimConfig,
+              config: EvalConfig) -> tuple[dict[int, dict[str, Any]], int]:
+    """Run the tasks `indices` of `suite`; return ({task index: episode row}, env steps)."""
+    loop = _EpisodeLoop(policy, suite, indices, sim_config, config)
+    loop.run()
+    return loop.rec.rows, loop.env_steps
 
 
 def episodes_table(rows: Mapping[int, Mapping[str, Any]]) -> dict[str, np.ndarray]:
