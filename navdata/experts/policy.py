@@ -13,10 +13,12 @@ From the ordinary observation it uses the full ``scan`` (the DWA obstacle critic
 the state's previous action (v, ω) (indices 38:40) as the current velocity.
 
 Replanning (per env, A* from the current pose) happens when the robot strays more
-than ``replan_stray`` from its path, or when its remaining path length has not shrunk
-by ``stall_progress`` within ``stall_steps`` steps; at most ``max_replans`` times per
-episode. If A* fails (e.g. a goal that cannot be reached) the env tracks the straight
-line to the goal and the failure is logged and counted in `plan_failures`.
+than ``replan_stray`` from its path, when its remaining path length has not shrunk
+by ``stall_progress`` within ``stall_steps`` steps, or when the DWA has found no legal
+candidate (the path ahead is blocked) for ``recovery_steps`` steps in a row; at most
+``max_replans`` times per episode. If A* fails (e.g. a goal that cannot be reached)
+the env tracks the straight line to the goal and the failure is logged and counted in
+`plan_failures`.
 """
 
 from __future__ import annotations
@@ -55,14 +57,18 @@ class ExpertConfig:
     """Replan when the remaining path has not shrunk for this many steps [-]."""
     stall_progress: float = 0.05
     """Shrinkage of the remaining path that counts as progress [m]."""
+    recovery_steps: int = 4
+    """Replan when the DWA has had no legal candidate for this many steps in a row [-]."""
     max_replans: int = 20
     """Bound on replans per episode [-]."""
 
     def __post_init__(self) -> None:
         if not (self.path_spacing > 0 and self.replan_stray > 0 and self.stall_progress > 0):
             raise ValueError("ExpertConfig path_spacing, replan_stray, stall_progress must be > 0")
-        if self.stall_steps < 1 or self.max_replans < 0:
-            raise ValueError("ExpertConfig needs stall_steps >= 1 and max_replans >= 0")
+        if self.stall_steps < 1 or self.recovery_steps < 1 or self.max_replans < 0:
+            raise ValueError(
+                "ExpertConfig needs stall_steps >= 1, recovery_steps >= 1, max_replans >= 0"
+            )
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -105,6 +111,7 @@ class ExpertPolicy:
         self._need_plan = np.zeros(n, bool)
         self._remaining = np.full(n, np.inf)
         self._stall = np.zeros(n, np.int64)
+        self._recovering = np.zeros(n, np.int64)
         self.replans = np.zeros(n, np.int64)
         """(N,) replans in the current episodes."""
         self.plan_failures = np.zeros(n, np.int64)
@@ -205,8 +212,11 @@ class ExpertPolicy:
         improved = remaining < self._remaining - cfg.stall_progress
         self._remaining = np.where(improved, remaining, self._remaining)
         self._stall = np.where(improved, 0, self._stall + 1)
+        self._recovering = np.where(d.recovery, self._recovering + 1, 0)
         want = (d.stray > cfg.replan_stray) | (self._stall >= cfg.stall_steps)
+        want |= self._recovering >= cfg.recovery_steps
         want &= self.replans < cfg.max_replans
         self._need_plan |= want
         self.replans += want
         self._stall[want] = 0
+        self._recovering[want] = 0

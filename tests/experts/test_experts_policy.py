@@ -90,3 +90,28 @@ def test_small_scale_quality_bar() -> None:
         assert q.collision == 0.0, (fam, [o.cause_name for o in outs])
         assert q.success == 1.0, (fam, [o.cause_name for o in outs])
         assert 0.8 < q.spl <= 1.0 and q.spl_ci95[0] <= q.spl <= q.spl_ci95[1]
+
+
+def test_replans_when_the_robot_strays_from_its_path() -> None:
+    world = generate("office", 7)
+    tasks = sample_tasks(world, 2, 7)
+    sim = BatchSim(1)
+    pol = ExpertPolicy(1)
+    sim.reset(np.array([0]), world, tasks.starts[:1], tasks.goals[:1])
+    pol.reset(np.array([0]), worlds=[world], goals=tasks.goals[:1])
+
+    def act() -> np.ndarray:
+        obs = sim.observe()
+        obs["pose"], obs["goal"] = np.array(sim.pose), np.array(sim.goal)
+        return pol.act(obs)
+
+    act()
+    first = pol.path(0)
+    assert pol.replans[0] == 0
+    # teleport the robot (a new start the policy is not told about): far from its path
+    sim.reset(np.array([0]), world, tasks.starts[1:], tasks.goals[:1])
+    act()
+    assert pol.replans[0] == 1
+    act()  # the replan happens at this step, from the new pose
+    np.testing.assert_allclose(pol.path(0)[0], tasks.starts[1, :2])
+    assert not np.array_equal(pol.path(0)[0], first[0])
