@@ -1,4 +1,4 @@
-"""navdata: open datasets, a fast batched simulator and a benchmark for mapless 2D-laser navigation."""
+"""navdata: datasets, a batched simulator and a benchmark for mapless 2D-laser navigation."""
 
 __version__ = "0.1.0"
 
