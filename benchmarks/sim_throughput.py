@@ -58,7 +58,7 @@ def bench_batchsim(n: int, worlds, pool, seconds: float) -> dict:
     sim.step(actions[0])  # warm-up (numba cache load)
     _reset(sim, np.arange(n), worlds, pool, rng)
     steps = ended = 0
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     while True:
         out = sim.step(actions[steps % 64])
         steps += 1
@@ -68,8 +68,9 @@ def bench_batchsim(n: int, worlds, pool, seconds: float) -> dict:
             _reset(sim, done, worlds, pool, rng)
         if time.perf_counter() - t0 >= seconds:
             break
-    dt = time.perf_counter() - t0
-    return {"steps_per_s": n * steps / dt, "calls": steps, "episodes_ended": ended}
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"steps_per_s": n * steps / dt, "steps_per_cpu_s": n * steps / cpu, "calls": steps,
+            "episodes_ended": ended}
 
 
 def _irsim_yaml(world: World, start, goal) -> str:
@@ -118,7 +119,7 @@ def bench_irsim(world: World, task, seconds: float) -> dict:
             f.write(_irsim_yaml(world, task.starts[0], task.goals[0]))
         env = irsim.make(path, headless=True, display=False, log_level="ERROR")
         steps, resets = 0, 0
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         while time.perf_counter() - t0 < seconds:
             a = np.array([[rng.uniform(0, 0.22)], [rng.uniform(-2.84, 2.84)]])
             env.step(a)
@@ -127,9 +128,9 @@ def bench_irsim(world: World, task, seconds: float) -> dict:
             if env.done():
                 env.reset()
                 resets += 1
-        dt = time.perf_counter() - t0
-        env.end(0) if hasattr(env, "end") else None
-    return {"steps_per_s": steps / dt, "calls": steps, "resets": resets}
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"steps_per_s": steps / dt, "steps_per_cpu_s": steps / cpu, "calls": steps,
+            "resets": resets}
 
 
 def main() -> None:
@@ -148,7 +149,8 @@ def main() -> None:
         result["steps_per_s"][str(n)] = round(r["steps_per_s"], 1)
         result["detail"][str(n)] = r
         print(f"BatchSim N={n:5d}: {r['steps_per_s']:12,.0f} env-steps/s "
-              f"({r['calls']} calls, {r['episodes_ended']} episodes ended)")
+              f"({r['steps_per_cpu_s']:,.0f} per CPU-second; {r['calls']} calls, "
+              f"{r['episodes_ended']} episodes ended)")
     if not args.no_reference:
         ref = bench_irsim(worlds[0], pool[0], args.seconds)
         result["reference"] = "ir-sim"
@@ -156,7 +158,9 @@ def main() -> None:
         import irsim
 
         result["reference_version"] = getattr(irsim, "__version__", "unknown")
-        print(f"ir-sim (1 robot):  {ref['steps_per_s']:12,.1f} env-steps/s ({ref['calls']} calls)")
+        print(f"ir-sim (1 robot):  {ref['steps_per_s']:12,.1f} env-steps/s "
+              f"({ref['steps_per_cpu_s']:,.1f} per CPU-second; {ref['calls']} calls)")
+        result["reference_detail"] = ref
         if "1024" in result["steps_per_s"]:
             result["ratio_1024_vs_reference"] = round(
                 result["steps_per_s"]["1024"] / ref["steps_per_s"], 1)
