@@ -154,3 +154,17 @@ return np.full((n, 2), -0.5 if leaked else 0.5, np.float32)
     with SandboxedPolicy(str(d), FAST) as p:
         a = p.act(_obs(1))
     assert a[0, 0] == 0.5
+
+
+def test_network_not_guaranteed_is_reported(tmp_path, write_policy, monkeypatch):
+    import socket
+
+    from navdata.eval import sandbox
+
+    if [name for _, name in socket.if_nameindex()] == ["lo"]:
+        pytest.skip("this host has no network interface besides loopback")
+    monkeypatch.setattr(sandbox, "_net_prefix", lambda: ())
+    with SandboxedPolicy(str(write_policy(tmp_path, GOOD)), FAST) as p:
+        iso = p.isolation()
+    assert iso["network_isolated"] is False
+    assert "not guaranteed" in iso["network_note"]
