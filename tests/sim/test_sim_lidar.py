@@ -111,3 +111,24 @@ def test_every_family_matches_reference_every_beam(family, free_poses):
         fast, _ = cast_scans([world], poses, 360, 0.1, 6.5)
         ref = scan_reference(world, poses, 360, 0.1, 6.5)
         assert np.abs(fast - ref).max() <= 0.01, (family, seed)
+
+
+def test_fast_atan2_within_its_error_bound():
+    from navdata.sim.lidar import _ATAN_ERR, fast_atan2
+
+    ang = np.linspace(-np.pi, np.pi, 20001)
+    for r in (1e-6, 1.0, 1e6):
+        err = max(abs(fast_atan2(r * np.sin(a), r * np.cos(a)) - np.arctan2(np.sin(a), np.cos(a)))
+                  for a in ang)
+        assert err <= _ATAN_ERR / 2  # the sweep widens beam intervals by 2 x _ATAN_ERR
+    assert fast_atan2(0.0, 0.0) == 0.0 and fast_atan2(0.0, -1.0) == pytest.approx(np.pi)
+
+
+def test_rays_through_shared_corners_do_not_leak(box_world):
+    world = box_world(10, 10)
+    scan, _ = cast_scans([world], np.array([[5.0, 5.0, 0.0]]), 360, 0.1, 20.0)
+    for k in (45, 135, 225, 315):  # each beam passes exactly through a corner
+        assert scan[0, k] == pytest.approx(np.hypot(5, 5))
+    # a robot turned so that beam 0 runs exactly along a wall's line, through its endpoint
+    scan, _ = cast_scans([world], np.array([[5.0, 5.0, np.pi / 4]]), 8, 0.1, 20.0)
+    np.testing.assert_allclose(scan[0, ::2], np.hypot(5, 5))
