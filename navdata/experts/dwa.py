@@ -99,6 +99,7 @@ class DWAConfig:
     """Rotation speed of the recovery (rotate in place) [rad/s]."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "weights", tuple(float(w) for w in self.weights))
         for name in ("v_max", "w_max", "acc_lim_v", "acc_lim_w", "control_period",
                      "sim_time", "sim_dt", "robot_radius", "obstacle_scale", "range_bin",
                      "lookahead", "heading_lookahead", "path_window", "recovery_w"):

@@ -28,6 +28,7 @@ import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -63,6 +64,13 @@ class ExpertConfig:
     """Bound on replans per episode [-]."""
 
     def __post_init__(self) -> None:
+        # Accept the nested dicts of `to_dict()` / JSON metadata: ExpertConfig(**d) round-trips.
+        if isinstance(self.planner, dict):
+            object.__setattr__(self, "planner", _from_dict(PlannerConfig, self.planner))
+        if isinstance(self.dwa, dict):
+            object.__setattr__(self, "dwa", _from_dict(DWAConfig, self.dwa))
+        if not isinstance(self.planner, PlannerConfig) or not isinstance(self.dwa, DWAConfig):
+            raise ValueError("ExpertConfig.planner / .dwa must be PlannerConfig / DWAConfig")
         if not (self.path_spacing > 0 and self.replan_stray > 0 and self.stall_progress > 0):
             raise ValueError("ExpertConfig path_spacing, replan_stray, stall_progress must be > 0")
         if self.stall_steps < 1 or self.recovery_steps < 1 or self.max_replans < 0:
@@ -72,6 +80,21 @@ class ExpertConfig:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ExpertConfig:
+        """Inverse of `to_dict` (unknown keys are an error)."""
+        return _from_dict(cls, d)
+
+
+def _from_dict(cls: type, d: dict) -> Any:
+    if not isinstance(d, dict):
+        raise ValueError(f"{cls.__name__}: expected a dict, got {type(d).__name__}")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(d) - names
+    if unknown:
+        raise ValueError(f"{cls.__name__}: unknown config keys {sorted(unknown)}")
+    return cls(**d)
 
 
 class ExpertPolicy:

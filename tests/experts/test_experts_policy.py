@@ -115,3 +115,15 @@ def test_replans_when_the_robot_strays_from_its_path() -> None:
     act()  # the replan happens at this step, from the new pose
     np.testing.assert_allclose(pol.path(0)[0], tasks.starts[1, :2])
     assert not np.array_equal(pol.path(0)[0], first[0])
+
+
+def test_expert_config_round_trips_through_json() -> None:
+    import json
+
+    from navdata.experts.policy import ExpertConfig
+
+    cfg = ExpertPolicy(1).config
+    again = ExpertConfig(**json.loads(json.dumps(cfg.to_dict())))
+    assert again == cfg and ExpertConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ValueError, match="unknown config keys"):
+        ExpertConfig.from_dict({"planner": {"resolution": 0.1, "bogus": 1}})
