@@ -1,6 +1,6 @@
 """Dataset throughput: writer vs lerobot's own writer, end-to-end generation, transitions().
 
-    .venv/bin/python benchmarks/dataset_throughput.py [--episodes 256] [--load-frames 1000000]
+    .venv/bin/python benchmarks/dataset_throughput.py [--episodes 1024] [--load-frames 1000000]
 
 1. write: the same frames (the first `--write-frames` of a generated universal-expert-v1
    dataset) written by navdata's bulk writer (best of 3) and by lerobot 0.4.4's
@@ -138,7 +138,8 @@ def bench_load(tmp: Path, src: Path, load_frames: int) -> dict[str, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=256, help="episodes generated per run")
+    ap.add_argument("--episodes", type=int, default=1024,
+                    help="episodes generated per run (4 shards of 256)")
     ap.add_argument("--write-frames", type=int, default=3000, help="frames for the write race")
     ap.add_argument("--load-frames", type=int, default=1_000_000, help="frames for transitions()")
     args = ap.parse_args()

@@ -196,6 +196,7 @@ def write_dataset(
         fmt.atomic_write_bytes(root / fmt.README_PATH, render_card(summary).encode())
     meta = dict(navdata_meta)
     meta["summary"] = summary
+    meta["worlds"] = world_specs(episodes_all)
     meta["files"] = file_manifest(root)
     fmt.write_json(root / fmt.NAVDATA_PATH, meta)
     log.info("wrote %d episodes, %d frames in %d data files to %s", n_eps, total, file_no, root)
@@ -265,6 +266,22 @@ def summarize(episodes: pa.Table, total_frames: int) -> dict[str, Any]:
             "max": int(fmt.to_numpy(episodes.column("length")).max()),
         },
     }
+
+
+def world_specs(episodes: pa.Table) -> list[dict[str, Any]]:
+    """The distinct worlds of the dataset in first-use order, with the episodes using each."""
+    if episodes.num_rows == 0:
+        return []
+    cols = {k: episodes.column(f"navdata/{k}").to_pylist()
+            for k in ("family", "world_seed", "world_generator_version", "world_hash")}
+    specs: dict[tuple[str, int], dict[str, Any]] = {}
+    for i, key in enumerate(zip(cols["family"], cols["world_seed"], strict=True)):
+        if key not in specs:
+            specs[key] = {"family": key[0], "seed": key[1],
+                          "generator_version": cols["world_generator_version"][i],
+                          "content_hash": cols["world_hash"][i], "episodes": []}
+        specs[key]["episodes"].append(i)
+    return list(specs.values())
 
 
 def file_manifest(root: Path) -> dict[str, dict[str, Any]]:

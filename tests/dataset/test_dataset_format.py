@@ -139,3 +139,15 @@ def test_pyarrow_round_trip_equals_reader(smoke_dir):
         assert np.array_equal(ep.action, fmt.to_numpy(rows.column("action")))
         assert np.array_equal(ep.reward, fmt.to_numpy(rows.column("next.reward")))
         assert "state=(" in repr(ep) and f"index={i}" in repr(ep)
+
+
+def test_world_specs_regenerate_the_worlds(smoke_dir):
+    ds = load(smoke_dir)
+    worlds = ds.meta["worlds"]
+    assert sorted(i for w in worlds for i in w["episodes"]) == list(range(len(ds)))
+    for w in worlds:
+        i = w["episodes"][0]
+        world = ds.world(i)
+        assert (world.family, world.seed) == (w["family"], w["seed"])
+        assert world.content_hash == w["content_hash"]
+        assert world.generator_version == w["generator_version"]
