@@ -208,6 +208,10 @@ class BatchSim:
             -1.0 if r.acc_lim_w is None else r.acc_lim_w,
             cfg.goal_tolerance, cfg.lidar.range_min, cfg.lidar.range_max,
         ])
+        rc = cfg.reward
+        self._rprm = np.array([rc.w_distance, rc.d_threshold, rc.r_c, rc.v_slow,
+                               rc.linear_penalty, rc.w_fast, rc.angular_penalty, rc.r_success,
+                               rc.r_fail])
 
     # --- read-only views ----------------------------------------------------------------
 
@@ -398,20 +402,17 @@ class BatchSim:
         if self._noisy:
             self._observe_rows(ids)
         self._steps[ids] += 1
-        dist = self._goal_distance()
-        terms = reward_terms(dist, self._dist, self._scan_min, cmd, cause, cfg)
-        for t in terms.values():
-            t[~active] = 0.0
-        self._dist[ids] = dist[ids]
+        terms = np.zeros((4, n))
+        _reward_rows(ids, self._pose, self._goal, self._dist, self._scan_min, cmd, cause,
+                     self._rprm, terms)
         terminated = cause != CAUSE_RUNNING
         truncated = active & ~terminated & (self._steps >= cfg.max_steps)
         cause[truncated] = CAUSE_TIMEOUT
         self._ended |= terminated | truncated
         return StepResult(
             obs=self.observe(),
-            reward=terms["r_distance"] + terms["r_collision"] + terms["r_velocity"]
-            + terms["r_arrive"],
-            reward_terms=terms,
+            reward=terms[0] + terms[1] + terms[2] + terms[3],
+            reward_terms=dict(zip(REWARD_TERMS, terms, strict=True)),
             terminated=terminated,
             truncated=truncated,
             cause=cause,
@@ -475,6 +476,22 @@ def build_state(
     return out
 
 
+@numba.njit(cache=True)
+def _reward_rows(ids, pose, goal, prev_dist, scan_min, cmd, cause, rp, terms):
+    """The four terms (rows of terms (4, N)) for envs `ids`; updates prev_dist. Same
+    arithmetic as `reward_terms` (a test checks they agree)."""
+    for j in range(ids.shape[0]):
+        i = ids[j]
+        d = math.hypot(goal[i, 0] - pose[i, 0], goal[i, 1] - pose[i, 1])
+        terms[0, i] = rp[0] * (prev_dist[i] - d)
+        prev_dist[i] = d
+        m = np.float64(scan_min[i])
+        terms[1, i] = 2.0 * rp[2] if m <= rp[1] else (rp[2] if m <= 2.0 * rp[1] else 0.0)
+        terms[2, i] = (rp[4] if cmd[i, 0] < rp[3] else 0.0) + (
+            rp[6] if abs(cmd[i, 1]) > rp[5] else 0.0)
+        terms[3, i] = rp[7] if cause[i] == 1 else (rp[8] if cause[i] == 2 else 0.0)
+
+
 def reward_terms(
     dist: np.ndarray,
     prev_dist: np.ndarray,
@@ -483,7 +500,8 @@ def reward_terms(
     cause: np.ndarray,
     cfg: SimConfig,
 ) -> dict[str, np.ndarray]:
-    """The four reward terms (N,) float64 (DESIGN.md, `RewardConfig`).
+    """The four reward terms (N,) float64 (DESIGN.md, `RewardConfig`); the plain numpy
+    statement of what the simulator computes (in numba) every step.
 
     Args:
         dist, prev_dist: goal distance after and before the step [m].

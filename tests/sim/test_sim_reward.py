@@ -157,3 +157,26 @@ def test_bad_reset_input(box_world):
         sim.step(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="n_envs"):
         BatchSim(0)
+
+
+def test_simulator_reward_equals_reward_terms(soup_world, free_poses):
+    world = soup_world(5)
+    n = 64
+    sim = BatchSim(n)
+    sim.reset(np.arange(n), world, free_poses(world, n, 5), free_poses(world, n, 6)[:, :2])
+    rng = np.random.default_rng(1)
+    active = np.ones(n, bool)
+    cfg = SimConfig()
+    for _ in range(6):
+        prev = np.hypot(*(sim.goal - sim.pose[:, :2]).T)
+        a = rng.uniform(-1, 1, (n, 2))
+        out = sim.step(a, active=active)
+        cmd = np.c_[(a[:, 0].astype(np.float32).astype(np.float64) + 1) / 2 * 0.22,
+                    a[:, 1].astype(np.float32).astype(np.float64) * 2.84]
+        ref = reward_terms(np.hypot(*(out.goal - out.pose[:, :2]).T), prev,
+                           out.obs["scan"].min(axis=1), cmd, out.cause, cfg)
+        for k, v in ref.items():
+            np.testing.assert_allclose(out.reward_terms[k][active], v[active], atol=1e-9)
+            assert (out.reward_terms[k][~active] == 0).all()
+        np.testing.assert_allclose(out.reward, sum(out.reward_terms.values()))
+        active &= ~(out.terminated | out.truncated)
