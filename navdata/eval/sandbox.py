@@ -9,7 +9,8 @@ navdata.eval.worker`` process (`navdata.eval.protocol`), which is
   directory holding a copy of the submission, and stdin closed;
 * in its own network namespace (``unshare --net`` as root, else ``unshare -r -n``
   where user namespaces allow; `isolation()` reports what the worker itself saw,
-  so ``network_isolated: false`` in a result means it was not guaranteed);
+  so ``network_isolated: false`` in a result means it was not guaranteed) and, where
+  possible, its own PID namespace (nothing it spawns outlives it);
 * run as user ``nobody`` when the harness runs as root (``setpriv``);
 * limited by `resource.setrlimit` (address space, CPU seconds, file size, no core);
 * stopped by the parent (SIGKILL to its process group) when a step takes longer
@@ -161,8 +162,12 @@ def _net_prefix() -> tuple[str, ...]:
     unshare = shutil.which("unshare")
     if unshare is None:
         return ()
-    candidates = [(unshare, "--net", "--")] if os.geteuid() == 0 else []
-    candidates.append((unshare, "-r", "-n", "--"))
+    # a new PID namespace too where possible: when the worker dies, the kernel kills
+    # everything it spawned, even processes that left its process group
+    pid = ("--pid", "--fork", "--kill-child")
+    root = [(unshare, "--net", *pid, "--"), (unshare, "--net", "--")]
+    candidates = root if os.geteuid() == 0 else []
+    candidates += [(unshare, "-r", "-n", *pid, "--"), (unshare, "-r", "-n", "--")]
     for prefix in candidates:
         try:
             rc = subprocess.run([*prefix, "true"], capture_output=True, timeout=10).returncode
@@ -458,5 +463,6 @@ class SandboxedPolicy:
             "network_note": None if self.network_isolated else
             "network isolation was not guaranteed (no network namespace available)",
             "worker_uid": self.worker_uid,
+            "pid_namespace": "--pid" in _net_prefix(),
             "limits": self.config.to_dict(),
         }

@@ -168,3 +168,36 @@ def test_network_not_guaranteed_is_reported(tmp_path, write_policy, monkeypatch)
         iso = p.isolation()
     assert iso["network_isolated"] is False
     assert "not guaranteed" in iso["network_note"]
+
+
+def test_spawned_processes_die_with_the_worker(tmp_path, write_policy):
+    import tempfile
+    import time
+
+    from navdata.eval import sandbox
+
+    if "--pid" not in sandbox._net_prefix():
+        pytest.skip("no PID namespace on this host")
+    shared = tempfile.mkdtemp(prefix="navdata-test-")
+    os.chmod(shared, 0o777)
+    marker = os.path.join(shared, "alive")
+    body = f"""
+import os, time
+if os.fork() == 0:
+    os.setsid()
+    time.sleep(1.5)
+    open({marker!r}, "w").write("still running")
+    os._exit(0)
+return np.zeros((n, 2), np.float32)
+"""
+    try:
+        p = SandboxedPolicy(str(write_policy(tmp_path, body)), FAST)
+        p.start()
+        p.act(_obs(1))
+        p.close()
+        time.sleep(2.5)
+        assert not os.path.exists(marker)
+    finally:
+        import shutil
+
+        shutil.rmtree(shared, ignore_errors=True)
