@@ -25,16 +25,18 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, default=200, help="tasks (worlds) per family")
     ap.add_argument("--n-envs", type=int, default=64, help="batch size")
     ap.add_argument("--families", default=",".join(FAMILIES))
+    ap.add_argument("--first-seed", type=int, default=SEED_SPLITS["train"][0],
+                    help="first world seed (default: start of the train split)")
     args = ap.parse_args()
-    lo = SEED_SPLITS["train"][0]
-    print(f"world seeds {lo}..{lo + args.tasks - 1} (train split), task seed = world seed, "
+    lo = args.first_seed
+    print(f"world seeds {lo}..{lo + args.tasks - 1}, task seed = world seed, "
           f"sample_tasks defaults")
     fams = {}
     print(f"{'family':>9} {'success':>8} {'collision':>9} {'timeout':>8} {'SPL':>6} "
           f"{'SPL 95% CI':>15} {'steps':>6} {'fails':>s}")
     for fam in args.families.split(","):
         t0 = time.perf_counter()
-        eps = family_episodes(fam, args.tasks)
+        eps = family_episodes(fam, args.tasks, first_seed=lo)
         outs = run_episodes(eps, n_envs=args.n_envs)
         shortest = [shortest_path_length(e.world, e.start[:2], e.goal[:2]) for e in eps]
         q = summarize(outs, shortest)
