@@ -66,7 +66,11 @@ def render(entries: list[tuple[Path, dict[str, Any]]], base: Path | None = None)
              "Success rate and SPL per family (success / SPL), overall success with its 95% "
              "Wilson interval, SPL, BARN score, collision and timeout rates. Reference rows: "
              "`expert` (A* + DWA, privileged: it sees the map), `goal-seeker` (turn toward "
-             "the goal and drive), `random`.\n"]
+             "the goal and drive), `random`.\n",
+             "To be scored: `navdata eval --policy P --suite navdata-v1-test --out "
+             "results/NAME`, where P is a directory with `policy.py` defining `make_policy()` "
+             "(run sandboxed), `module:factory`, or `actor.safetensors` with `actor.json` "
+             "(an MLP config) beside it; then `navdata leaderboard`.\n"]
     by_suite: dict[tuple[str, str], list] = {}
     for p, d in entries:
         by_suite.setdefault((d["suite"], d["suite_hash"]), []).append((p, d))

@@ -1,0 +1,67 @@
+"""The committed reference results and LEADERBOARD.md are current and reproducible.
+
+If one of these fails after a change to the simulator, the expert or the generators,
+regenerate (and say so in the commit):
+
+    navdata suite build --check   # a frozen suite must not change; else a new version
+    for p in expert goal-seeker random; do
+        navdata eval --policy $p --suite navdata-v1-test --out results/$p; done
+    navdata leaderboard
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from navdata.eval.harness import evaluate
+from navdata.eval.leaderboard import collect, render
+from navdata.eval.results import read_episodes, read_summary, summary_dict
+from navdata.eval.suite import REPO_SUITES_DIR, load_suite
+
+REPO = REPO_SUITES_DIR.parent
+RESULTS = REPO / "results"
+REFERENCE = ("expert", "goal-seeker", "random")
+
+pytestmark = pytest.mark.skipif(not (RESULTS / "expert").is_dir(),
+                                reason="reference results not in this checkout")
+
+
+@pytest.fixture(scope="module")
+def test_suite():
+    return load_suite("navdata-v1-test")
+
+
+def test_leaderboard_is_generated_from_results():
+    text = (REPO / "LEADERBOARD.md").read_text()
+    assert text == render(collect(RESULTS), base=REPO), "LEADERBOARD.md is stale or hand-edited"
+
+
+def test_reference_results_are_on_the_shipped_suite(test_suite):
+    for name in REFERENCE:
+        s = read_summary(RESULTS / name)
+        assert s["policy"] == name and s["suite"] == "navdata-v1-test"
+        assert s["suite_hash"] == test_suite.content_hash
+        assert s["overall"]["episodes"] == 400
+
+
+@pytest.mark.parametrize("name", ["goal-seeker", "random"])
+def test_cheap_reference_results_reproduce(test_suite, name):
+    assert summary_dict(evaluate(name, test_suite)) == read_summary(RESULTS / name)
+
+
+def test_expert_results_reproduce_on_a_sample(test_suite):
+    idx = [0, 100, 200, 300]  # the first task of every family
+    res = evaluate("expert", test_suite, tasks=idx)
+    stored = read_episodes(RESULTS / "expert")
+    for col in ("task_id", "success", "collision", "steps"):
+        np.testing.assert_array_equal(res.episodes[col], stored[col][idx])
+    np.testing.assert_allclose(res.episodes["path_length"], stored["path_length"][idx],
+                               rtol=1e-9)
+
+
+def test_results_dir_has_only_readable_results():
+    for p in Path(RESULTS).rglob("summary.json"):
+        read_summary(p)
