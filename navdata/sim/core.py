@@ -38,9 +38,11 @@ import numpy as np
 
 from navdata.policy import check_actions
 from navdata.sim.config import STATE_DIM, SimConfig
-from navdata.sim.geometry import WorldPack, grid_min_distance
+from navdata.sim.geometry import WorldPack, drop_stale_numba_cache, grid_min_distance
 from navdata.sim.lidar import _scan_batch, _scan_batch_serial, beam_table, scan_env
 from navdata.worlds.world import World
+
+drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
 
 CAUSE_RUNNING = 0
 CAUSE_SUCCESS = 1

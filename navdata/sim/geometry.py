@@ -42,6 +42,28 @@ def _prefer_workqueue_threads() -> None:
 
 _prefer_workqueue_threads()
 
+
+def drop_stale_numba_cache(module_file: str, *deps: str) -> None:
+    """Delete `module_file`'s numba cache index if a module its kernels inline changed later.
+
+    numba invalidates a cached kernel only when its own source file changes, not when a
+    function it calls from another module does, so an edit to lidar.py would otherwise
+    leave core.py's cached step kernel running the old lidar. Called at import, before
+    any kernel is dispatched; a no-op for installed packages and NUMBA_CACHE_DIR caches.
+    """
+    here = os.path.dirname(os.path.abspath(module_file))
+    stem = os.path.splitext(os.path.basename(module_file))[0]
+    try:
+        newest = max(os.path.getmtime(os.path.join(here, d)) for d in deps)
+        cache = os.path.join(here, "__pycache__")
+        for name in os.listdir(cache):
+            path = os.path.join(cache, name)
+            if name.startswith(stem + ".") and name.endswith(".nbi") and \
+                    os.path.getmtime(path) < newest:
+                os.remove(path)
+    except OSError:  # no cache yet, read-only install, a concurrent removal: nothing to do
+        pass
+
 GRID_CELL = 0.5
 """Acceleration-grid cell size [m]: about 2.5 robot radii, so a collision query reads
 at most 2 x 2 cells."""

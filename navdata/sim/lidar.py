@@ -27,9 +27,12 @@ from navdata.sim.geometry import (
     M_SEG_CNT,
     M_SEG_OFF,
     WorldPack,
+    drop_stale_numba_cache,
     point_segment_distance,
 )
 from navdata.worlds.world import World
+
+drop_stale_numba_cache(__file__, "geometry.py")
 
 _S_EPS = 1e-9
 """Tolerance on the segment parameter, so a ray through a shared corner hits one of the
