@@ -5,10 +5,13 @@ simulator config, the driver (expert, plus optional D4RL-style noise), the seed.
 Episode i's world, task and every random number it uses derive from
 (preset, i) only, never from the shard, worker or slot that runs it:
 
-- world index w = i // tasks_per_world, family = families[w % F],
-  world seed = train_lo + seed_offset + w // F (train seeds only, `SEED_SPLITS`);
+- families interleave: family f = i % F, the episode's number within its family is
+  j = i // F (so any F consecutive episodes cover every family);
+- world: the family's (j // tasks_per_world)-th world, seed train_lo + seed_offset +
+  j // tasks_per_world (train seeds only, `SEED_SPLITS`); its world index
+  w = (j // tasks_per_world) · F + f numbers all worlds of the preset;
 - tasks: `sample_tasks(world, tasks_per_world, seed=task_seed(w))`, episode takes
-  slot i % tasks_per_world;
+  slot j % tasks_per_world;
 - action noise: counter-based hash of (episode key, frame, component), see `uniform`.
 """
 
@@ -202,6 +205,11 @@ class EpisodeSpec:
     """(x [m], y [m])."""
 
 
+def family_index(preset: Preset, episodes: np.ndarray) -> np.ndarray:
+    """Index into preset.families (= the LeRobot task_index) of each episode index."""
+    return np.asarray(episodes, dtype=np.int64) % len(preset.families)
+
+
 def world_of(preset: Preset, world_index: int) -> tuple[str, int]:
     """(family, world seed) of a world index; train seeds only."""
     from navdata.worlds import SEED_SPLITS
@@ -238,7 +246,10 @@ class WorldCache:
 
     def spec(self, index: int) -> EpisodeSpec:
         p = self.preset
-        w, slot = divmod(int(index), p.tasks_per_world)
+        f = len(p.families)
+        j = int(index) // f
+        slot = j % p.tasks_per_world
+        w = (j // p.tasks_per_world) * f + int(index) % f
         if w not in self._tasks:
             from navdata.worlds.tasks import sample_tasks
 

@@ -16,7 +16,14 @@ import numpy as np
 import pyarrow as pa
 
 from navdata.dataset import format as fmt
-from navdata.dataset.presets import EpisodeSpec, Preset, WorldCache, episode_key, perturb_actions
+from navdata.dataset.presets import (
+    EpisodeSpec,
+    Preset,
+    WorldCache,
+    episode_key,
+    family_index,
+    perturb_actions,
+)
 from navdata.policy import Policy, check_actions
 
 
@@ -137,7 +144,7 @@ def _frames_table(cols: dict[str, np.ndarray], preset: Preset) -> pa.Table:
     c = {k: v[srt] for k, v in cols.items()}
     state = c["state"]
     features = fmt.frame_features(preset.sim.lidar.beams)
-    task = (c["ep"] // preset.tasks_per_world) % len(preset.families)
+    task = family_index(preset, c["ep"])
     out = {
         "observation.state": state,
         "observation.scan": c["scan"],

@@ -152,9 +152,13 @@ def test_episode_specs_depend_only_on_preset_and_index():
     for i in (7, 3, 0):
         b.spec(i)
     assert [a.spec(i) for i in range(8)] == [b.spec(i) for i in range(8)]
-    s = a.spec(5)
-    assert s.world_index == 5 // p.tasks_per_world and s.task_slot == 5 % p.tasks_per_world
-    assert s.family == p.families[s.world_index % len(p.families)]
+    f = len(p.families)
+    for i in range(8):
+        s = a.spec(i)
+        assert s.family == p.families[i % f] and s.task_index == i % f
+        assert s.task_slot == (i // f) % p.tasks_per_world
+        assert s.world_index == (i // f // p.tasks_per_world) * f + i % f
+    assert {a.spec(i).family for i in range(f)} == set(p.families)
     keys = episode_key(p, np.array([1, 2, 3]))
     acts = np.zeros((3, 2), np.float32)
     x = perturb_actions(p, acts, keys, np.array([0, 0, 0], np.uint64))
