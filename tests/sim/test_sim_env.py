@@ -16,6 +16,8 @@ from navdata.sim.env import NavEnv, NavVectorEnv
 SHORT = SimConfig(max_steps=8)
 
 
+# The goal-distance bound is honestly unbounded (inf); check_env warns about that.
+@pytest.mark.filterwarnings("ignore:.*maximum value is infinity")
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS.values()))
 def test_check_env_every_registered_id(env_id):
     env = gymnasium.make(env_id, config=SHORT)
@@ -142,3 +144,17 @@ def test_bad_env_arguments():
         env.step(np.zeros(3))
     with pytest.raises(ValueError, match="outside"):
         env.step(np.array([2.0, 0.0]))
+
+
+def test_vector_reset_mask_and_seed_list():
+    env = NavVectorEnv(3, family="maze", config=SHORT)
+    obs, info = env.reset(seed=[4, 5, 6])
+    single = NavEnv(family="maze", config=SHORT)
+    o1, _ = single.reset(seed=5)
+    np.testing.assert_array_equal(obs["scan"][1], o1["scan"])
+    hashes = info["world_hash"].copy()
+    obs2, info2 = env.reset(options={"reset_mask": np.array([False, True, False])})
+    assert info2["world_hash"][0] == hashes[0] and info2["world_hash"][2] == hashes[2]
+    np.testing.assert_array_equal(obs2["scan"][0], obs["scan"][0])
+    with pytest.raises(ValueError, match="seeds"):
+        env.reset(seed=[1, 2])
