@@ -380,3 +380,11 @@ def seal_suite_file(path: str | Path) -> Suite:
         raise SuiteError(f"{path.name}: {e}") from None
     suite.save(path)
     return suite
+
+
+def build_standard_suites(*args: Any, **kwargs: Any) -> list[Path]:
+    """Build or verify ``navdata-v1-val`` / ``navdata-v1-test``: see
+    `navdata.eval.standard.build_standard_suites` (re-exported here, next to the format)."""
+    from navdata.eval.standard import build_standard_suites as build
+
+    return build(*args, **kwargs)
