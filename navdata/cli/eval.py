@@ -42,6 +42,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--name", default=None, help="policy id in results and the leaderboard")
     e.add_argument("--json", action="store_true", help="print the summary JSON")
     e.add_argument("--workers", type=int, default=1, help="evaluation processes [count]")
+    e.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the --workers chunks on this dask.distributed scheduler")
     e.add_argument("--batch-size", type=int, default=400, help="envs stepped together")
     e.add_argument("--limit", type=int, default=None,
                    help="only the first N tasks of each family (a different, smaller suite)")
@@ -107,8 +109,19 @@ def _eval(args: argparse.Namespace) -> int:
         suite = suite.subset(args.limit)
     sub = load_submission(args.policy, config_path=args.config, sandbox=sandbox,
                           policy_id=args.name)
-    result = evaluate(sub, suite, config=EvalConfig(batch_size=args.batch_size),
-                      workers=args.workers)
+    client = None
+    if args.dask:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError("--dask needs dask[distributed] (pip install navdata[dist])") from None
+        client = Client(args.dask)
+    try:
+        result = evaluate(sub, suite, config=EvalConfig(batch_size=args.batch_size),
+                          workers=args.workers, executor=client)
+    finally:
+        if client is not None:
+            client.close()
     if args.out is not None:
         write_result(result, args.out)
         log.info("wrote %s", args.out)

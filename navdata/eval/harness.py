@@ -337,9 +337,14 @@ def _run_chunk(submission: Any, suite: Suite, indices: list[int], sim_config: Si
 
 def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = None,
              config: EvalConfig | None = None, workers: int = 1,
-             tasks: Sequence[int] | None = None) -> EvalResult:
+             tasks: Sequence[int] | None = None, executor: Any = None) -> EvalResult:
     """Evaluate `policy` (object, builtin name, weights/code path or `Submission`) on `suite`
-    (a `Suite`, name or path); `tasks` restricts to those task indices."""
+    (a `Suite`, name or path); `tasks` restricts to those task indices.
+
+    With ``workers > 1`` the tasks are split round-robin into that many chunks, run in a
+    local process pool, or on `executor` when given: anything with ``submit(fn, *args)``
+    returning a future with ``result()`` (a `concurrent.futures` executor, a
+    ``dask.distributed.Client``)."""
     from navdata.eval.submission import Submission, load_submission
     from navdata.eval.suite import load_suite
 
@@ -363,9 +368,16 @@ def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = 
         isolation = [iso]
     else:
         chunks = [indices[k::workers] for k in range(workers)]
-        with ProcessPoolExecutor(workers, mp_context=get_context(config.start_method)) as pool:
-            futs = [pool.submit(_run_chunk, sub, suite, c, sim_config, config) for c in chunks]
+        if executor is not None:
+            futs = [executor.submit(_run_chunk, sub, suite, c, sim_config, config)
+                    for c in chunks]
             results = [f.result() for f in futs]
+        else:
+            ctx = get_context(config.start_method)
+            with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                futs = [pool.submit(_run_chunk, sub, suite, c, sim_config, config)
+                        for c in chunks]
+                results = [f.result() for f in futs]
         rows = {k: v for r in results for k, v in r[0].items()}
         steps = sum(r[1] for r in results)
         isolation = [r[2] for r in results]

@@ -147,3 +147,12 @@ def test_robot_radius_must_match_suite(tiny_suite):
 
     with pytest.raises(ValueError, match="built for robot radius 0.105"):
         evaluate("random", tiny_suite, sim_config=SimConfig(robot=RobotConfig(radius=0.2)))
+
+
+def test_custom_executor(tiny_suite):
+    from concurrent.futures import ThreadPoolExecutor
+
+    one = evaluate("goal-seeker", tiny_suite)
+    with ThreadPoolExecutor(2) as ex:
+        two = evaluate("goal-seeker", tiny_suite, workers=2, executor=ex)
+    assert one.summary == two.summary
