@@ -243,6 +243,11 @@ class BatchSim:
         return _ro(self._clear - self.config.robot.radius)
 
     @property
+    def ended(self) -> np.ndarray:
+        """(N,) bool: the env's episode ended (terminated or truncated) and it awaits a reset."""
+        return _ro(self._ended)
+
+    @property
     def worlds(self) -> list[World | None]:
         """The world of each env (None before its first reset)."""
         return list(self._worlds)
