@@ -245,7 +245,6 @@ class SandboxedPolicy:
         self._sink: _OutputSink | None = None
         self._tmp: Path | None = None
         self._deadline: float | None = None
-        self._n = 0
         self.network_isolated: bool | None = None
         self.worker_uid: int | None = None
         self.starts = 0
@@ -270,7 +269,15 @@ class SandboxedPolicy:
             self._deadline = time.monotonic() + cfg.total_timeout
         self.starts += 1
         self._tmp = Path(tempfile.mkdtemp(prefix="navdata-worker-"))
-        spec = self._prepare(self._tmp)
+        try:
+            self._spawn(self._prepare(self._tmp))
+        except BaseException:
+            self._shutdown()
+            raise
+
+    def _spawn(self, spec: dict[str, Any]) -> None:
+        cfg = self.config
+        assert self._tmp is not None
         cmd_r, cmd_w = os.pipe()
         rep_r, rep_w = os.pipe()
         out_r, out_w = os.pipe()
