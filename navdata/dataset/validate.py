@@ -32,7 +32,9 @@ def validate(root: str | Path) -> list[str]:
         return [str(e)]
     if not isinstance(meta, dict) or meta.get("format") != fmt.NAVDATA_FORMAT_VERSION:
         return [f"{fmt.NAVDATA_PATH}: not navdata metadata of format {fmt.NAVDATA_FORMAT_VERSION}"]
-    manifest: dict[str, Any] = meta.get("files", {})
+    manifest: dict[str, Any] = meta.get("files") or {}
+    if not isinstance(manifest, dict) or not manifest:
+        return [f"{fmt.NAVDATA_PATH}: no sha256 file manifest ('files')"]
     problems = [f"{rel}: missing file" for rel in manifest if not (root / rel).is_file()]
     for p in sorted(root.glob("data/*/*.parquet")):
         rel = p.relative_to(root).as_posix()

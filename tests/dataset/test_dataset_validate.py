@@ -184,3 +184,11 @@ def test_not_a_dataset(tmp_path, capsys, target):
         path.write_text("x")
     rc, err = _cli(capsys, path)
     assert rc == 1 and err == [f"navdata: invalid: {path}: not a directory"]
+
+
+def test_manifest_removed(smoke_copy):
+    p = smoke_copy / fmt.NAVDATA_PATH
+    d = json.loads(p.read_text())
+    del d["files"]
+    p.write_text(json.dumps(d))
+    assert validate(smoke_copy) == [f"{fmt.NAVDATA_PATH}: no sha256 file manifest ('files')"]
