@@ -155,8 +155,10 @@ def build_standard_suites(out_dir: str | Path | None = None, *, check: bool = Fa
     out = Path(out_dir) if out_dir is not None else REPO_SUITES_DIR
     paths = []
     for split in splits:
+        path = out / f"{standard_name(split)}.json"
+        if check and not path.exists():
+            raise SuiteError(f"suite file {path} does not exist (run `navdata suite build`)")
         built = build_standard_suite(split, config)
-        path = out / f"{built.name}.json"
         if path.exists():
             frozen = load_suite(path, resolve=False)
             diff = first_difference(frozen, built)
@@ -166,8 +168,6 @@ def build_standard_suites(out_dir: str | Path | None = None, *, check: bool = Fa
                     f"bump the suite version instead of overwriting it)"
                 )
             log.info("%s: unchanged (%s)", path, built.content_hash[:12])
-        elif check:
-            raise SuiteError(f"suite file {path} does not exist (run `navdata suite build`)")
         else:
             built.save(path)
             log.info("%s: written (%d tasks, %s)", path, len(built.tasks), built.content_hash[:12])

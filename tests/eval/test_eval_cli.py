@@ -94,3 +94,13 @@ def test_cli_wrong_suite_hash(capsys, tiny_suite_file, tmp_path):
     bad.write_text(json.dumps(doc))
     _one_line_error(capsys, ["eval", "--policy", "random", "--suite", str(bad)],
                     "content_hash mismatch")
+
+
+def test_suite_cli(capsys, tmp_path, tiny_suite_file):
+    _one_line_error(capsys, ["suite", "build", "--check", "--out", str(tmp_path)],
+                    "does not exist (run `navdata suite build`)")
+    assert main(["suite", "show", str(tiny_suite_file)]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["tasks"] == 8 and shown["families"]["maze"] == 2
+    (tmp_path / "bad.json").write_text("{not json")
+    _one_line_error(capsys, ["suite", "seal", str(tmp_path / "bad.json")], "cannot read suite")
