@@ -19,6 +19,7 @@ import pytest
 from navdata.eval.harness import evaluate
 from navdata.eval.leaderboard import collect, render
 from navdata.eval.results import read_episodes, read_summary, summary_dict
+from navdata.eval.submission import load_submission
 from navdata.eval.suite import REPO_SUITES_DIR, load_suite
 
 REPO = REPO_SUITES_DIR.parent
@@ -45,6 +46,7 @@ def test_reference_results_are_on_the_shipped_suite(test_suite):
         assert s["policy"] == name and s["suite"] == "navdata-v1-test"
         assert s["suite_hash"] == test_suite.content_hash
         assert s["overall"]["episodes"] == 400
+        assert s["policy_hash"] == load_submission(name).policy_hash, f"{name}: config changed"
 
 
 @pytest.mark.parametrize("name", ["goal-seeker", "random"])
