@@ -7,6 +7,10 @@ import json
 import logging
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from navdata.sim.config import SimConfig
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +44,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--config", type=Path, default=None,
                    help="MLP config JSON of a .safetensors policy (default: NAME.json beside it)")
     e.add_argument("--name", default=None, help="policy id in results and the leaderboard")
+    e.add_argument("--sim-config", type=Path, default=None,
+                   help="SimConfig JSON (e.g. lidar noise) instead of the defaults; "
+                   "recorded in the result")
+    e.add_argument("--seed", type=int, default=0, help="base seed of the lidar noise streams")
     e.add_argument("--json", action="store_true", help="print the summary JSON")
     e.add_argument("--workers", type=int, default=1, help="evaluation processes [count]")
     e.add_argument("--dask", default=None, metavar="ADDRESS",
@@ -117,7 +125,8 @@ def _eval(args: argparse.Namespace) -> int:
             raise ValueError("--dask needs dask[distributed] (pip install navdata[dist])") from None
         client = Client(args.dask)
     try:
-        result = evaluate(sub, suite, config=EvalConfig(batch_size=args.batch_size),
+        result = evaluate(sub, suite, sim_config=_sim_config(args.sim_config),
+                          config=EvalConfig(batch_size=args.batch_size, seed=args.seed),
                           workers=args.workers, executor=client)
     finally:
         if client is not None:
@@ -133,6 +142,23 @@ def _eval(args: argparse.Namespace) -> int:
               f"collision {o['collision']:.3f}, timeout {o['timeout']:.3f}, failed "
               f"{o['failed']:.3f} ({o['episodes']} episodes, {result.seconds:.1f} s)")
     return 0
+
+
+def _sim_config(path: Path | None) -> SimConfig:
+    from navdata.sim.config import SimConfig
+
+    if path is None:
+        return SimConfig()
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"sim config not found: {path}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"sim config {path} is not valid JSON: {e}") from None
+    try:
+        return SimConfig.from_dict(doc)
+    except TypeError as e:
+        raise ValueError(f"sim config {path}: {e}") from None
 
 
 def _leaderboard(args: argparse.Namespace) -> int:

@@ -104,3 +104,16 @@ def test_suite_cli(capsys, tmp_path, tiny_suite_file):
     assert shown["tasks"] == 8 and shown["families"]["maze"] == 2
     (tmp_path / "bad.json").write_text("{not json")
     _one_line_error(capsys, ["suite", "seal", str(tmp_path / "bad.json")], "cannot read suite")
+
+
+def test_sim_config_option(capsys, tmp_path, tiny_suite_file):
+    from navdata.sim.config import LidarConfig, SimConfig
+
+    cfg = tmp_path / "noisy.json"
+    cfg.write_text(json.dumps(SimConfig(lidar=LidarConfig(noise_std=0.05)).to_dict()))
+    assert main(["eval", "--policy", "goal-seeker", "--suite", str(tiny_suite_file),
+                 "--sim-config", str(cfg), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["sim_config"]["lidar"]["noise_std"] == 0.05
+    cfg.write_text(json.dumps({"dt": 0.5, "warp": 9}))
+    _one_line_error(capsys, ["eval", "--policy", "random", "--suite", str(tiny_suite_file),
+                             "--sim-config", str(cfg)], "unknown config keys ['warp']")
