@@ -153,6 +153,12 @@ def load_weights_policy(
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise WeightsError(f"weights config {cpath} is not valid JSON: {e}") from None
     cfg = check_config(config)
+    expected = sum(4 * (a * b + b) for a, b in zip(cfg["layers"][:-1], cfg["layers"][1:],
+                                                    strict=True))
+    size = wpath.stat().st_size
+    if size > 2 * expected + (1 << 20):  # float32 tensors plus a header; float64 fits too
+        raise WeightsError(f"{wpath} is {size} bytes, far more than the config's "
+                           f"{expected} bytes of float32 weights")
     blob = wpath.read_bytes()
     try:
         tensors = st_load(blob)
