@@ -88,3 +88,12 @@ def test_missing_and_corrupt_files(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps(CFG))
     with pytest.raises(WeightsError, match="not a valid safetensors file"):
         load_weights_policy(bad)
+
+
+def test_oversized_weights_file_refused(tmp_path):
+    path = save_mlp(tmp_path / "m.safetensors", random_mlp_weights([40, 2], 0),
+                    dict(CFG, layers=[40, 2]))
+    with path.open("ab") as f:
+        f.write(b"\0" * (2 << 20))
+    with pytest.raises(WeightsError, match="far more than the config's"):
+        load_weights_policy(path)
