@@ -92,7 +92,8 @@ class DWAConfig:
     """Distance along the path of the point the heading critic faces [m] (short, so the
     robot turns along the path before a corner rather than toward what lies past it)."""
     path_window: float = 1.6
-    """Length of the global path searched for the robot's position and for path_align [m]."""
+    """Length of the global path searched for the robot's position [m] (path_align uses
+    the first reach + 0.5 m of it)."""
     weights: tuple[float, float, float, float, float] = (1.0, 1.2, 3.0, 0.6, 0.4)
     """Critic weights in `CRITICS` order (obstacle, path_align, progress, heading, speed)."""
     recovery_w: float = 1.5
@@ -304,7 +305,7 @@ def _ahead(s, i, dist):  # type: ignore[no-untyped-def]
 @njit(cache=True)
 def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out, dbg, debug):  # type: ignore[no-untyped-def]  # noqa: E501
     (v_max, acc_v, acc_w, period, radius, margin, scale, dr, lookahead, window,
-     w_ob, w_al, w_pr, w_he, w_sp, rec_w, head_la) = prm[:17]
+     w_ob, w_al, w_pr, w_he, w_sp, rec_w, head_la, reach) = prm[:18]
     nv = lv.size
     iv0, iv1 = _window(lv, vel[0], acc_v * period)
     iw0, iw1 = _window(lw, vel[1], acc_w * period)
@@ -333,9 +334,8 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
     ha = _ahead(s, near, head_la)
     dx, dy = path[ha, 0] - x, path[ha, 1] - y
     hx, hy = c * dx + sn * dy, -sn * dx + c * dy
-    j1 = near
-    while j1 < path.shape[0] - 1 and s[j1] < s[near] + window:
-        j1 += 1
+    # path_align only needs the path within reach of the rollout ends
+    j1 = _ahead(s, near, min(window, reach + 0.5))
     stride = 2  # every other path point: path_align to within ~ one path spacing
     local = np.empty(((j1 - near) // stride + 1, 2))
     for m in range(local.shape[0]):
@@ -397,6 +397,7 @@ class PathBatch:
 
     def __init__(self, n: int) -> None:
         self._paths: list[np.ndarray] = [np.zeros((1, 2)) for _ in range(n)]
+        self._s: list[np.ndarray] = [np.zeros(1) for _ in range(n)]
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
@@ -411,6 +412,7 @@ class PathBatch:
         if len(p) == 0:
             raise ValueError("a DWA path needs at least one point")
         self._paths[i] = p
+        self._s[i] = path_arclength(p)
         self._cache = None
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -419,7 +421,7 @@ class PathBatch:
             lens = np.array([len(p) for p in self._paths], dtype=np.int64)
             offs = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
             pts = np.concatenate(self._paths)
-            s = np.concatenate([path_arclength(p) for p in self._paths])
+            s = np.concatenate(self._s)
             self._cache = (pts, s, offs)
         return self._cache
 
@@ -466,7 +468,7 @@ def _params(cfg: DWAConfig) -> np.ndarray:
     return np.array(
         [cfg.v_max, cfg.acc_lim_v, cfg.acc_lim_w, cfg.control_period, cfg.robot_radius,
          cfg.collision_margin, cfg.obstacle_scale, cfg.range_bin, cfg.lookahead,
-         cfg.path_window, *cfg.weights, cfg.recovery_w, cfg.heading_lookahead],
+         cfg.path_window, *cfg.weights, cfg.recovery_w, cfg.heading_lookahead, cfg.reach],
         dtype=np.float64,
     )
 
