@@ -178,13 +178,30 @@ def write_dataset(
     flush()
 
     episodes_all = _episodes_table(ep_tables, ep_files, features, tasks)
+    info = _write_meta(root, episodes_all, features, tasks, total, moments, navdata_meta,
+                       render_card)
+    log.info("wrote %d episodes, %d frames in %d data files to %s", info.total_episodes, total,
+             file_no, root)
+    return info
+
+
+def _write_meta(
+    root: Path,
+    episodes_all: pa.Table,
+    features: Mapping[str, fmt.Feature],
+    tasks: list[str],
+    total: int,
+    moments: dict[str, _Moments],
+    navdata_meta: dict[str, Any],
+    render_card: Callable[[dict[str, Any]], str] | None,
+) -> fmt.Info:
+    """Episodes, tasks, stats, info, card, then navdata.json (with every file's sha256)."""
     fmt.write_parquet(root / fmt.EPISODES_PATH.format(chunk_index=0, file_index=0), episodes_all)
     fmt.write_parquet(root / fmt.TASKS_PATH, fmt.tasks_table(tasks))
-    stats = {k: m.to_dict() for k, m in moments.items()}
-    fmt.write_json(root / fmt.STATS_PATH, stats)
+    fmt.write_json(root / fmt.STATS_PATH, {k: m.to_dict() for k, m in moments.items()})
     n_eps = episodes_all.num_rows
     info = fmt.Info(
-        features=features,
+        features=dict(features),
         total_episodes=n_eps,
         total_frames=total,
         total_tasks=len(tasks),
@@ -199,7 +216,6 @@ def write_dataset(
     meta["worlds"] = world_specs(episodes_all)
     meta["files"] = file_manifest(root)
     fmt.write_json(root / fmt.NAVDATA_PATH, meta)
-    log.info("wrote %d episodes, %d frames in %d data files to %s", n_eps, total, file_no, root)
     return info
 
 
