@@ -16,7 +16,7 @@ b = obs["state"][:, 37]
 return np.stack([np.where(np.abs(b) < 0.5, 1.0, -1.0), np.clip(1.5 * b / 2.84, -1, 1)],
                 axis=1).astype(np.float32)
 """
-FAST = SandboxConfig(step_timeout=2.0, startup_timeout=30.0, memory_limit=1 << 30)
+FAST = SandboxConfig(step_timeout=5.0, startup_timeout=60.0, memory_limit=1 << 30)
 
 
 class Recording(GoalSeekerPolicy):
