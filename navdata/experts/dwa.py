@@ -303,14 +303,10 @@ def _ahead(s, i, dist):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out, dbg, debug):  # type: ignore[no-untyped-def]  # noqa: E501
-    (v_max, acc_v, acc_w, period, radius, margin, scale, dr, lookahead, window,
-     w_ob, w_al, w_pr, w_he, w_sp, rec_w, head_la, reach) = prm[:18]
-    nv = lv.size
-    iv0, iv1 = _window(lv, vel[0], acc_v * period)
-    iw0, iw1 = _window(lw, vel[1], acc_w * period)
-    k_all = ends.shape[0]
-    clear = np.full(k_all, 255, dtype=np.uint8)
+def _window_clearance(table, scan, dr, nv, iv0, iv1, iw0, iw1, k):  # type: ignore[no-untyped-def]
+    """(K,) uint8 clearance [×4 mm] of the window's candidates from the scan points
+    (255 outside the window or when no scan point is within range_cut)."""
+    clear = np.full(k, 255, dtype=np.uint8)
     nbins = table.shape[1]
     for b in range(scan.size):
         rb = int(scan[b] / dr)
@@ -321,6 +317,30 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
             base = iw * nv
             for j in range(base + iv0, base + iv1 + 1):
                 clear[j] = min(clear[j], row[j])
+    return clear
+
+
+@njit(cache=True)
+def _local_path(path, s, j0, j1, x, y, c, sn):  # type: ignore[no-untyped-def]
+    """Path points j0..j1 (every other one) in the robot frame at (x, y, cos θ, sin θ)."""
+    stride = 2  # every other path point: path_align to within ~ one path spacing
+    local = np.empty(((j1 - j0) // stride + 1, 2))
+    for m in range(local.shape[0]):
+        q = j0 + m * stride
+        px, py = path[q, 0] - x, path[q, 1] - y
+        local[m, 0] = c * px + sn * py
+        local[m, 1] = -sn * px + c * py
+    return local
+
+
+@njit(cache=True)
+def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out, dbg, debug):  # type: ignore[no-untyped-def]  # noqa: E501
+    (v_max, acc_v, acc_w, period, radius, margin, scale, dr, lookahead, window,
+     w_ob, w_al, w_pr, w_he, w_sp, rec_w, head_la, reach) = prm[:18]
+    nv = lv.size
+    iv0, iv1 = _window(lv, vel[0], acc_v * period)
+    iw0, iw1 = _window(lw, vel[1], acc_w * period)
+    clear = _window_clearance(table, scan, dr, nv, iv0, iv1, iw0, iw1, ends.shape[0])
     # Standing still (v = 0) keeps the current clearance: a candidate that gets no closer
     # than that is legal too, so a robot squeezed against a wall can turn and move away.
     still = np.inf
@@ -335,14 +355,7 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
     dx, dy = path[ha, 0] - x, path[ha, 1] - y
     hx, hy = c * dx + sn * dy, -sn * dx + c * dy
     # path_align only needs the path within reach of the rollout ends
-    j1 = _ahead(s, near, min(window, reach + 0.5))
-    stride = 2  # every other path point: path_align to within ~ one path spacing
-    local = np.empty(((j1 - near) // stride + 1, 2))
-    for m in range(local.shape[0]):
-        q = near + m * stride
-        px, py = path[q, 0] - x, path[q, 1] - y
-        local[m, 0] = c * px + sn * py
-        local[m, 1] = -sn * px + c * py
+    local = _local_path(path, s, near, _ahead(s, near, min(window, reach + 0.5)), x, y, c, sn)
     best, best_j, n_legal = 1e18, -1, 0
     for iw in range(iw0, iw1 + 1):
         for iv in range(iv0, iv1 + 1):
