@@ -9,6 +9,9 @@ metrics: ``overall`` and ``families.NAME``, each with ``success``,
 intervals and ``episodes``. It holds nothing that depends on wall-clock time,
 so the same policy, suite and configs give the same bytes.
 
+Step limits come from the suite's tasks (``max_steps`` each), not from
+``sim_config.max_steps``, which the harness raises to the largest task limit.
+
 ``episodes.parquet`` has one row per task (`navdata.eval.harness.EPISODE_COLUMNS`).
 """
 
