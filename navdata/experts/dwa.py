@@ -181,11 +181,11 @@ def rollouts_world(cfg: DWAConfig, poses: np.ndarray) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _table_kernel(traj, beams, nbins, dr, q):  # type: ignore[no-untyped-def]
     k, t = traj.shape[0], traj.shape[1]
     out = np.empty((beams, nbins, k), dtype=np.uint8)
-    for b in range(beams):
+    for b in numba.prange(beams):
         a = 2.0 * math.pi * b / beams
         ca, sa = math.cos(a), math.sin(a)
         for r in range(nbins):
