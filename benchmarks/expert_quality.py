@@ -33,7 +33,7 @@ def main() -> None:
           f"sample_tasks defaults")
     fams = {}
     print(f"{'family':>9} {'success':>8} {'collision':>9} {'timeout':>8} {'SPL':>6} "
-          f"{'SPL 95% CI':>15} {'steps':>6} {'fails':>s}")
+          f"{'SPL 95% CI':>15} {'steps':>6} {'max':>4} {'fails':>s}")
     for fam in args.families.split(","):
         t0 = time.perf_counter()
         eps = family_episodes(fam, args.tasks, first_seed=lo)
@@ -42,7 +42,7 @@ def main() -> None:
         q = summarize(outs, shortest)
         fails = [f"{lo + k}:{o.cause_name}" for k, o in enumerate(outs) if o.cause != 1]
         print(f"{fam:>9} {q.success:>8.3f} {q.collision:>9.3f} {q.timeout:>8.3f} {q.spl:>6.3f} "
-              f"  [{q.spl_ci95[0]:.3f}, {q.spl_ci95[1]:.3f}] {q.mean_steps:>6.1f} "
+              f"  [{q.spl_ci95[0]:.3f}, {q.spl_ci95[1]:.3f}] {q.mean_steps:>6.1f} {q.max_steps:>4} "
               f"{' '.join(fails) or '-'}  ({time.perf_counter() - t0:.0f} s)")
         fams[fam] = {k: v for k, v in q.to_dict().items() if k != "n"}
     print(json.dumps({"tasks_per_family": args.tasks, "families": fams}))

@@ -162,12 +162,13 @@ class QualitySummary:
     spl: float
     spl_ci95: tuple[float, float]
     mean_steps: float
+    max_steps: int
 
     def to_dict(self) -> dict:
         return {
             "n": self.n, "success": self.success, "collision": self.collision,
             "timeout": self.timeout, "spl": self.spl, "spl_ci95": list(self.spl_ci95),
-            "mean_steps": self.mean_steps,
+            "mean_steps": self.mean_steps, "max_steps": self.max_steps,
         }
 
 
@@ -194,4 +195,5 @@ def summarize(
         collision=float((causes == 2).mean()), timeout=float((causes == 3).mean()),
         spl=float(spl.mean()), spl_ci95=(float(lo), float(hi)),
         mean_steps=float(np.mean([o.steps for o in outcomes])),
+        max_steps=int(max(o.steps for o in outcomes)),
     )
