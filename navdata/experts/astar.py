@@ -14,8 +14,10 @@ path is optimal for this cost (checked against a plain Dijkstra in the tests).
 
 Post-processing prunes the cell path by line of sight against the *exact*
 geometry and keeps every processed segment at least as far from obstacles as
-the cell path it replaces (capped at ``prune_clearance`` above the radius), so
-processed paths stay collision-free for the robot's disc.
+the cell path it replaces (capped at ``prune_clearance`` above the radius), then
+optionally smooths it by Chaikin corner cutting (``smooth_iterations``), each cut
+checked against the exact geometry too, so processed paths stay collision-free for the
+robot's disc.
 
 Failures (start/goal out of bounds or in collision, no free space, no path,
 expansion budget spent) come back as ``PlanResult(success=False, reason=...)``.
@@ -67,6 +69,9 @@ class PlannerConfig:
     nearest free cell within this distance [m]."""
     max_expansions: int = 0
     """Bound on node expansions; 0 = number of grid cells (every cell at most once)."""
+    smooth_iterations: int = 0
+    """Chaikin corner-cutting passes after pruning (0 = none); a cut is kept only if its
+    segment keeps the pruning clearance against the exact geometry [-]."""
 
     def __post_init__(self) -> None:
         for name in ("resolution", "inflation_decay", "inflation_radius", "snap_radius"):
@@ -77,8 +82,8 @@ class PlannerConfig:
             val = getattr(self, name)
             if not (math.isfinite(val) and val >= 0):
                 raise ValueError(f"PlannerConfig.{name} must be >= 0, got {val!r}")
-        if self.max_expansions < 0:
-            raise ValueError("PlannerConfig.max_expansions must be >= 0")
+        if self.max_expansions < 0 or self.smooth_iterations < 0:
+            raise ValueError("PlannerConfig.max_expansions and smooth_iterations must be >= 0")
 
 
 SHORTEST_PATH_CONFIG = PlannerConfig(
@@ -344,6 +349,10 @@ def plan(
     raw = np.concatenate([start[None], centers, goal[None]])
     raw = _dedupe(raw)
     path = prune_path(world, raw, grid.robot_radius, config.prune_clearance) if prune else raw
+    if config.smooth_iterations:
+        need = grid.robot_radius + min(config.prune_clearance, config.safety_margin)
+        path = smooth_path(world, path, max(need, grid.robot_radius + 1e-6),
+                           config.smooth_iterations)
     return PlanResult(
         True, path, total * grid.resolution, path_length(path), expansions, "", cells
     )
@@ -426,6 +435,28 @@ def relax_path(
             if ok.size:
                 path[i] = cand[ok[0]]
     return prune_path(world, path, min_clearance, 0.0)
+
+
+def smooth_path(
+    world: World, path: np.ndarray, min_clearance: float, iterations: int = 2
+) -> np.ndarray:
+    """Chaikin corner cutting: each interior vertex P_i becomes the two points 1/4 of the
+    way along its adjacent segments, when the cut segment between them keeps exact
+    clearance >= min_clearance [m] (else P_i stays). Endpoints never move."""
+    path = np.asarray(path, dtype=np.float64)
+    for _ in range(iterations):
+        if len(path) < 3:
+            break
+        a, v, b = path[:-2], path[1:-1], path[2:]
+        q0 = 0.75 * v + 0.25 * a
+        q1 = 0.75 * v + 0.25 * b
+        ok = segments_clearance(world, np.concatenate([q0, q1], axis=1)) >= min_clearance
+        pts = [path[0]]
+        for i in range(len(v)):
+            pts += [q0[i], q1[i]] if ok[i] else [v[i]]
+        pts.append(path[-1])
+        path = np.stack(pts)
+    return path
 
 
 def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:

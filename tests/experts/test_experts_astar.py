@@ -175,3 +175,23 @@ def test_processed_paths_are_collision_free_in_generated_worlds(family: str) -> 
                 assert exact_clearance(world, dense).min() >= 0.105
         length = astar.shortest_path_length(world, tasks.starts[0, :2], tasks.goals[0])
         assert np.linalg.norm(tasks.goals[0] - tasks.starts[0, :2]) <= length < math.inf
+
+
+def test_smoothing_keeps_paths_collision_free() -> None:
+    from navdata.worlds import exact_clearance, generate, sample_tasks
+
+    world = generate("house", 21)
+    tasks = sample_tasks(world, 6, 21)
+    cfg = astar.PlannerConfig(smooth_iterations=3)
+    smoothed_any = False
+    for s, g in zip(tasks.starts, tasks.goals, strict=True):
+        plain = astar.plan(world, s[:2], g)
+        res = astar.plan(world, s[:2], g, 0.105, cfg)
+        assert res.success and plain.success
+        np.testing.assert_allclose(res.path[[0, -1]], plain.path[[0, -1]])
+        assert exact_clearance(world, astar.resample_path(res.path, 0.005)).min() >= 0.105
+        smoothed_any |= len(res.path) > len(plain.path)
+        assert res.length <= plain.length + 1e-9  # corner cutting never lengthens a path
+    assert smoothed_any
+    with pytest.raises(ValueError, match="smooth_iterations"):
+        astar.PlannerConfig(smooth_iterations=-1)
