@@ -95,7 +95,8 @@ class DWAConfig:
     """Length of the global path searched for the robot's position [m] (path_align uses
     the first reach + 0.5 m of it)."""
     weights: tuple[float, float, float, float, float] = (1.0, 1.2, 3.0, 0.6, 0.4)
-    """Critic weights in `CRITICS` order (obstacle, path_align, progress, heading, speed)."""
+    """Critic weights in `CRITICS` order (obstacle [-], path_align [1/m], progress [1/m],
+    heading [-], speed [-]); tuned on train-split tasks (docs/bench/experts.md)."""
     recovery_w: float = 1.5
     """Rotation speed of the recovery (rotate in place) [rad/s]."""
 
