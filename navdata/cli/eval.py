@@ -63,6 +63,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files")
     lb.add_argument("--results", type=Path, default=Path("results"))
     lb.add_argument("--out", type=Path, default=Path("LEADERBOARD.md"))
+    lb.add_argument("--rerun-reference", action="store_true",
+                    help="first re-run expert, goal-seeker and random on navdata-v1-test "
+                    "into --results (after a simulator or expert change)")
     lb.set_defaults(func=_leaderboard)
 
 
@@ -162,8 +165,10 @@ def _sim_config(path: Path | None) -> SimConfig:
 
 
 def _leaderboard(args: argparse.Namespace) -> int:
-    from navdata.eval.leaderboard import write_leaderboard
+    from navdata.eval.leaderboard import rerun_reference, write_leaderboard
 
+    if args.rerun_reference:
+        rerun_reference(args.results)
     path = write_leaderboard(args.results, args.out)
     print(f"wrote {path}")
     return 0

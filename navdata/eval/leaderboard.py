@@ -112,3 +112,26 @@ def write_leaderboard(results_dir: str | Path = "results",
     tmp.write_text(text)
     tmp.replace(out)
     return out
+
+
+REFERENCE_POLICIES = ("expert", "goal-seeker", "random")
+"""The leaderboard's fixed rows, re-run by `rerun_reference`."""
+
+
+def rerun_reference(results_dir: str | Path = "results", suite: str = "navdata-v1-test",
+                    policies: tuple[str, ...] = REFERENCE_POLICIES) -> list[Path]:
+    """Evaluate the reference policies on `suite` and write ``results_dir/NAME`` for each
+    (after a change to the simulator, the expert or a policy config)."""
+    from navdata.eval.harness import evaluate
+    from navdata.eval.results import write_result
+    from navdata.eval.suite import load_suite
+
+    loaded = load_suite(suite)
+    out = []
+    for name in policies:
+        res = evaluate(name, loaded)
+        out.append(write_result(res, Path(results_dir) / name))
+        log.info("%s: success %.3f, spl %.3f", name, res.summary["overall"]["success"],
+                 res.summary["overall"]["spl"])
+    return out
+

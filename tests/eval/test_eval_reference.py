@@ -4,9 +4,7 @@ If one of these fails after a change to the simulator, the expert or the generat
 regenerate (and say so in the commit):
 
     navdata suite build --check   # a frozen suite must not change; else a new version
-    for p in expert goal-seeker random; do
-        navdata eval --policy $p --suite navdata-v1-test --out results/$p; done
-    navdata leaderboard
+    navdata leaderboard --rerun-reference
 """
 
 from __future__ import annotations
