@@ -32,10 +32,11 @@ def test_eval_json_and_result_files(tiny_suite_file, tmp_path, capsys):
     assert set(summary["families"]) == {"corridor", "house", "office", "maze"}
     eps = read_episodes(out)
     assert len(eps["task_id"]) == 8 and eps["success"].dtype == bool
-    first = (out / "summary.json").read_bytes()
+    first = [(out / f).read_bytes() for f in ("summary.json", "episodes.parquet")]
     assert main(["eval", "--policy", "goal-seeker", "--suite", str(tiny_suite_file),
                  "--out", str(out)]) == 0
-    assert (out / "summary.json").read_bytes() == first  # deterministic bytes
+    again = [(out / f).read_bytes() for f in ("summary.json", "episodes.parquet")]
+    assert again == first  # deterministic bytes
 
 
 def test_leaderboard_regenerates_from_results(tiny_suite_file, tmp_path, capsys):
