@@ -218,6 +218,12 @@ def clearance_table(cfg: DWAConfig, beams: int) -> np.ndarray:
     return table
 
 
+@lru_cache(maxsize=4)
+def _row_min(cfg: DWAConfig, beams: int) -> np.ndarray:
+    """(B, R) uint8: the smallest table entry of each (beam, range bin) over all candidates."""
+    return np.ascontiguousarray(clearance_table(cfg, beams).min(axis=2))
+
+
 # --- the critics: each scores one candidate end state (robot frame) --------------------
 
 
@@ -304,14 +310,15 @@ def _ahead(s, i, dist):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _window_clearance(table, scan, dr, nv, iv0, iv1, iw0, iw1, k):  # type: ignore[no-untyped-def]
+def _window_clearance(table, row_min, sat, scan, dr, nv, iv0, iv1, iw0, iw1, k):  # type: ignore[no-untyped-def]  # noqa: E501
     """(K,) uint8 clearance [×4 mm] of the window's candidates from the scan points
-    (255 outside the window or when no scan point is within range_cut)."""
+    (255 outside the window). Points at least `sat` from every rollout are skipped:
+    they cannot change a score or a legality."""
     clear = np.full(k, 255, dtype=np.uint8)
     nbins = table.shape[1]
     for b in range(scan.size):
         rb = int(scan[b] / dr)
-        if rb >= nbins:
+        if rb >= nbins or row_min[b, rb] >= sat:
             continue
         row = table[b, rb]
         for iw in range(iw0, iw1 + 1):
@@ -335,13 +342,15 @@ def _local_path(path, s, j0, j1, x, y, c, sn):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out, dbg, debug):  # type: ignore[no-untyped-def]  # noqa: E501
+def _decide_env(i, table, row_min, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out, dbg, debug):  # type: ignore[no-untyped-def]  # noqa: E501
     (v_max, acc_v, acc_w, period, radius, margin, scale, dr, lookahead, window,
      w_ob, w_al, w_pr, w_he, w_sp, rec_w, head_la, reach) = prm[:18]
     nv = lv.size
     iv0, iv1 = _window(lv, vel[0], acc_v * period)
     iw0, iw1 = _window(lw, vel[1], acc_w * period)
-    clear = _window_clearance(table, scan, dr, nv, iv0, iv1, iw0, iw1, ends.shape[0])
+    sat = min(255, int(math.ceil((radius + scale) / 0.004)) + 1)
+    clear = _window_clearance(table, row_min, sat, scan, dr, nv, iv0, iv1, iw0, iw1,
+                              ends.shape[0])
     # Standing still (v = 0) keeps the current clearance: a candidate that gets no closer
     # than that is legal too, so a robot squeezed against a wall can turn and move away.
     still = np.inf
@@ -389,12 +398,12 @@ def _decide_env(i, table, lv, lw, ends, pose, vel, scan, path, s, prog, prm, out
 
 
 @njit(cache=True, parallel=True)
-def _decide_batch(table, lv, lw, ends, poses, vels, scans, paths, s, offs, progs, prm, out, dbg,
-                  debug):  # type: ignore[no-untyped-def]  # noqa: E501
+def _decide_batch(table, row_min, lv, lw, ends, poses, vels, scans, paths, s, offs, progs,  # type: ignore[no-untyped-def]  # noqa: E501
+                  prm, out, dbg, debug):
     for i in numba.prange(poses.shape[0]):
         a, b = offs[i], offs[i + 1]
-        _decide_env(i, table, lv, lw, ends, poses[i], vels[i], scans[i], paths[a:b], s[a:b],
-                    progs[i], prm, out[i], dbg, debug)
+        _decide_env(i, table, row_min, lv, lw, ends, poses[i], vels[i], scans[i], paths[a:b],
+                    s[a:b], progs[i], prm, out[i], dbg, debug)
 
 
 # --- the batched API --------------------------------------------------------------------
@@ -522,8 +531,8 @@ def decide(
     out = np.zeros((n, 7))
     k = lat.size
     dbg = np.full((n, k, len(CRITICS) + 1), np.inf) if debug else np.zeros((1, 1, 6))
-    _decide_batch(table, lat.v_levels, lat.w_levels, _ends(cfg), poses, vel, scans, pts, s,
-                  offs, prog, _params(cfg), out, dbg, debug)
+    _decide_batch(table, _row_min(cfg, scans.shape[1]), lat.v_levels, lat.w_levels, _ends(cfg),
+                  poses, vel, scans, pts, s, offs, prog, _params(cfg), out, dbg, debug)
     best = out[:, 2].astype(np.int64)
     scores: dict[str, np.ndarray] = {}
     if debug:
