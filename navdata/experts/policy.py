@@ -178,6 +178,8 @@ class ExpertPolicy:
             raise ValueError(f"obs['pose'] has shape {pose.shape}, expected ({n}, 3)")
         goal = np.asarray(obs["goal"], dtype=np.float64) if "goal" in obs else self._goals
         self._goals = goal.reshape(n, 2).copy()
+        if not np.isfinite(self._goals).all():
+            raise ValueError("ExpertPolicy needs finite goals (obs['goal'] or reset(goals=...))")
         if any(w is None for w in self._worlds):
             raise ValueError("ExpertPolicy.act before every env was reset with its World")
         for i in np.flatnonzero(self._need_plan):

@@ -60,6 +60,9 @@ def test_policy_bad_input() -> None:
         pol.reset(np.array([0, 1]))
     with pytest.raises(ValueError, match="env_ids"):
         pol.reset(np.array([5]), worlds=[generate("maze", 1)])
+    pol.reset(np.array([0, 1]), worlds=[generate("maze", 1)] * 2)
+    with pytest.raises(ValueError, match="finite goals"):
+        pol.act({k: v for k, v in obs.items() if k != "goal"})
     pol.reset(np.array([0, 1]), worlds=[generate("maze", 1)] * 2, goals=np.ones((2, 2)))
     with pytest.raises(ValueError, match="pose"):
         pol.act({k: v for k, v in obs.items() if k != "pose"})
