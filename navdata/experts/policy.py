@@ -176,14 +176,14 @@ class ExpertPolicy:
         pose = np.asarray(obs["pose"], dtype=np.float64)
         if pose.shape != (n, 3):
             raise ValueError(f"obs['pose'] has shape {pose.shape}, expected ({n}, 3)")
-        goal = np.asarray(obs["goal"], dtype=np.float64) if "goal" in obs else self._goals
-        self._goals = goal.reshape(n, 2).copy()
-        if not np.isfinite(self._goals).all():
-            raise ValueError("ExpertPolicy needs finite goals (obs['goal'] or reset(goals=...))")
         if any(w is None for w in self._worlds):
             raise ValueError("ExpertPolicy.act before every env was reset with its World")
+        goal = np.asarray(obs["goal"], dtype=np.float64) if "goal" in obs else self._goals
+        if goal.shape != (n, 2) or not np.isfinite(goal).all():
+            raise ValueError("ExpertPolicy needs finite (N, 2) goals (obs['goal'] or "
+                             "reset(goals=...))")
         for i in np.flatnonzero(self._need_plan):
-            self._plan(int(i), pose[i])
+            self._plan(int(i), pose[i], goal[i])
         state = np.asarray(obs["state"])
         d = decide(self.config.dwa, pose, state[:, 38:40], obs["scan"], self._paths,
                    self._progress)
@@ -206,10 +206,9 @@ class ExpertPolicy:
         """Env i's current global path (M, 2) [m]."""
         return self._paths[i].copy()
 
-    def _plan(self, i: int, pose: np.ndarray) -> None:
+    def _plan(self, i: int, pose: np.ndarray, goal: np.ndarray) -> None:
         world = self._worlds[i]
         assert world is not None
-        goal = self._goals[i]
         radius = self.sim_config.robot.radius
         pcfg = self.config.planner
         res = plan(world, pose[:2], goal, radius, pcfg)
