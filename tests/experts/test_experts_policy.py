@@ -61,7 +61,7 @@ def test_policy_bad_input() -> None:
     with pytest.raises(ValueError, match="env_ids"):
         pol.reset(np.array([5]), worlds=[generate("maze", 1)])
     pol.reset(np.array([0, 1]), worlds=[generate("maze", 1)] * 2)
-    with pytest.raises(ValueError, match="finite goals"):
+    with pytest.raises(ValueError, match="finite .N, 2. goals"):
         pol.act({k: v for k, v in obs.items() if k != "goal"})
     pol.reset(np.array([0, 1]), worlds=[generate("maze", 1)] * 2, goals=np.ones((2, 2)))
     with pytest.raises(ValueError, match="pose"):
