@@ -271,8 +271,10 @@ def astar_cells(
     return float(total), np.stack([idx // w, idx % w], axis=1), int(expansions), STATUS_FOUND
 
 
-def _snap(grid: PlanningGrid, xy: np.ndarray, snap_radius: float) -> tuple[int, int] | None:
-    """Nearest free cell to xy within snap_radius [m], or None."""
+def _snap(
+    world: World, grid: PlanningGrid, xy: np.ndarray, snap_radius: float
+) -> tuple[int, int] | None:
+    """Nearest free cell to xy within snap_radius [m] reachable in a straight line, or None."""
     r0, c0 = grid.cell_of(xy)
     k = int(math.ceil(snap_radius / grid.resolution)) + 1
     h, w = grid.shape
@@ -284,10 +286,19 @@ def _snap(grid: PlanningGrid, xy: np.ndarray, snap_radius: float) -> tuple[int, 
     if rows.size == 0:
         return None
     rows, cols = rows + r_lo, cols + c_lo
-    d = np.linalg.norm(grid.centers(rows, cols) - xy, axis=1)
-    i = int(np.argmin(d))  # argmin takes the first minimum: deterministic
-    if d[i] > snap_radius:
+    centers = grid.centers(rows, cols)
+    d = np.linalg.norm(centers - xy, axis=1)
+    near = d <= snap_radius
+    if not near.any():
         return None
+    rows, cols, centers, d = rows[near], cols[near], centers[near], d[near]
+    # the straight move from xy to the cell must itself be collision-free (not through a wall)
+    segs = np.concatenate([np.repeat(xy[None], len(d), 0), centers], axis=1)
+    ok = segments_clearance(world, segs) > grid.robot_radius
+    if not ok.any():
+        return None
+    order = np.lexsort((np.arange(len(d)), d))  # nearest first, ties by index: deterministic
+    i = int(order[ok[order]][0])
     return int(rows[i]), int(cols[i])
 
 
@@ -298,22 +309,25 @@ def _fail(reason: str, expansions: int = 0) -> PlanResult:
     )
 
 
+def _fmt(xy: np.ndarray) -> str:
+    return f"({xy[0]:.3f}, {xy[1]:.3f})"
+
+
 def _endpoint(
     world: World, grid: PlanningGrid, xy: np.ndarray, what: str, snap_radius: float
 ) -> tuple[tuple[int, int] | None, str]:
     xmin, ymin, xmax, ymax = world.bounds
     if not (np.isfinite(xy).all() and xmin <= xy[0] <= xmax and ymin <= xy[1] <= ymax):
-        return None, f"{what} {tuple(np.round(xy, 3))} is out of the world bounds"
+        return None, f"{what} {_fmt(xy)} is out of the world bounds {world.bounds}"
     clear = float(points_clearance(world, xy[None])[0])
     if clear <= grid.robot_radius:
         return None, (
-            f"{what} {tuple(np.round(xy, 3))} is in collision "
+            f"{what} {_fmt(xy)} is in collision "
             f"(clearance {clear:.3f} m <= robot radius {grid.robot_radius} m)"
         )
-    cell = _snap(grid, xy, snap_radius)
+    cell = _snap(world, grid, xy, snap_radius)
     if cell is None:
-        return None, f"{what} {tuple(np.round(xy, 3))} has no free planning cell within " \
-            f"{snap_radius} m"
+        return None, f"{what} {_fmt(xy)} has no free planning cell within {snap_radius} m"
     return cell, ""
 
 

@@ -195,3 +195,12 @@ def test_smoothing_keeps_paths_collision_free() -> None:
     assert smoothed_any
     with pytest.raises(ValueError, match="smooth_iterations"):
         astar.PlannerConfig(smooth_iterations=-1)
+
+
+def test_start_inside_the_safety_margin_is_snapped_without_crossing_walls() -> None:
+    world = box_world([[2.0, 0.0, 2.0, 3.0]])  # thin wall; start 0.13 m left of it
+    res = astar.plan(world, [1.87, 1.0], [1.0, 2.0])
+    assert res.success, res.reason
+    dense = astar.resample_path(res.path, 0.005)
+    assert points_clearance(world, dense).min() >= 0.105
+    assert (res.path[:, 0] < 2.0).all()  # stays on its side of the wall
