@@ -20,8 +20,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from navdata.worlds.layout import connectivity_ok, edges_from_labels, segments_from_edges
-from navdata.worlds.obstacles import ObstacleSpec, Placed, place_obstacles
+from navdata.worlds.layout import edges_from_labels, segments_from_edges
+from navdata.worlds.obstacles import ObstacleSpec, Placed, finish_world, place_obstacles
 from navdata.worlds.params import MIN_PASSAGE, check_number, check_range
 from navdata.worlds.world import World
 
@@ -188,29 +188,5 @@ def generate_corridor(seed: int, params: CorridorParams | None = None) -> World:
     )
     placed = Placed(walls, np.zeros((0, 3)))
     place_obstacles(rng, placed, free_xy, spec, jitter=0.5 * CELL)
-    world = _world(seed, p, placed, cols, rows)
-    n_wall = len(walls)
-    # Gap rules keep the corridors open; the grid check is the safety net: drop the most
-    # recent obstacles until the corridors are connected for the robot again.
-    while not connectivity_ok(world, free_xy) and (
-        len(placed.segments) > n_wall or len(placed.circles)
-    ):
-        if len(placed.circles):
-            placed.circles = placed.circles[:-1]
-        else:
-            placed.segments = placed.segments[:-4]
-        world = _world(seed, p, placed, cols, rows)
-    return world
-
-
-def _world(seed: int, p: CorridorParams, placed: Placed, cols: int, rows: int) -> World:
-    return World(
-        family="corridor",
-        seed=seed,
-        generator_version=VERSION,
-        params=asdict(p),
-        bounds=(0.0, 0.0, cols * CELL, rows * CELL),
-        segments=placed.segments,
-        circles=placed.circles,
-        name=f"corridor-{seed}",
-    )
+    return finish_world("corridor", VERSION, seed, asdict(p), placed, (cols * CELL, rows * CELL),
+                        free_xy, len(walls))

@@ -16,8 +16,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from navdata.worlds.layout import connectivity_ok, edges_from_labels, segments_from_edges
-from navdata.worlds.obstacles import ObstacleSpec, Placed, nearest_wall, place_obstacles
+from navdata.worlds.layout import edges_from_labels, segments_from_edges
+from navdata.worlds.obstacles import (
+    ObstacleSpec,
+    Placed,
+    finish_world,
+    nearest_wall,
+    place_obstacles,
+)
 from navdata.worlds.params import MIN_PASSAGE, check_int, check_number, check_range
 from navdata.worlds.rooms import add_tables, bsp_rooms, cut_doors
 from navdata.worlds.world import World
@@ -103,27 +109,5 @@ def generate_house(seed: int, params: HouseParams | None = None) -> World:
         place_obstacles(rng, placed, cand, spec, keep_out=keep_out, wall_dist=dist)
         if rng.random() < p.table_prob:
             add_tables(rng, placed, cand, 1, p.min_gap, keep_out)
-    world = _world(seed, p, placed, cols, rows)
-    n_wall = len(walls)
-    while not connectivity_ok(world, probes) and (
-        len(placed.segments) > n_wall or len(placed.circles)
-    ):
-        if len(placed.circles):
-            placed.circles = placed.circles[:-1]
-        else:
-            placed.segments = placed.segments[:-4]
-        world = _world(seed, p, placed, cols, rows)
-    return world
-
-
-def _world(seed: int, p: HouseParams, placed: Placed, cols: int, rows: int) -> World:
-    return World(
-        family="house",
-        seed=seed,
-        generator_version=VERSION,
-        params=asdict(p),
-        bounds=(0.0, 0.0, cols * CELL, rows * CELL),
-        segments=placed.segments,
-        circles=placed.circles,
-        name=f"house-{seed}",
-    )
+    return finish_world("house", VERSION, seed, asdict(p), placed, (cols * CELL, rows * CELL),
+                        probes, len(walls))

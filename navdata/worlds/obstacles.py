@@ -14,7 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navdata.worlds.layout import _point_seg_dist, box_segments, nearest_segment, obstacle_gap
+from navdata.worlds.layout import (
+    _point_seg_dist,
+    box_segments,
+    connectivity_ok,
+    nearest_segment,
+    obstacle_gap,
+)
+from navdata.worlds.world import World
 
 __all__ = ["ObstacleSpec", "Placed", "place_obstacles", "nearest_wall"]
 
@@ -187,3 +194,38 @@ def _try_cylinder(
             placed.add_circle(c)
             return True
     return False
+
+
+def finish_world(
+    family: str,
+    version: str,
+    seed: int,
+    params: dict,
+    placed: Placed,
+    size: tuple[float, float],
+    probes: np.ndarray,
+    n_fixed: int,
+) -> World:
+    """The World of `placed` (bounds (0, 0, *size) [m]), repaired for connectivity.
+
+    Gap rules keep passages open; this is the safety net: while the robot's free space
+    around `probes` (P, 2) is disconnected, drop the most recent obstacle (circles first,
+    then 4-segment boxes) but never the first `n_fixed` segments (the walls).
+    """
+
+    def build() -> World:
+        return World(family=family, seed=seed, generator_version=version, params=params,
+                     bounds=(0.0, 0.0, float(size[0]), float(size[1])),
+                     segments=placed.segments, circles=placed.circles,
+                     name=f"{family}-{seed}")
+
+    world = build()
+    while not connectivity_ok(world, probes) and (
+        len(placed.segments) > n_fixed or len(placed.circles)
+    ):
+        if len(placed.circles):
+            placed.circles = placed.circles[:-1]
+        else:
+            placed.segments = placed.segments[:-4]
+        world = build()
+    return world

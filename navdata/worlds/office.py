@@ -16,11 +16,16 @@ import numpy as np
 
 from navdata.worlds.layout import (
     box_segments,
-    connectivity_ok,
     edges_from_labels,
     segments_from_edges,
 )
-from navdata.worlds.obstacles import ObstacleSpec, Placed, nearest_wall, place_obstacles
+from navdata.worlds.obstacles import (
+    ObstacleSpec,
+    Placed,
+    finish_world,
+    nearest_wall,
+    place_obstacles,
+)
 from navdata.worlds.params import MIN_PASSAGE, check_number, check_range
 from navdata.worlds.rooms import bsp_rooms, cut_doors, shared_runs
 from navdata.worlds.world import World
@@ -179,26 +184,5 @@ def generate_office(seed: int, params: OfficeParams | None = None) -> World:
         place_obstacles(rng, placed, cand, desk, keep_out=keep_out, wall_dist=dist)
         chair = ObstacleSpec(n_cylinders=1, cylinder_radius=(0.2, 0.28), min_gap=p.min_gap)
         place_obstacles(rng, placed, cand, chair, keep_out=keep_out, wall_dist=dist)
-    world = _world(seed, p, placed, cols, rows)
-    while not connectivity_ok(world, probes) and (
-        len(placed.segments) > n_fixed_seg or len(placed.circles)
-    ):
-        if len(placed.circles):
-            placed.circles = placed.circles[:-1]
-        else:
-            placed.segments = placed.segments[:-4]
-        world = _world(seed, p, placed, cols, rows)
-    return world
-
-
-def _world(seed: int, p: OfficeParams, placed: Placed, cols: int, rows: int) -> World:
-    return World(
-        family="office",
-        seed=seed,
-        generator_version=VERSION,
-        params=asdict(p),
-        bounds=(0.0, 0.0, cols * CELL, rows * CELL),
-        segments=placed.segments,
-        circles=placed.circles,
-        name=f"office-{seed}",
-    )
+    return finish_world("office", VERSION, seed, asdict(p), placed, (cols * CELL, rows * CELL),
+                        probes, n_fixed_seg)
