@@ -39,18 +39,6 @@ def _int_arg(text: str, what: str, minimum: int) -> int:
     return value
 
 
-def goal_seeking_actions(state: np.ndarray) -> np.ndarray:
-    """A naive scripted policy on the 40-dim state: turn toward the goal; facing a wall,
-    stop and turn toward the more open side (sector 9 is left, 27 right)."""
-    bearing = state[:, 37].astype(np.float64)
-    front = state[:, [34, 35, 0, 1, 2]].min(axis=1)
-    blocked = front < 0.4
-    open_side = np.where(state[:, 9] >= state[:, 27], 1.0, -1.0)
-    turn = np.where(blocked, open_side, np.clip(bearing, -1.0, 1.0))
-    speed = np.where(~blocked & (np.abs(bearing) < 0.6), 1.0, -1.0)
-    return np.stack([speed, turn], axis=1).astype(np.float32)
-
-
 def _run(args: argparse.Namespace) -> int:
     from navdata.sim.config import SimConfig
     from navdata.sim.core import CAUSE_NAMES, BatchSim
@@ -67,17 +55,20 @@ def _run(args: argparse.Namespace) -> int:
     tasks = sample_tasks(world, n, seed, robot_radius=cfg.robot.radius)
     sim = BatchSim(n, cfg, seed=seed)
     obs = sim.reset(np.arange(n), world, tasks.starts, tasks.goals)
-    rng = np.random.default_rng(seed)
+    from navdata.policies import GoalSeekerConfig, GoalSeekerPolicy, RandomPolicy
+
+    random_policy = RandomPolicy(seed)
+    seeker = GoalSeekerPolicy(GoalSeekerConfig(w_max=cfg.robot.w_max, avoid_range=0.4))
     active = np.ones(n, bool)
     ret = np.zeros(n)
     cause = np.zeros(n, np.int8)
     while active.any():
         if args.policy == "random":
-            act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+            act = random_policy.act(obs)
         elif args.policy == "forward":
             act = np.tile(np.array([[1.0, 0.0]], np.float32), (n, 1))
         else:
-            act = goal_seeking_actions(obs["state"])
+            act = seeker.act(obs)
         out = sim.step(act, active=active)
         obs = out.obs
         ret += out.reward

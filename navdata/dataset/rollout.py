@@ -9,7 +9,7 @@ observation after an episode's last step goes to the episodes table (`final/*`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -27,31 +27,11 @@ from navdata.dataset.presets import (
 from navdata.policy import Policy, check_actions
 
 
-class GoalSeeker:
-    """Scripted stand-in driver: turn toward the goal, drive when roughly facing it.
-
-    ω = clip(2·bearing, ±w_max) (normalised), v = v_max when |bearing| < 0.6 rad else 0;
-    it slows to a crawl when the closest range in the front ±30° is under 0.35 m.
-    """
-
-    privileged = False
-
-    def reset(self, env_ids: np.ndarray, *, worlds: Any = None, goals: Any = None) -> None:
-        return None
-
-    def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
-        state = np.asarray(obs["state"], dtype=np.float64)
-        bearing = state[:, 37]
-        front = np.minimum(state[:, :4].min(axis=1), state[:, 33:36].min(axis=1))
-        w = np.clip(2.0 * bearing / 2.84, -1.0, 1.0)
-        v = np.where(np.abs(bearing) < 0.6, 1.0, -1.0)
-        v = np.where(front < 0.35, -0.6, v)
-        return np.stack([v, w], axis=1).astype(np.float32)
-
-
 def make_driver(preset: Preset, n_envs: int) -> Policy:
     if preset.driver == "goal-seeker":
-        return GoalSeeker()
+        from navdata.policies import GoalSeekerConfig, GoalSeekerPolicy
+
+        return GoalSeekerPolicy(GoalSeekerConfig(w_max=preset.sim.robot.w_max, avoid_range=0.4))
     from navdata.experts.policy import ExpertConfig, ExpertPolicy
 
     return ExpertPolicy(n_envs, sim_config=preset.sim, config=ExpertConfig(**preset.expert))

@@ -30,7 +30,6 @@ _EXPORTS = {
     "summarize": "metrics", "wilson_interval": "metrics", "bootstrap_interval": "metrics",
     "write_result": "results", "read_summary": "results", "read_episodes": "results",
     "write_leaderboard": "leaderboard",
-    "RandomPolicy": "reference", "GoalSeekerPolicy": "reference",
 }
 __all__ = sorted(_EXPORTS)
 

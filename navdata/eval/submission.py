@@ -76,7 +76,7 @@ class Submission:
 
 def make_builtin(name: str, n_envs: int = 1, sim_config: SimConfig | None = None) -> Any:
     """A reference policy by name, for `n_envs` envs driven with `sim_config`."""
-    from navdata.eval.reference import GoalSeekerConfig, GoalSeekerPolicy, RandomPolicy
+    from navdata.policies import GoalSeekerConfig, GoalSeekerPolicy, RandomPolicy
 
     sim_config = sim_config or SimConfig()
     if name == "random":

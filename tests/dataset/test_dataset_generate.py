@@ -137,13 +137,17 @@ def test_replay_detects_tampered_actions(smoke_copy):
 
     path = smoke_copy / fmt.DATA_PATH.format(chunk_index=0, file_index=0)
     t = pq.read_table(path)
+    # An episode that terminated (goal or collision) before the step limit; standing still
+    # instead, it cannot end at that step.
+    i = next(k for k in range(len(ds)) if ds.episode(k).terminated[-1])
+    lo = sum(ds.episode(k).length for k in range(i))
     a = fmt.to_numpy(t.column("action")).copy()
-    a[: ds.episode(0).length] = [-1.0, 0.0]  # episode 0 now stands still: it cannot end early
+    a[lo : lo + ds.episode(i).length] = [-1.0, 0.0]
     t = t.set_column(t.schema.get_field_index("action"), "action",
                      fmt.to_arrow(a, t.schema.field("action").type))
     pq.write_table(t, path)
-    with pytest.raises(ValueError, match="episode 0"):
-        replay(load(smoke_copy), [0])
+    with pytest.raises(ValueError, match=f"episode {i}: the simulator did not end"):
+        replay(load(smoke_copy), [i])
 
 
 def test_episode_specs_depend_only_on_preset_and_index():

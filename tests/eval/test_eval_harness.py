@@ -7,9 +7,9 @@ import pytest
 
 from navdata.eval.harness import EvalConfig, evaluate
 from navdata.eval.mlp import random_mlp_weights, save_mlp
-from navdata.eval.reference import GoalSeekerPolicy
 from navdata.eval.sandbox import SandboxConfig
 from navdata.eval.submission import load_submission
+from navdata.policies import GoalSeekerPolicy
 
 GOAL_SEEK = """
 b = obs["state"][:, 37]
@@ -135,7 +135,7 @@ def test_total_time_limit_records_every_task(tiny_suite, tmp_path, write_policy)
 
 
 def test_module_factory_submission(tiny_suite):
-    sub = load_submission("navdata.eval.reference:GoalSeekerPolicy", sandbox=FAST)
+    sub = load_submission("navdata.policies:GoalSeekerPolicy", sandbox=FAST)
     assert sub.kind == "code"
     res = evaluate(sub, tiny_suite)
     ref = evaluate("goal-seeker", tiny_suite)

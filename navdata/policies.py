@@ -1,4 +1,5 @@
-"""Reference policies for the leaderboard's fixed rows: random and goal-seeker.
+"""Scripted reference policies: random and goal-seeker (the leaderboard's fixed rows,
+the dataset's smoke driver, `navdata sim run`).
 
 (The third reference row, the A*+DWA expert, is `navdata.experts.ExpertPolicy`.)
 Both read only the 40-dim state, like any unprivileged submission.
@@ -14,6 +15,10 @@ import numpy as np
 
 GOAL_DISTANCE, GOAL_BEARING = 36, 37
 """Indices of goal distance [m] and bearing [rad] in the state (see navdata.sim.core)."""
+FRONT_SECTORS = [34, 35, 0, 1, 2]
+"""State range sectors centred on -20°, -10°, 0°, +10°, +20° (sector j at j·10°)."""
+LEFT_SECTOR, RIGHT_SECTOR = 9, 27
+"""State range sectors at +90° (left) and -90° (right)."""
 
 
 class RandomPolicy:
@@ -44,10 +49,15 @@ class GoalSeekerConfig:
     """Angular speed that action 1.0 means [rad/s] (RobotConfig.w_max)."""
     drive_bearing: float = 0.5
     """Drive at full speed only when |bearing| is below this [rad]; else turn in place."""
+    avoid_range: float | None = None
+    """If set [m]: when the nearest range in the front sectors (-20°..+20°) is below it,
+    stop and turn toward the more open side (sector at +90° vs -90°). None: ignore the
+    laser entirely (the leaderboard's naive row)."""
 
 
 class GoalSeekerPolicy:
-    """Turns toward the goal bearing and drives straight at it; ignores the laser."""
+    """Turns toward the goal bearing and drives straight at it; with `avoid_range`, it
+    also turns away from what is right in front of it."""
 
     privileged = False
 
@@ -62,4 +72,11 @@ class GoalSeekerPolicy:
         bearing = np.asarray(obs["state"], np.float64)[:, GOAL_BEARING]
         w = np.clip(c.turn_gain * bearing / c.w_max, -1.0, 1.0)
         v = np.where(np.abs(bearing) < c.drive_bearing, 1.0, -1.0)
+        if c.avoid_range is not None:
+            state = np.asarray(obs["state"])
+            front = state[:, FRONT_SECTORS].min(axis=1)
+            blocked = front < c.avoid_range
+            open_side = np.where(state[:, LEFT_SECTOR] >= state[:, RIGHT_SECTOR], 1.0, -1.0)
+            w = np.where(blocked, open_side, w)
+            v = np.where(blocked, -1.0, v)
         return np.stack([v, w], axis=1).astype(np.float32)
