@@ -28,20 +28,21 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """What the demo runs (defaults: about ten minutes on a 2-core machine)."""
+    """What the demo runs (defaults: about a minute on a 2-core machine; the later stages of
+    the pipeline, pre-training and fine-tuning, will grow it toward ten)."""
 
     out: Path = Path("out/demo")
     """Output directory (created)."""
     preset: str = "universal-expert-v1"
     """Dataset preset to record."""
-    episodes: int = 64
-    """Dataset episodes [count]."""
+    episodes: int = 1000
+    """Dataset episodes [count] (about 100 frames each)."""
     workers: int = 2
     """Generation processes [count]."""
     suite: str = "navdata-v1-val"
     """Benchmark suite scored (never the test suite's tasks in a demo)."""
-    tasks_per_family: int = 25
-    """First N tasks of each family of the suite [count]."""
+    tasks_per_family: int = 100
+    """First N tasks of each family of the suite [count] (100: the whole v1 suite)."""
     policies: tuple[str, ...] = ("expert", "goal-seeker", "random")
     """Reference policies scored."""
     world_seed: int = 0
