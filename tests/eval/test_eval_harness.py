@@ -156,3 +156,16 @@ def test_custom_executor(tiny_suite):
     with ThreadPoolExecutor(2) as ex:
         two = evaluate("goal-seeker", tiny_suite, workers=2, executor=ex)
     assert one.summary == two.summary
+
+
+def test_dask_cluster_gives_the_same_summary(tiny_suite):
+    """Chunks of the suite as tasks on a real dask.distributed cluster (loopback only)."""
+    distributed = pytest.importorskip("distributed")
+
+    one = evaluate("goal-seeker", tiny_suite)
+    with distributed.LocalCluster(n_workers=2, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        two = evaluate("goal-seeker", tiny_suite, workers=2, executor=client)
+    assert one.summary == two.summary
+    assert two.extra["workers"] == 2
