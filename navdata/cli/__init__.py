@@ -29,6 +29,19 @@ class CLIError(Exception):
     """An error whose message is shown to the user as one line."""
 
 
+def int_arg(text: object, what: str, minimum: int = 0) -> int:
+    """Parse a base-10 integer option (no floats, no bools) >= `minimum`, or raise a
+    one-line ValueError naming the option."""
+    need = "a non-negative integer" if minimum == 0 else f"an integer >= {minimum}"
+    try:
+        value = int(str(text), 10)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be {need}, got {text!r}") from None
+    if value < minimum:
+        raise ValueError(f"{what} must be {need}, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="navdata",

@@ -7,6 +7,8 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from navdata.cli import int_arg
+
 log = logging.getLogger(__name__)
 
 
@@ -26,16 +28,6 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-def _int_arg(text: str, what: str, minimum: int) -> int:
-    try:
-        value = int(str(text), 10)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be an integer >= {minimum}, got {text!r}") from None
-    if value < minimum:
-        raise ValueError(f"{what} must be an integer >= {minimum}, got {text!r}")
-    return value
-
-
 def _run(args: argparse.Namespace) -> int:
     from navdata.experts.astar import shortest_path_length
     from navdata.experts.policy import ExpertPolicy
@@ -44,9 +36,9 @@ def _run(args: argparse.Namespace) -> int:
     from navdata.worlds import generate, sample_tasks
     from navdata.worlds.world import World
 
-    seed = _int_arg(args.seed, "--seed", 0)
-    task_seed = seed if args.task_seed is None else _int_arg(args.task_seed, "--task-seed", 0)
-    max_steps = _int_arg(args.max_steps, "--max-steps", 1)
+    seed = int_arg(args.seed, "--seed", 0)
+    task_seed = seed if args.task_seed is None else int_arg(args.task_seed, "--task-seed", 0)
+    max_steps = int_arg(args.max_steps, "--max-steps", 1)
     if args.out is not None and Path(args.out).suffix.lower() != ".png":
         raise ValueError(f"--out must be a .png file, got {args.out!r}")
     world = World.load(args.world) if args.world else generate(args.family, seed)

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from navdata.cli import int_arg
+
 log = logging.getLogger(__name__)
 
 POLICIES = ("random", "forward", "goal")
@@ -29,25 +31,15 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-def _int_arg(text: str, what: str, minimum: int) -> int:
-    try:
-        value = int(text, 10)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be an integer >= {minimum}, got {text!r}") from None
-    if value < minimum:
-        raise ValueError(f"{what} must be an integer >= {minimum}, got {text!r}")
-    return value
-
-
 def _run(args: argparse.Namespace) -> int:
     from navdata.sim.config import SimConfig
     from navdata.sim.core import CAUSE_NAMES, BatchSim
     from navdata.worlds import generate, sample_tasks
     from navdata.worlds.world import World
 
-    seed = _int_arg(args.seed, "--seed", 0)
-    n = _int_arg(args.envs, "--envs", 1)
-    max_steps = _int_arg(args.max_steps, "--max-steps", 1)
+    seed = int_arg(args.seed, "--seed", 0)
+    n = int_arg(args.envs, "--envs", 1)
+    max_steps = int_arg(args.max_steps, "--max-steps", 1)
     if args.policy not in POLICIES:
         raise ValueError(f"unknown policy {args.policy!r} (expected one of {', '.join(POLICIES)})")
     world = World.load(args.world) if args.world else generate(args.family, seed)

@@ -7,6 +7,8 @@ import json
 import logging
 from typing import Any
 
+from navdata.cli import int_arg
+
 log = logging.getLogger(__name__)
 
 
@@ -31,16 +33,6 @@ def register(subparsers: Any) -> None:
     s.add_argument("--tasks", default="1", help="number of start/goal pairs to draw (default 1)")
     s.set_defaults(func=_show)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
-
-
-def _int_arg(text: str, what: str) -> int:
-    try:
-        value = int(text, 10)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise ValueError(f"{what} must be a non-negative integer, got {text!r}")
-    return value
 
 
 def parse_params(items: list[str]) -> dict[str, Any]:
@@ -71,7 +63,7 @@ def summary(world: Any) -> str:
 def _generate(args: argparse.Namespace) -> int:
     from navdata.worlds import generate
 
-    seed = _int_arg(args.seed, "--seed")
+    seed = int_arg(args.seed, "--seed")
     world = generate(args.family, seed, parse_params(args.param) or None)
     path = world.save(args.out)
     print(f"{summary(world)} -> {path}")
@@ -82,8 +74,8 @@ def _show(args: argparse.Namespace) -> int:
     from navdata.worlds import World, sample_tasks
     from navdata.worlds.plot import save_world_png
 
-    seed = _int_arg(args.seed, "--seed")
-    n = _int_arg(args.tasks, "--tasks")
+    seed = int_arg(args.seed, "--seed")
+    n = int_arg(args.tasks, "--tasks")
     world = World.load(args.world)
     tasks = sample_tasks(world, n, seed) if n > 0 else None
     path = save_world_png(world, args.out, tasks=tasks)

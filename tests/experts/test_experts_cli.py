@@ -21,8 +21,8 @@ def test_expert_run_plots_and_reports(tmp_path: Path, capsys: pytest.CaptureFixt
     ("args", "needle"),
     [
         (["--family", "nope"], "unknown world family"),
-        (["--family", "maze", "--seed", "x"], "--seed must be an integer"),
-        (["--family", "maze", "--task-seed", "-1"], "--task-seed must be an integer"),
+        (["--family", "maze", "--seed", "x"], "--seed must be a non-negative integer"),
+        (["--family", "maze", "--task-seed", "-1"], "--task-seed must be a non-negative integer"),
         (["--family", "maze", "--out", "a.jpg"], "--out must be a .png"),
         (["--world", "/nonexistent/w.json"], "world file not found"),
     ],
