@@ -11,8 +11,12 @@ import argparse
 import importlib
 import logging
 import sys
+from typing import TYPE_CHECKING
 
 from navdata import __version__
+
+if TYPE_CHECKING:
+    from navdata.worlds.world import World
 
 # Verb modules, in --help order. A module missing (optional part not built yet) is skipped.
 _VERB_MODULES = (
@@ -40,6 +44,21 @@ def int_arg(text: object, what: str, minimum: int = 0) -> int:
     if value < minimum:
         raise ValueError(f"{what} must be {need}, got {text!r}")
     return value
+
+
+def add_world_source(parser: argparse.ArgumentParser) -> None:
+    """The `--family F | --world FILE` choice shared by verbs that drive in one world."""
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--family", help="generate the world: corridor, house, office or maze")
+    src.add_argument("--world", help="a world file (.json) instead of --family")
+
+
+def load_world_source(args: argparse.Namespace, seed: int) -> World:
+    """The World that `add_world_source`'s options name (generated with `seed`)."""
+    from navdata.worlds import generate
+    from navdata.worlds.world import World
+
+    return World.load(args.world) if args.world else generate(args.family, seed)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -7,7 +7,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from navdata.cli import int_arg
+from navdata.cli import add_world_source, int_arg, load_world_source
 
 log = logging.getLogger(__name__)
 
@@ -16,9 +16,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("expert", help="the A* + DWA expert")
     sub = p.add_subparsers(dest="expert_command", metavar="ACTION")
     r = sub.add_parser("run", help="drive one episode with the expert, plot and summarise it")
-    src = r.add_mutually_exclusive_group(required=True)
-    src.add_argument("--family", help="generate the world: corridor, house, office or maze")
-    src.add_argument("--world", help="a world file (.json) instead of --family")
+    add_world_source(r)
     r.add_argument("--seed", default="0", help="world seed with --family (default 0)")
     r.add_argument("--task-seed", default=None,
                    help="seed of sample_tasks (default: the world seed)")
@@ -33,15 +31,14 @@ def _run(args: argparse.Namespace) -> int:
     from navdata.experts.policy import ExpertPolicy
     from navdata.experts.rollout import Episode, run_episodes
     from navdata.sim.config import SimConfig
-    from navdata.worlds import generate, sample_tasks
-    from navdata.worlds.world import World
+    from navdata.worlds import sample_tasks
 
     seed = int_arg(args.seed, "--seed", 0)
     task_seed = seed if args.task_seed is None else int_arg(args.task_seed, "--task-seed", 0)
     max_steps = int_arg(args.max_steps, "--max-steps", 1)
     if args.out is not None and Path(args.out).suffix.lower() != ".png":
         raise ValueError(f"--out must be a .png file, got {args.out!r}")
-    world = World.load(args.world) if args.world else generate(args.family, seed)
+    world = load_world_source(args, seed)
     tasks = sample_tasks(world, 1, task_seed)
     sim_config = SimConfig(max_steps=max_steps)
     policy = ExpertPolicy(1, sim_config)

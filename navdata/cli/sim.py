@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from navdata.cli import int_arg
+from navdata.cli import add_world_source, int_arg, load_world_source
 
 log = logging.getLogger(__name__)
 
@@ -20,9 +20,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("sim", help="run the batched simulator")
     sub = p.add_subparsers(dest="sim_command", metavar="ACTION")
     r = sub.add_parser("run", help="run episodes with a simple policy and summarise them")
-    src = r.add_mutually_exclusive_group(required=True)
-    src.add_argument("--family", help="generate the world: corridor, house, office or maze")
-    src.add_argument("--world", help="a world file (.json) instead of --family")
+    add_world_source(r)
     r.add_argument("--seed", default="0", help="world seed with --family; task seed (default 0)")
     r.add_argument("--envs", default="4", help="episodes run side by side (default 4)")
     r.add_argument("--policy", default="goal", help=f"one of {', '.join(POLICIES)} (default goal)")
@@ -34,15 +32,14 @@ def register(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from navdata.sim.config import SimConfig
     from navdata.sim.core import CAUSE_NAMES, BatchSim
-    from navdata.worlds import generate, sample_tasks
-    from navdata.worlds.world import World
+    from navdata.worlds import sample_tasks
 
     seed = int_arg(args.seed, "--seed", 0)
     n = int_arg(args.envs, "--envs", 1)
     max_steps = int_arg(args.max_steps, "--max-steps", 1)
     if args.policy not in POLICIES:
         raise ValueError(f"unknown policy {args.policy!r} (expected one of {', '.join(POLICIES)})")
-    world = World.load(args.world) if args.world else generate(args.family, seed)
+    world = load_world_source(args, seed)
     cfg = SimConfig(max_steps=max_steps)
     tasks = sample_tasks(world, n, seed, robot_radius=cfg.robot.radius)
     sim = BatchSim(n, cfg, seed=seed)
