@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--check", action="store_true",
                    help="only verify the frozen suite files; write nothing")
     b.add_argument("--out", type=Path, default=None,
-                   help="directory of the suite files (default: the repo's worlds/)")
+                   help="directory of the suite files (default: navdata/suites/ in the package)")
     b.add_argument("--split", choices=("val", "test"), action="append",
                    help="only this split (repeatable)")
     b.set_defaults(func=_suite_build)

@@ -1,6 +1,6 @@
-"""Render the dataset card: ``cards/dataset_card.md`` (a `string.Template`) -> README.md.
+"""Render the dataset card: ``navdata/cards/dataset_card.md`` (a `string.Template`) -> README.md.
 
-The template lives in the repository's ``cards/`` (navdata is installed editable);
+The template is package data (``navdata/cards/``), so it travels with a wheel install;
 a missing template is an OSError naming the path.
 """
 
@@ -12,7 +12,7 @@ from typing import Any
 
 from navdata.dataset import format as fmt
 
-TEMPLATE_PATH = Path(__file__).resolve().parents[2] / "cards" / "dataset_card.md"
+TEMPLATE_PATH = Path(__file__).resolve().parents[1] / "cards" / "dataset_card.md"
 
 
 def _size_category(n: int) -> str:

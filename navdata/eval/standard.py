@@ -150,7 +150,7 @@ def build_standard_suites(out_dir: str | Path | None = None, *, check: bool = Fa
                           config: SuiteBuildConfig | None = None,
                           splits: tuple[str, ...] = STANDARD_SPLITS) -> list[Path]:
     """Build (or with `check`, only verify) the standard suites in `out_dir` (default: the
-    repo's ``worlds/``). Writes only missing files; a frozen file that the current
+    package's ``navdata/suites/``). Writes only missing files; a frozen file that the current
     generators would change raises `SuiteError` naming the first differing task."""
     out = Path(out_dir) if out_dir is not None else REPO_SUITES_DIR
     paths = []

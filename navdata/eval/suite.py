@@ -34,11 +34,9 @@ evaluated robot. ``shortest_path`` may be omitted in hand-written suites; it is
 then computed with `navdata.experts.astar.shortest_path_length` on load.
 
 Suites are found by name in, in order, the directories of ``$NAVDATA_SUITES``
-(``os.pathsep``-separated) and the ``worlds/`` directory of the navdata source
-checkout (the standard suites live there, next to the package; an installed wheel
-does not carry them: run ``navdata suite build --out DIR`` and point
-``$NAVDATA_SUITES`` at DIR, or pass a path). Anything containing a path separator
-or ending in ``.json`` is read as a path.
+(``os.pathsep``-separated), then ``navdata/suites/``, the standard suites shipped as
+package data (so an installed wheel carries them). Anything containing a path
+separator or ending in ``.json`` is read as a path.
 """
 
 from __future__ import annotations
@@ -60,8 +58,9 @@ from navdata.worlds.world import World, WorldFileError
 log = logging.getLogger(__name__)
 
 SUITE_FORMAT = "navdata.suite/1"
-REPO_SUITES_DIR = Path(__file__).resolve().parents[2] / "worlds"
-"""The ``worlds/`` directory of the source checkout (standard suites)."""
+STANDARD_SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
+"""``navdata/suites/``: the standard suites, shipped inside the package (wheel included)."""
+REPO_SUITES_DIR = STANDARD_SUITES_DIR  # old name, kept for callers
 
 
 class SuiteError(ValueError):
@@ -164,7 +163,7 @@ def _hash(content: Mapping[str, Any]) -> str:
 def suite_dirs() -> list[Path]:
     """Where suite names are looked up (see module docstring)."""
     env = [Path(p) for p in os.environ.get("NAVDATA_SUITES", "").split(os.pathsep) if p]
-    return [*env, REPO_SUITES_DIR]
+    return [*env, STANDARD_SUITES_DIR]
 
 
 def resolve_suite_path(name_or_path: str | Path) -> Path:
