@@ -2,7 +2,13 @@
 
 Each verb lives in its own module under `navdata.cli` exposing
 ``register(subparsers)``; errors a user can cause are printed as one line
-(`navdata: error: ...`) with exit status 2, never a traceback.
+(`navdata: error: ...`) with exit status 2, never a traceback. That covers argparse's
+own errors (`Parser.error` raises `CLIError`; every sub-parser is a `Parser`), the
+library's ValueError/OSError/... and a missing optional dependency (`ImportError`,
+reported with the extra that installs it). `navdata validate` alone exits 1 with its
+own report for a dataset that is readable but invalid.
+
+Every option's `--help` shows its default (`DefaultsFormatter`).
 """
 
 from __future__ import annotations
@@ -11,7 +17,8 @@ import argparse
 import importlib
 import logging
 import sys
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from navdata import __version__
 
@@ -33,23 +40,113 @@ class CLIError(Exception):
     """An error whose message is shown to the user as one line."""
 
 
-def int_arg(text: object, what: str, minimum: int = 0) -> int:
-    """Parse a base-10 integer option (no floats, no bools) >= `minimum`, or raise a
-    one-line ValueError naming the option."""
+OPTIONAL_EXTRAS = {
+    "torch": "train",
+    "safetensors": "train",
+    "rerun": "viz",
+    "pybullet": "physics",
+    "dask": "dist",
+    "distributed": "dist",
+    "huggingface_hub": "hub",
+    "threadpoolctl": "eval",
+}
+"""Top-level module of an optional dependency -> the navdata extra that installs it."""
+
+
+class DefaultsFormatter(argparse.HelpFormatter):
+    """Appends ``(default: X)`` to every option's help that does not state its default.
+
+    Required options get nothing, nor do the members of a required either-or group (their
+    help says "required" or "instead of"); ``store_true`` flags read "(default: off)"; an
+    option whose default is None should say in its help what leaving it out means
+    ("default: ...")."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text.lower() or action.default is argparse.SUPPRESS:
+            return text
+        if "required" in text or "instead of" in text:  # one of a required either-or
+            return text
+        if not action.option_strings or action.required:
+            return text
+        if action.nargs == 0:  # store_true / store_false / count
+            if isinstance(action.default, bool):
+                return f"{text} (default: {'on' if action.default else 'off'})"
+            return text
+        default = action.default
+        shown = "none" if default is None or default == [] else "%(default)s"
+        return f"{text} (default: {shown})"
+
+
+class Parser(argparse.ArgumentParser):
+    """`argparse.ArgumentParser` whose errors are one-line `CLIError`s (not usage + exit 2)
+    and whose help shows defaults. Sub-parsers made by `add_subparsers` are of this class
+    too (argparse uses the parent's class)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> NoReturn:
+        verb = self.prog.removeprefix("navdata").strip()
+        raise CLIError(f"{verb}: {message}" if verb else message)
+
+
+def int_arg(text: object, what: str, minimum: int = 0, maximum: int | None = None) -> int:
+    """Parse a base-10 integer option (no floats, no bools) in [`minimum`, `maximum`], or
+    raise a one-line ValueError naming the option (and its bound)."""
     need = "a non-negative integer" if minimum == 0 else f"an integer >= {minimum}"
+    if maximum is not None:
+        need = f"an integer from {minimum} to {maximum}"
     try:
         value = int(str(text), 10)
     except (TypeError, ValueError):
-        raise ValueError(f"{what} must be {need}, got {text!r}") from None
-    if value < minimum:
-        raise ValueError(f"{what} must be {need}, got {text!r}")
+        raise ValueError(f"{what} must be {need}, got {_short(text)}") from None
+    if value < minimum or (maximum is not None and value > maximum):
+        raise ValueError(f"{what} must be {need}, got {_short(text)}")
     return value
+
+
+def _short(text: object, limit: int = 40) -> str:
+    r = repr(text) if isinstance(text, str) else repr(str(text))
+    return r if len(r) <= limit else r[: limit - 4] + "...'"
+
+
+def output_file(text: str | Path, option: str = "--out", *,
+                suffixes: tuple[str, ...] | None = None, force: bool | None = None) -> Path:
+    """Check an output *file* path before any work is done, or raise a one-line CLIError.
+
+    The rule for every verb: an output file's parent directory must exist (nothing is
+    created above it; output *directories* such as datasets are created with their
+    parents); the path must not be a directory; with `suffixes`, its suffix must be one
+    of them; with `force` not None, an existing file is refused unless `force` is True
+    (`--force`)."""
+    path = Path(text)
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise CLIError(f"{option} must end in {', '.join(suffixes)}, got {str(text)!r}")
+    if path.is_dir():
+        raise CLIError(f"{option} {str(text)!r} is a directory (give a file name)")
+    parent = path.parent
+    if not parent.is_dir():
+        raise CLIError(f"{option}: directory {str(parent)!r} does not exist (create it first)")
+    if force is False and (path.exists() or path.is_symlink()):
+        raise CLIError(f"{option} {str(text)!r} exists (use --force to overwrite it)")
+    return path
+
+
+def image_file(text: str | Path, option: str = "--out") -> Path:
+    """An output image path in a format `navdata.worlds.plot` writes (png, svg, pdf, jpg),
+    checked as `output_file` (images are overwritten)."""
+    from navdata.worlds.plot import IMAGE_SUFFIXES
+
+    return output_file(text, option, suffixes=IMAGE_SUFFIXES)
 
 
 def add_world_source(parser: argparse.ArgumentParser) -> None:
     """The `--family F | --world FILE` choice shared by verbs that drive in one world."""
     src = parser.add_mutually_exclusive_group(required=True)
-    src.add_argument("--family", help="generate the world: corridor, house, office or maze")
+    src.add_argument("--family", help="generate the world: corridor, house, office or maze "
+                     "(--family or --world is required)")
     src.add_argument("--world", help="a world file (.json) instead of --family")
 
 
@@ -62,7 +159,7 @@ def load_world_source(args: argparse.Namespace, seed: int) -> World:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="navdata",
         description="Datasets, simulator and benchmark for mapless 2D-laser navigation.",
     )
@@ -81,8 +178,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run the `navdata` command; returns the exit status (0 ok, 2 bad input, see verbs)."""
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except CLIError as e:
+        return _report(e)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",
@@ -95,13 +196,34 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("navdata: interrupted", file=sys.stderr)
         return 130
-    except (CLIError, ValueError, OSError, KeyError, RuntimeError) as e:
+    except (CLIError, ValueError, OSError, KeyError, RuntimeError, ImportError,
+            MemoryError) as e:
         if args.verbose:
             raise
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        print(f"navdata: error: {msg}", file=sys.stderr)
-        return 2
+        return _report(e)
     return int(rc or 0)
+
+
+def _report(e: BaseException) -> int:
+    """Print `e` as one `navdata: error: ...` line; returns 2."""
+    print(f"navdata: error: {error_line(e)}", file=sys.stderr)
+    return 2
+
+
+def error_line(e: BaseException) -> str:
+    """The one line shown for `e`: its first message line; a missing optional module is
+    named with the extra that installs it; MemoryError says so."""
+    if isinstance(e, ImportError) and "pip install" not in str(e):
+        top = (e.name or "").split(".")[0]
+        if top in OPTIONAL_EXTRAS:
+            return (f"this needs the optional package {top!r}: "
+                    f"pip install 'navdata[{OPTIONAL_EXTRAS[top]}]'")
+    if isinstance(e, MemoryError):
+        return "out of memory (ask for less: fewer episodes, envs or tasks)"
+    text = str(e).strip()
+    if isinstance(e, KeyError) and len(e.args) == 1:
+        text = str(e.args[0])  # str(KeyError) quotes its message
+    return text.splitlines()[0] if text else type(e).__name__
 
 
 if __name__ == "__main__":

@@ -8,6 +8,11 @@ from pathlib import Path
 
 from navdata.cli import CLIError
 
+MAX_EPISODES = 10_000_000
+"""Largest `generate --episodes` (about 10^9 frames, ~100 GB: beyond it, split the job)."""
+MAX_WORKERS = 256
+"""Largest `generate --workers` (processes or Dask tasks in flight)."""
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from navdata.dataset.presets import presets
@@ -19,9 +24,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "executor and worker count.",
     )
     g.add_argument("--preset", required=True, help=f"one of: {', '.join(sorted(presets()))}")
-    g.add_argument("--episodes", type=int, required=True, help="number of episodes")
-    g.add_argument("--out", type=Path, required=True, help="output dataset directory")
-    g.add_argument("--workers", type=int, default=1, help="parallel workers (default 1)")
+    g.add_argument("--episodes", type=int, required=True,
+                   help=f"number of episodes, 1 to {MAX_EPISODES:,}")
+    g.add_argument("--out", type=Path, required=True,
+                   help="output dataset directory (created, with its parents)")
+    g.add_argument("--workers", type=int, default=1,
+                   help=f"parallel workers, 1 to {MAX_WORKERS}")
     g.add_argument("--executor", choices=("local", "dask"), default="local",
                    help="local processes (default) or a Dask distributed cluster")
     g.add_argument("--scheduler", default=None,
@@ -43,6 +51,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _generate(args: argparse.Namespace) -> int:
     from navdata.dataset.generate import generate
 
+    if args.episodes > MAX_EPISODES:
+        raise CLIError(f"--episodes must be at most {MAX_EPISODES:,}, got {args.episodes}")
+    if args.workers > MAX_WORKERS:
+        raise CLIError(f"--workers must be at most {MAX_WORKERS}, got {args.workers}")
     out = generate(
         args.preset, args.episodes, args.out, workers=args.workers, executor=args.executor,
         scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.no_progress,
@@ -67,10 +79,14 @@ def _info(args: argparse.Namespace) -> int:
     from navdata.dataset.format import DatasetFormatError
     from navdata.dataset.reader import load
 
+    if not args.dir.exists():
+        raise CLIError(f"{args.dir}: no such directory")
     try:
         ds = load(args.dir)
     except DatasetFormatError as e:
-        raise CLIError(f"{args.dir}: {e}") from None
+        # Some messages name the directory already ("DIR: not a dataset directory").
+        msg = str(e)
+        raise CLIError(msg if msg.startswith(str(args.dir)) else f"{args.dir}: {msg}") from None
     s = ds.meta.get("summary", {})
     size = sum(p.stat().st_size for p in Path(args.dir).rglob("*") if p.is_file())
     ret = s.get("return", {})

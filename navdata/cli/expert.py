@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import logging
-from pathlib import Path
 from typing import Any
 
-from navdata.cli import add_world_source, int_arg, load_world_source
+from navdata.cli import add_world_source, image_file, int_arg, load_world_source
 
 log = logging.getLogger(__name__)
+
+MAX_STEPS = 100_000
+"""Largest `--max-steps` (one episode; the trajectory is kept in memory)."""
 
 
 def register(subparsers: Any) -> None:
@@ -17,11 +19,13 @@ def register(subparsers: Any) -> None:
     sub = p.add_subparsers(dest="expert_command", metavar="ACTION")
     r = sub.add_parser("run", help="drive one episode with the expert, plot and summarise it")
     add_world_source(r)
-    r.add_argument("--seed", default="0", help="world seed with --family (default 0)")
+    r.add_argument("--seed", default="0", help="world seed with --family")
     r.add_argument("--task-seed", default=None,
                    help="seed of sample_tasks (default: the world seed)")
-    r.add_argument("--out", default=None, help="PNG of world, global path and trajectory")
-    r.add_argument("--max-steps", default="500", help="step limit (default 500)")
+    r.add_argument("--out", default=None,
+                   help="image of world, global path and trajectory (.png, .svg, .pdf or "
+                   ".jpg; overwritten; default: no image)")
+    r.add_argument("--max-steps", default="500", help=f"step limit, 1 to {MAX_STEPS}")
     r.set_defaults(func=_run)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -35,9 +39,8 @@ def _run(args: argparse.Namespace) -> int:
 
     seed = int_arg(args.seed, "--seed", 0)
     task_seed = seed if args.task_seed is None else int_arg(args.task_seed, "--task-seed", 0)
-    max_steps = int_arg(args.max_steps, "--max-steps", 1)
-    if args.out is not None and Path(args.out).suffix.lower() != ".png":
-        raise ValueError(f"--out must be a .png file, got {args.out!r}")
+    max_steps = int_arg(args.max_steps, "--max-steps", 1, MAX_STEPS)
+    out_path = None if args.out is None else image_file(args.out)
     world = load_world_source(args, seed)
     tasks = sample_tasks(world, 1, task_seed)
     sim_config = SimConfig(max_steps=max_steps)
@@ -60,11 +63,9 @@ def _run(args: argparse.Namespace) -> int:
             title=f"{world.family} seed {world.seed}: expert {out.cause_name} in {out.steps} "
                   f"steps",
         )
-        ax.legend(loc="upper right", fontsize=7)
         fig = ax.figure
         fig.tight_layout()
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(args.out, dpi=100)
+        fig.savefig(out_path, dpi=100)
         plt.close(fig)
-        print(f"wrote {args.out}")
+        print(f"wrote {out_path}")
     return 0 if out.cause == 1 else 1

@@ -13,7 +13,14 @@ from navdata.cli import add_world_source, int_arg, load_world_source
 
 log = logging.getLogger(__name__)
 
-POLICIES = ("random", "forward", "goal")
+POLICIES = ("random", "forward", "goal-seeker")
+"""`--policy` choices; `goal-seeker` is the leaderboard's reference row of that name."""
+DEPRECATED_POLICIES = {"goal": "goal-seeker"}
+"""Old `--policy` names still accepted (with a warning)."""
+MAX_ENVS = 4096
+"""Largest `--envs` (each env is one printed line and ~5 kB of simulator state)."""
+MAX_STEPS = 100_000
+"""Largest `--max-steps`."""
 
 
 def register(subparsers: Any) -> None:
@@ -21,10 +28,11 @@ def register(subparsers: Any) -> None:
     sub = p.add_subparsers(dest="sim_command", metavar="ACTION")
     r = sub.add_parser("run", help="run episodes with a simple policy and summarise them")
     add_world_source(r)
-    r.add_argument("--seed", default="0", help="world seed with --family; task seed (default 0)")
-    r.add_argument("--envs", default="4", help="episodes run side by side (default 4)")
-    r.add_argument("--policy", default="goal", help=f"one of {', '.join(POLICIES)} (default goal)")
-    r.add_argument("--max-steps", default="500", help="step limit per episode (default 500)")
+    r.add_argument("--seed", default="0", help="world seed with --family; task seed")
+    r.add_argument("--envs", default="4", help=f"episodes run side by side, 1 to {MAX_ENVS}")
+    r.add_argument("--policy", default="goal-seeker", help=f"one of {', '.join(POLICIES)}")
+    r.add_argument("--max-steps", default="500",
+                   help=f"step limit per episode, 1 to {MAX_STEPS}")
     r.set_defaults(func=_run)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -35,10 +43,9 @@ def _run(args: argparse.Namespace) -> int:
     from navdata.worlds import sample_tasks
 
     seed = int_arg(args.seed, "--seed", 0)
-    n = int_arg(args.envs, "--envs", 1)
-    max_steps = int_arg(args.max_steps, "--max-steps", 1)
-    if args.policy not in POLICIES:
-        raise ValueError(f"unknown policy {args.policy!r} (expected one of {', '.join(POLICIES)})")
+    n = int_arg(args.envs, "--envs", 1, MAX_ENVS)
+    max_steps = int_arg(args.max_steps, "--max-steps", 1, MAX_STEPS)
+    args.policy = _policy_name(args.policy)
     world = load_world_source(args, seed)
     cfg = SimConfig(max_steps=max_steps)
     tasks = sample_tasks(world, n, seed, robot_radius=cfg.robot.radius)
@@ -47,7 +54,7 @@ def _run(args: argparse.Namespace) -> int:
     from navdata.policies import GoalSeekerConfig, GoalSeekerPolicy, RandomPolicy
 
     random_policy = RandomPolicy(seed)
-    seeker = GoalSeekerPolicy(GoalSeekerConfig(w_max=cfg.robot.w_max, avoid_range=0.4))
+    seeker = GoalSeekerPolicy(GoalSeekerConfig(w_max=cfg.robot.w_max))
     active = np.ones(n, bool)
     ret = np.zeros(n)
     cause = np.zeros(n, np.int8)
@@ -74,3 +81,14 @@ def _run(args: argparse.Namespace) -> int:
     }
     print(json.dumps(summary))
     return 0
+
+
+def _policy_name(name: str) -> str:
+    """`--policy` checked, with a deprecated alias mapped to its name."""
+    if name in DEPRECATED_POLICIES:
+        new = DEPRECATED_POLICIES[name]
+        log.warning("--policy %s is deprecated: use --policy %s", name, new)
+        return new
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r} (expected one of {', '.join(POLICIES)})")
+    return name

@@ -7,9 +7,12 @@ import json
 import logging
 from typing import Any
 
-from navdata.cli import int_arg
+from navdata.cli import image_file, int_arg, output_file
 
 log = logging.getLogger(__name__)
+
+MAX_SHOW_TASKS = 1000
+"""Most start/goal pairs `world show --tasks` draws (sampling is ~ms per task)."""
 
 
 def register(subparsers: Any) -> None:
@@ -23,14 +26,19 @@ def register(subparsers: Any) -> None:
         "--param", action="append", default=[], metavar="KEY=VALUE",
         help="override a generator parameter (repeatable), e.g. --param cell_size=2.0",
     )
-    g.add_argument("--out", required=True, help="output world file (.json)")
+    g.add_argument("--out", required=True,
+                   help="output world file (.json); its directory must exist")
+    g.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     g.set_defaults(func=_generate)
 
-    s = sub.add_parser("show", help="draw a world file (and a sampled start/goal) as PNG")
+    s = sub.add_parser("show", help="draw a world file (and sampled starts/goals) as an image")
     s.add_argument("world", help="world file (.json)")
-    s.add_argument("--out", required=True, help="output image (.png)")
-    s.add_argument("--seed", default="0", help="task sampling seed (default 0)")
-    s.add_argument("--tasks", default="1", help="number of start/goal pairs to draw (default 1)")
+    s.add_argument("--out", required=True,
+                   help="output image (.png, .svg, .pdf or .jpg; overwritten); its directory "
+                   "must exist")
+    s.add_argument("--seed", default="0", help="task sampling seed")
+    s.add_argument("--tasks", default="1",
+                   help=f"number of start/goal pairs to draw, 0 to {MAX_SHOW_TASKS}")
     s.set_defaults(func=_show)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -64,8 +72,9 @@ def _generate(args: argparse.Namespace) -> int:
     from navdata.worlds import generate
 
     seed = int_arg(args.seed, "--seed")
+    out = output_file(args.out, force=args.force)
     world = generate(args.family, seed, parse_params(args.param) or None)
-    path = world.save(args.out)
+    path = world.save(out)
     print(f"{summary(world)} -> {path}")
     return 0
 
@@ -75,9 +84,10 @@ def _show(args: argparse.Namespace) -> int:
     from navdata.worlds.plot import save_world_png
 
     seed = int_arg(args.seed, "--seed")
-    n = int_arg(args.tasks, "--tasks")
+    n = int_arg(args.tasks, "--tasks", 0, MAX_SHOW_TASKS)
+    out = image_file(args.out)
     world = World.load(args.world)
     tasks = sample_tasks(world, n, seed) if n > 0 else None
-    path = save_world_png(world, args.out, tasks=tasks)
+    path = save_world_png(world, out, tasks=tasks)
     print(f"{summary(world)} -> {path}")
     return 0

@@ -1,7 +1,7 @@
 """Matplotlib drawings of worlds, tasks, paths and trajectories (Agg backend, no display).
 
-Walls black, circles grey, start a green arrow along its heading, goal a red star,
-planned path blue dashed, driven trajectory orange.
+Walls black, circles grey, start a green dot with an arrow along its heading, goal a red
+star, planned path blue dashed, driven trajectory orange; a legend names each layer drawn.
 """
 
 from __future__ import annotations
@@ -14,7 +14,10 @@ import numpy as np
 from navdata.worlds.tasks import Tasks
 from navdata.worlds.world import World
 
-__all__ = ["plot_world", "save_world_png"]
+__all__ = ["IMAGE_SUFFIXES", "plot_world", "save_world_png"]
+
+IMAGE_SUFFIXES = (".png", ".svg", ".pdf", ".jpg", ".jpeg")
+"""Image formats `save_world_png` and the CLI's `--out` write (chosen by the suffix)."""
 
 
 def _pyplot():
@@ -60,8 +63,10 @@ def plot_world(
         s, g = tasks.starts, tasks.goals
         ax.quiver(s[:, 0], s[:, 1], np.cos(s[:, 2]), np.sin(s[:, 2]), color="tab:green",
                   angles="xy", scale_units="xy", scale=2.0, width=0.006, zorder=3)
-        ax.plot(s[:, 0], s[:, 1], "o", color="tab:green", markersize=4, zorder=3)
-        ax.plot(g[:, 0], g[:, 1], "*", color="tab:red", markersize=11, zorder=3)
+        ax.plot(s[:, 0], s[:, 1], "o", color="tab:green", markersize=4, zorder=3,
+                label="start" if len(s) == 1 else "starts")
+        ax.plot(g[:, 0], g[:, 1], "*", color="tab:red", markersize=11, zorder=3,
+                label="goal" if len(g) == 1 else "goals")
     xmin, ymin, xmax, ymax = world.bounds
     pad = 0.02 * max(xmax - xmin, ymax - ymin)
     ax.set_xlim(xmin - pad, xmax + pad)
@@ -70,11 +75,14 @@ def plot_world(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title if title is not None else f"{world.family} seed {world.seed}")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
     return ax
 
 
 def save_world_png(world: World, path: str | Path, *, dpi: int = 100, **kw: Any) -> Path:
-    """Plot `world` (keywords as `plot_world`) and write a PNG to `path`."""
+    """Plot `world` (keywords as `plot_world`) and write an image to `path` (format from
+    its suffix, one of `IMAGE_SUFFIXES`; PNG for the usual `.png`)."""
     plt = _pyplot()
     ax = plot_world(world, **kw)
     fig = ax.figure

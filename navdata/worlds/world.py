@@ -16,6 +16,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +26,10 @@ from typing import Any
 import numpy as np
 
 WORLD_FORMAT_VERSION = "navdata.world/1"
+
+MAX_WORLD_FILE_BYTES = 64 * 2**20
+"""Largest world file `World.load` reads [bytes] (64 MiB; the generated worlds are
+10-500 kB, a world traced from a large building map a few MB)."""
 
 
 class WorldFileError(ValueError):
@@ -180,19 +186,26 @@ class World:
         return cls.from_dict(d, verify=verify)
 
     def save(self, path: str | Path) -> Path:
-        """Write atomically (temp file + rename) and return the path."""
+        """Write atomically (temp file + rename) and return the path; on failure the temp
+        file is removed and nothing is left behind."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(self.to_json())
-        tmp.replace(path)
+        try:
+            tmp.write_text(self.to_json())
+            tmp.replace(path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         return path
 
     @classmethod
     def load(cls, path: str | Path, *, verify: bool = True) -> World:
+        """Read a world file: a regular file of at most `MAX_WORLD_FILE_BYTES`, else a
+        one-line `WorldFileError` (devices, FIFOs and directories are refused unread)."""
         path = Path(path)
         try:
-            text = path.read_text()
+            text = _read_bounded(path, MAX_WORLD_FILE_BYTES)
         except FileNotFoundError:
             raise WorldFileError(f"world file not found: {path}") from None
         except (OSError, UnicodeDecodeError) as e:
@@ -201,6 +214,20 @@ class World:
             return cls.from_json(text, verify=verify)
         except WorldFileError as e:
             raise WorldFileError(f"{path}: {e}") from None
+
+
+def _read_bounded(path: Path, limit: int) -> str:
+    """UTF-8 text of the regular file `path`, refusing other file kinds and files larger
+    than `limit` [bytes] (checked on the open descriptor, and again while reading)."""
+    if path.exists() and not path.is_file():
+        raise WorldFileError(f"world file {path} is not a regular file")
+    with path.open("rb") as f:
+        if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+            raise WorldFileError(f"world file {path} is not a regular file")
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise WorldFileError(f"world file {path} is larger than {limit // 2**20} MiB")
+    return data.decode("utf-8")
 
 
 def _canonical(obj: Any) -> str:

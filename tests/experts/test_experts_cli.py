@@ -23,7 +23,9 @@ def test_expert_run_plots_and_reports(tmp_path: Path, capsys: pytest.CaptureFixt
         (["--family", "nope"], "unknown world family"),
         (["--family", "maze", "--seed", "x"], "--seed must be a non-negative integer"),
         (["--family", "maze", "--task-seed", "-1"], "--task-seed must be a non-negative integer"),
-        (["--family", "maze", "--out", "a.jpg"], "--out must be a .png"),
+        (["--family", "maze", "--out", "a.gif"], "--out must end in .png, .svg, .pdf, .jpg"),
+        (["--family", "maze", "--out", "/nonexistent/a.png"], "does not exist"),
+        (["--family", "maze", "--max-steps", "99999999999999999999"], "--max-steps must be"),
         (["--world", "/nonexistent/w.json"], "world file not found"),
     ],
 )
