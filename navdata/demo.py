@@ -120,7 +120,9 @@ def _dataset_stage(cfg: DemoConfig, out: Path) -> dict[str, Any]:
     ends = np.asarray(tr["terminated"]) | np.asarray(tr["truncated"])
     return {"path": str(path), "episodes": len(ds), "frames": ds.total_frames,
             "transitions": int(rewards.shape[0]), "episode_ends": int(ends.sum()),
-            "mean_reward": round(float(rewards.mean()), 3), "validated": True}
+            "mean_reward_per_frame": round(float(rewards.mean()), 3),
+            "mean_return_per_episode": round(float(rewards.sum()) / max(len(ds), 1), 2),
+            "validated": True}
 
 
 def _eval_stage(cfg: DemoConfig, out: Path) -> dict[str, Any]:
@@ -151,7 +153,8 @@ def format_report(report: dict[str, Any]) -> str:
     lines.append(f"  picture: {report['worlds']['picture']}")
     d = report["dataset"]
     lines.append(f"dataset: {d['episodes']} episodes, {d['frames']} frames, validated, "
-                 f"mean reward {d['mean_reward']} -> {d['path']}")
+                 f"reward per frame {d['mean_reward_per_frame']} (mean), return per episode "
+                 f"{d['mean_return_per_episode']} (mean) -> {d['path']}")
     e = report["eval"]
     lines.append(f"benchmark: {e['suite']}, {e['tasks']} tasks")
     lines.append(f"  {'policy':12s} {'success':>8s} {'collision':>9s} {'timeout':>8s} "

@@ -32,3 +32,19 @@ def test_save_world_png(tmp_path):
     out = save_world_png(generate("maze", 1), tmp_path / "sub" / "m.png")
     assert out.read_bytes()[:4] == b"\x89PNG"
     assert plt.get_fignums() == []  # the figure was closed
+
+
+def test_legend_names_start_goal_and_every_layer():
+    w = generate("maze", 1)
+    t = sample_tasks(w, 1, 0)
+    traj = np.column_stack([np.linspace(1, 3, 10), np.linspace(1, 2, 10)])
+    ax = plot_world(w, tasks=t, trajectory=traj)
+    labels = [x.get_text() for x in ax.get_legend().get_texts()]
+    assert labels == ["trajectory", "start", "goal"]
+    plt.close(ax.figure)
+    ax = plot_world(w, tasks=sample_tasks(w, 3, 0))
+    assert [x.get_text() for x in ax.get_legend().get_texts()] == ["starts", "goals"]
+    plt.close(ax.figure)
+    ax = plot_world(w)
+    assert ax.get_legend() is None  # nothing to name
+    plt.close(ax.figure)
