@@ -18,6 +18,14 @@ Autoreset (vector env): `metadata["autoreset_mode"] = AutoresetMode.NEXT_STEP`. 
 i's episode ends at step t, step t returns its final observation with terminated or
 truncated set; the next `step` call ignores env i's action, resets it and returns its
 first observation with reward 0, terminated = truncated = False and cause "running".
+
+Rendering (`render_mode`, see `navdata.sim.render`): "rgb_array" makes `render()` return
+a (512, 512, 3) uint8 frame of the map, robot, goal, trajectory and scan (the vector
+env: a tuple of N frames), drawn with numpy, so `gymnasium.wrappers.RecordVideo` and
+Stable-Baselines3's `make_vec_env` (which asks for "rgb_array") work; "human" shows the
+frame (the vector env: env 0's) in a matplotlib window at every reset and step, and
+refuses with one line where there is no display. `metadata["render_fps"]` plays
+episodes `RENDER_SPEEDUP` times faster than real time (10 frames/s for dt = 0.5 s).
 """
 
 from __future__ import annotations
@@ -34,12 +42,31 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from navdata.sim.config import SimConfig
 from navdata.sim.core import CAUSE_NAMES, REWARD_TERMS, BatchSim, StepResult
+from navdata.sim.render import (
+    FrameRenderer,
+    HumanWindow,
+    RenderConfig,
+    Trails,
+    display_available,
+)
 from navdata.worlds.world import World
 
 WORLD_CACHE_SIZE = 256
 """Generated worlds kept per process (least recently used evicted)."""
 
 _U32 = 2**31 - 1
+
+RENDER_MODES = ["rgb_array", "human"]
+"""The supported `render_mode`s (None: no rendering). An instance's `metadata` lists
+"human" only where a window can be opened (`navdata.sim.render.display_available`)."""
+RENDER_SPEEDUP = 5.0
+"""Playback speed of rendered episodes relative to real time (`render_fps` = it / dt)."""
+
+
+def render_fps(config: SimConfig) -> float:
+    """Frames per second at which episodes of `config` play `RENDER_SPEEDUP`x real time."""
+    fps = RENDER_SPEEDUP / config.dt
+    return int(fps) if float(fps).is_integer() else fps
 
 
 @functools.lru_cache(maxsize=WORLD_CACHE_SIZE)
@@ -126,6 +153,45 @@ class _Episodes:
         return info
 
 
+def _metadata(cls_metadata: dict[str, Any], config: SimConfig) -> dict[str, Any]:
+    """An instance's metadata: the render modes that work here and its render_fps."""
+    modes = [m for m in RENDER_MODES if m != "human" or display_available()]
+    return {**cls_metadata, "render_modes": modes, "render_fps": render_fps(config)}
+
+
+class _Rendering:
+    """What an env needs to render: the mode, trails, the frame renderer, a window."""
+
+    def __init__(self, mode: str | None, n: int, config: SimConfig,
+                 render_config: RenderConfig | None) -> None:
+        if mode is not None and mode not in RENDER_MODES:
+            raise ValueError(f"render_mode {mode!r} is not supported (expected None or one of "
+                             f"{', '.join(RENDER_MODES)})")
+        self.mode = mode
+        self.trails = Trails(n, config.max_steps) if mode is not None else None
+        self.renderer = FrameRenderer(config, render_config) if mode is not None else None
+        self.window = HumanWindow(render_fps(config)) if mode == "human" else None
+
+    def restart(self, sim: BatchSim, ids: np.ndarray) -> None:
+        if self.trails is not None:
+            self.trails.restart(ids, sim.pose)
+
+    def extend(self, sim: BatchSim, moved: np.ndarray) -> None:
+        if self.trails is not None:
+            self.trails.extend(sim.pose, moved)
+
+    def frame(self, sim: BatchSim, i: int, scan: np.ndarray) -> np.ndarray:
+        assert self.renderer is not None and self.trails is not None
+        world = sim.worlds[i]
+        if world is None:
+            raise RuntimeError("call reset() before render()")
+        return self.renderer.frame(world, sim.pose[i], sim.goal[i], self.trails.get(i), scan)
+
+    def close(self) -> None:
+        if self.window is not None:
+            self.window.close()
+
+
 def _check_seed_range(world_seeds: tuple[int, int] | None) -> tuple[int, int]:
     if world_seeds is None:
         from navdata.worlds import SEED_SPLITS
@@ -152,24 +218,29 @@ class NavVectorEnv(VectorEnv):
         world_seeds: half-open range (lo, hi) of world seeds to draw from (default the
             train split `navdata.worlds.SEED_SPLITS["train"]`).
         task_kwargs: extra keyword arguments for `navdata.worlds.sample_tasks`.
+        render_mode: None, "rgb_array" (`render()` -> tuple of N (H, W, 3) uint8 frames)
+            or "human" (env 0 in a window).
+        render_config: frame size and layers (default `RenderConfig()`).
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": RENDER_MODES,
+                "render_fps": render_fps(SimConfig())}
 
     def __init__(self, num_envs: int = 1, *, family: str, config: SimConfig | None = None,
                  world: World | None = None, world_seeds: tuple[int, int] | None = None,
-                 task_kwargs: Mapping[str, Any] | None = None, render_mode: str | None = None):
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported (none are)")
+                 task_kwargs: Mapping[str, Any] | None = None, render_mode: str | None = None,
+                 render_config: RenderConfig | None = None):
         self._ep = _Episodes(num_envs, family, config, world, world_seeds, task_kwargs)
         self.num_envs = num_envs
         self.config = self._ep.config
+        self._render = _Rendering(render_mode, num_envs, self.config, render_config)
+        self.metadata = _metadata(type(self).metadata, self.config)
         self.single_observation_space = observation_space(self.config)
         self.single_action_space = action_space()
         self.observation_space = gymnasium.vector.utils.batch_space(
             self.single_observation_space, num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, num_envs)
-        self.render_mode = None
+        self.render_mode = render_mode
         self._rngs: list[np.random.Generator] = []
         self._autoreset = np.zeros(num_envs, bool)
 
@@ -194,33 +265,59 @@ class NavVectorEnv(VectorEnv):
         ids = np.flatnonzero(mask)
         self._ep.reset(ids, self._rngs)
         self._autoreset[ids] = False
+        self._render.restart(self.sim, ids)
+        if self.render_mode == "human":
+            self.render()
         return self.sim.observe(), _with_masks(self._ep.info(None))
 
     def step(self, actions: np.ndarray):
         redo = np.flatnonzero(self._autoreset)
         if redo.size:
             self._ep.reset(redo, self._rngs)
-        res = self.sim.step(actions, active=~self._autoreset)
+            self._render.restart(self.sim, redo)
+        moved = ~self._autoreset
+        res = self.sim.step(actions, active=moved)
+        self._render.extend(self.sim, moved)
         self._autoreset = res.terminated | res.truncated
         info = _with_masks(self._ep.info(res))
+        if self.render_mode == "human":
+            self.render()
         return res.obs, res.reward, res.terminated, res.truncated, info
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """rgb_array: one (H, W, 3) uint8 frame per env; human: show env 0; None: nothing."""
+        if self.render_mode is None:
+            return None
+        scan = self.sim.observe()["scan"]
+        if self.render_mode == "human":
+            assert self._render.window is not None
+            self._render.window.show(self._render.frame(self.sim, 0, scan[0]))
+            return None
+        return tuple(self._render.frame(self.sim, i, scan[i]) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._render.close()
 
 
 class NavEnv(gymnasium.Env):
-    """One navigation env: the N = 1 case of `BatchSim` (same arguments as `NavVectorEnv`)."""
+    """One navigation env: the N = 1 case of `BatchSim` (same arguments as `NavVectorEnv`;
+    with render_mode "rgb_array", `render()` returns one (H, W, 3) uint8 frame)."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": render_fps(SimConfig())}
 
     def __init__(self, *, family: str, config: SimConfig | None = None,
                  world: World | None = None, world_seeds: tuple[int, int] | None = None,
-                 task_kwargs: Mapping[str, Any] | None = None, render_mode: str | None = None):
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported (none are)")
+                 task_kwargs: Mapping[str, Any] | None = None, render_mode: str | None = None,
+                 render_config: RenderConfig | None = None):
         self._ep = _Episodes(1, family, config, world, world_seeds, task_kwargs)
         self.config = self._ep.config
+        self._render = _Rendering(render_mode, 1, self.config, render_config)
+        self.metadata = _metadata(type(self).metadata, self.config)
+        self.render_mode = render_mode
         self.observation_space = observation_space(self.config)
         self.action_space = action_space()
         self._ended = False
+        self._scan: np.ndarray | None = None
 
     @property
     def sim(self) -> BatchSim:
@@ -228,9 +325,15 @@ class NavEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        self._ep.reset(np.zeros(1, np.int64), [self.np_random])
+        ids = np.zeros(1, np.int64)
+        self._ep.reset(ids, [self.np_random])
         self._ended = False
-        return _first(self.sim.observe()), _unbatch(self._ep.info(None))
+        self._render.restart(self.sim, ids)
+        obs = _first(self.sim.observe())
+        self._scan = obs["scan"]
+        if self.render_mode == "human":
+            self.render()
+        return obs, _unbatch(self._ep.info(None))
 
     def step(self, action: np.ndarray):
         if self._ended:
@@ -239,9 +342,34 @@ class NavEnv(gymnasium.Env):
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
         res = self.sim.step(a[None])
+        self._render.extend(self.sim, _ONE)
         self._ended = bool(res.terminated[0] or res.truncated[0])
-        return (_first(res.obs), float(res.reward[0]), bool(res.terminated[0]),
+        obs = _first(res.obs)
+        self._scan = obs["scan"]
+        if self.render_mode == "human":
+            self.render()
+        return (obs, float(res.reward[0]), bool(res.terminated[0]),
                 bool(res.truncated[0]), _unbatch(self._ep.info(res)))
+
+    def render(self) -> np.ndarray | None:
+        """rgb_array: the current (H, W, 3) uint8 frame; human: show it; None: nothing."""
+        if self.render_mode is None:
+            return None
+        if self._scan is None:
+            raise RuntimeError("call reset() before render()")
+        frame = self._render.frame(self.sim, 0, self._scan)
+        if self.render_mode == "human":
+            assert self._render.window is not None
+            self._render.window.show(frame)
+            return None
+        return frame
+
+    def close(self) -> None:
+        self._render.close()
+        super().close()
+
+
+_ONE = np.ones(1, bool)
 
 
 def _first(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
