@@ -118,7 +118,8 @@ def output_file(text: str | Path, option: str = "--out", *,
 
     The rule for every verb: an output file's parent directory must exist (nothing is
     created above it; output *directories* such as datasets are created with their
-    parents); the path must not be a directory; with `suffixes`, its suffix must be one
+    parents); the path must not be a directory, nor an existing non-regular file (a
+    device such as /dev/null, a FIFO); with `suffixes`, its suffix must be one
     of them; with `force` not None, an existing file is refused unless `force` is True
     (`--force`)."""
     path = Path(text)
@@ -126,6 +127,8 @@ def output_file(text: str | Path, option: str = "--out", *,
         raise CLIError(f"{option} must end in {', '.join(suffixes)}, got {str(text)!r}")
     if path.is_dir():
         raise CLIError(f"{option} {str(text)!r} is a directory (give a file name)")
+    if path.exists() and not path.is_file():  # a device or FIFO: never replaced, even --force
+        raise CLIError(f"{option} {str(text)!r} is not a regular file")
     parent = path.parent
     if not parent.is_dir():
         raise CLIError(f"{option}: directory {str(parent)!r} does not exist (create it first)")

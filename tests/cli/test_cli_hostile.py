@@ -59,14 +59,14 @@ def test_world_show_bounds_tasks(capsys, tmp_path, world_file):
 
 
 def test_world_show_and_expert_run_accept_the_same_image_formats(capsys, tmp_path, world_file):
-    for suffix, magic in ((".svg", b"<?xml"), (".pdf", b"%PDF"), (".jpg", b"\xff\xd8")):
+    for suffix, magic in ((".svg", b"<?xml"), (".jpg", b"\xff\xd8")):
         out = tmp_path / f"w{suffix}"
         assert main(["world", "show", str(world_file), "--out", str(out)]) == 0
         assert out.read_bytes()[: len(magic)] == magic
-    out = tmp_path / "run.svg"
+    out = tmp_path / "run.pdf"
     assert main(["expert", "run", "--world", str(world_file), "--max-steps", "3",
                  "--out", str(out)]) in (0, 1)
-    assert out.read_bytes()[:5] == b"<?xml"
+    assert out.read_bytes()[:4] == b"%PDF"
     capsys.readouterr()
     for verb in (["world", "show", str(world_file)], ["expert", "run", "--world", str(world_file)]):
         _one_line(capsys, [*verb, "--out", str(tmp_path / "w.gif")],
@@ -81,6 +81,18 @@ def test_world_generate_refuses_to_overwrite_unless_forced(capsys, tmp_path):
     assert out.read_text() == "precious"
     assert main([*argv, "--force"]) == 0
     assert World.load(out) == generate("maze", 1)
+
+
+def test_world_generate_never_replaces_a_device_or_fifo(capsys, tmp_path):
+    fifo = tmp_path / "w.json"
+    os.mkfifo(fifo)
+    _one_line(capsys, ["world", "generate", "--family", "maze", "--seed", "1", "--out",
+                       str(fifo), "--force"], "is not a regular file")
+    assert fifo.is_fifo() and sorted(p.name for p in tmp_path.iterdir()) == ["w.json"]
+    if os.path.exists("/dev/null"):
+        _one_line(capsys, ["world", "generate", "--family", "maze", "--seed", "1", "--out",
+                           "/dev/null", "--force"], "'/dev/null' is not a regular file")
+        assert not os.path.exists("/dev/null.tmp")
 
 
 def test_world_generate_into_a_directory_leaves_nothing(capsys, tmp_path):
