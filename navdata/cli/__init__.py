@@ -185,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-    except CLIError as e:
+    except (CLIError, ImportError) as e:
         return _report(e)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
