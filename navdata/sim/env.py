@@ -30,6 +30,7 @@ episodes `RENDER_SPEEDUP` times faster than real time (10 frames/s for dt = 0.5 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Mapping
 from typing import Any
@@ -169,7 +170,10 @@ class _Rendering:
                              f"{', '.join(RENDER_MODES)})")
         self.mode = mode
         self.trails = Trails(n, config.max_steps) if mode is not None else None
-        self.renderer = FrameRenderer(config, render_config) if mode is not None else None
+        rc = render_config if render_config is not None else RenderConfig()
+        # One cached background per env's world (each ~1 MB), so N envs do not thrash.
+        rc = dataclasses.replace(rc, cache_worlds=max(rc.cache_worlds, min(n, 256)))
+        self.renderer = FrameRenderer(config, rc) if mode is not None else None
         self.window = HumanWindow(render_fps(config)) if mode == "human" else None
 
     def restart(self, sim: BatchSim, ids: np.ndarray) -> None:
@@ -180,9 +184,9 @@ class _Rendering:
         if self.trails is not None:
             self.trails.extend(sim.pose, moved)
 
-    def frame(self, sim: BatchSim, i: int, scan: np.ndarray) -> np.ndarray:
+    def frame(self, sim: BatchSim, i: int, scan: np.ndarray, world: World | None) -> np.ndarray:
+        """Env `i`'s frame; `world` is `sim.worlds[i]` (passed in: that list is a copy)."""
         assert self.renderer is not None and self.trails is not None
-        world = sim.worlds[i]
         if world is None:
             raise RuntimeError("call reset() before render()")
         return self.renderer.frame(world, sim.pose[i], sim.goal[i], self.trails.get(i), scan)
@@ -288,12 +292,13 @@ class NavVectorEnv(VectorEnv):
         """rgb_array: one (H, W, 3) uint8 frame per env; human: show env 0; None: nothing."""
         if self.render_mode is None:
             return None
-        scan = self.sim.observe()["scan"]
+        scan, worlds = self.sim.observe()["scan"], self.sim.worlds
         if self.render_mode == "human":
             assert self._render.window is not None
-            self._render.window.show(self._render.frame(self.sim, 0, scan[0]))
+            self._render.window.show(self._render.frame(self.sim, 0, scan[0], worlds[0]))
             return None
-        return tuple(self._render.frame(self.sim, i, scan[i]) for i in range(self.num_envs))
+        return tuple(self._render.frame(self.sim, i, scan[i], worlds[i])
+                     for i in range(self.num_envs))
 
     def close_extras(self, **kwargs: Any) -> None:
         self._render.close()
@@ -357,7 +362,7 @@ class NavEnv(gymnasium.Env):
             return None
         if self._scan is None:
             raise RuntimeError("call reset() before render()")
-        frame = self._render.frame(self.sim, 0, self._scan)
+        frame = self._render.frame(self.sim, 0, self._scan, self.sim.worlds[0])
         if self.render_mode == "human":
             assert self._render.window is not None
             self._render.window.show(frame)
