@@ -200,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         print("navdata: interrupted", file=sys.stderr)
         return 130
     except (CLIError, ValueError, OSError, KeyError, RuntimeError, ImportError,
-            MemoryError) as e:
+            MemoryError, OverflowError) as e:
         if args.verbose:
             raise
         return _report(e)

@@ -16,8 +16,19 @@ pytest.importorskip("moviepy", reason="the dev extra installs it (RecordVideo ne
 SHORT = SimConfig(max_steps=25)
 
 
+@pytest.fixture()
+def one_torch_thread():
+    """Tiny networks: threads only add overhead. Restores the setting afterwards."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::UserWarning")
-def test_sb3_make_vec_env_trains_and_record_video_writes_frames(tmp_path):
+def test_sb3_make_vec_env_trains_and_record_video_writes_frames(tmp_path, one_torch_thread):
     import imageio_ffmpeg
     import torch
     from gymnasium.wrappers import RecordVideo
@@ -25,7 +36,6 @@ def test_sb3_make_vec_env_trains_and_record_video_writes_frames(tmp_path):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
     from stable_baselines3.common.env_util import make_vec_env
 
-    torch.set_num_threads(1)
     venv = make_vec_env("navdata/Corridor-v0", n_envs=4, seed=0, env_kwargs={"config": SHORT})
     assert venv.render_mode == "rgb_array"  # what make_vec_env asks for by default
     venv.reset()
