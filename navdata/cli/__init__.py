@@ -56,8 +56,9 @@ OPTIONAL_EXTRAS = {
 class DefaultsFormatter(argparse.HelpFormatter):
     """Appends ``(default: X)`` to every option's help that does not state its default.
 
-    Required options get nothing, nor do the members of a required either-or group (their
-    help says "required" or "instead of"); ``store_true`` flags read "(default: off)"; an
+    Required options get nothing, nor do the members of a required either-or group (marked
+    ``action.either_or = True``; their help says so); ``store_true`` flags read
+    "(default: off)"; an
     option whose default is None should say in its help what leaving it out means
     ("default: ...")."""
 
@@ -65,7 +66,7 @@ class DefaultsFormatter(argparse.HelpFormatter):
         text = action.help or ""
         if "default" in text.lower() or action.default is argparse.SUPPRESS:
             return text
-        if "required" in text or "instead of" in text:  # one of a required either-or
+        if getattr(action, "either_or", False):  # one of a required either-or group
             return text
         if not action.option_strings or action.required:
             return text
@@ -148,9 +149,12 @@ def image_file(text: str | Path, option: str = "--out") -> Path:
 def add_world_source(parser: argparse.ArgumentParser) -> None:
     """The `--family F | --world FILE` choice shared by verbs that drive in one world."""
     src = parser.add_mutually_exclusive_group(required=True)
-    src.add_argument("--family", help="generate the world: corridor, house, office or maze "
-                     "(--family or --world is required)")
-    src.add_argument("--world", help="a world file (.json) instead of --family")
+    for action in (
+        src.add_argument("--family", help="generate the world: corridor, house, office or maze "
+                         "(--family or --world is required)"),
+        src.add_argument("--world", help="a world file (.json) instead of --family"),
+    ):
+        action.either_or = True  # type: ignore[attr-defined]  (DefaultsFormatter: no default)
 
 
 def load_world_source(args: argparse.Namespace, seed: int) -> World:

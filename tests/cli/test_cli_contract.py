@@ -106,7 +106,7 @@ def test_every_option_help_shows_its_default():
             if isinstance(a, (argparse._HelpAction, argparse._VersionAction)):
                 continue
             text = fmt._expand_help(a)
-            says = "default" in text.lower() or "required" in text or "instead of" in text
+            says = "default" in text.lower() or getattr(a, "either_or", False)
             assert says, f"{p.prog} {a.option_strings[0]}: {text!r}"
             checked += 1
     assert checked > 30  # every verb's options were walked
