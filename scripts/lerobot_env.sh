@@ -12,7 +12,20 @@ cd "$(dirname "$0")/.."
 PY="${PY:-python3}"
 VENV=.venv-lerobot
 MARKER="$VENV/.navdata-lerobot-env-v1"
+
+# The torchvision operator shim (scripts/lerobot_env/navdata_torchvision_shim.py): a .pth
+# file registers it at start-up, so lerobot's own tools (LeRobotDataset, lerobot-dataset-viz)
+# import in this environment with no hand-typed workaround. Cheap, so always (re)installed.
+install_shim() {
+    local site
+    site=$("$VENV/bin/python" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
+    cp scripts/lerobot_env/navdata_torchvision_shim.py "$site/"
+    echo "import navdata_torchvision_shim; navdata_torchvision_shim.install()" \
+        > "$site/navdata_torchvision_shim.pth"
+}
+
 if [ -f "$MARKER" ]; then
+    install_shim
     echo "lerobot env: $VENV already built ($MARKER)"
     exit 0
 fi
@@ -29,11 +42,10 @@ $PIP install -q "rerun-sdk>=0.41,<0.42" "numpy<2.4"
 # navdata itself without touching the pinned stack; then its light runtime deps.
 $PIP install -q "numba>=0.59" "pyarrow>=14" "gymnasium>=1.0" "tqdm>=4.60" "numpy<2.4"
 $PIP install -q --no-deps -e .
+install_shim
 "$VENV/bin/python" - <<'PY'
 import torch
-lib = torch.library.Library("torchvision", "DEF")
-lib.define("nms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
-lib.define("qnms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
+import torchvision  # noqa: F401  (works through the shim)
 import lerobot.datasets.lerobot_dataset  # noqa: F401
 import datasets, pyarrow, rerun  # noqa: F401,E401
 print("lerobot env ok: torch", torch.__version__, "rerun", rerun.__version__)

@@ -57,9 +57,8 @@ def compare(reader: str, got: dict[str, np.ndarray], exp: dict[str, np.ndarray])
 def check_lerobot(root: Path, exp: dict[str, np.ndarray], tasks: list[str]) -> None:
     import torch
 
-    lib = torch.library.Library("torchvision", "DEF")  # CUDA torchvision wheel on CPU torch
-    lib.define("nms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
-    lib.define("qnms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
+    # torchvision's CUDA wheel imports beside CPU torch through the environment's shim
+    # (scripts/lerobot_env/navdata_torchvision_shim.py, installed by scripts/lerobot_env.sh).
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     ds = LeRobotDataset("navdata/peer-check", root=root)
