@@ -169,51 +169,15 @@ def _step_serial(ids, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, 
                   dirs, scan64, clear, cause, finish, obs)
 
 
-class BatchSim:
-    """N envs stepped together (see module docstring and docs/architecture.md).
+class SimBase:
+    """What every backend (`BatchSim`, `navdata.sim.physics.PybulletSim`) shares: the
+    read-only views, the checks of `reset`'s arguments and the lidar-noise streams.
+    Subclasses set `n_envs`, `config`, `seed` and the `_pose`, `_goal`, `_vel`, `_steps`,
+    `_clear`, `_ended`, `_worlds`, `_state`, `_scan`, `_rngs`, `_episodes` arrays."""
 
-    Args:
-        n_envs: number of environments N.
-        config: the simulation config (default `SimConfig()`).
-        seed: base seed of the per-env noise streams, used by `reset` when it is given
-            no `seeds` (episode e of env i draws from SeedSequence(seed, (i, e))).
-    """
-
-    def __init__(self, n_envs: int, config: SimConfig | None = None, seed: int = 0) -> None:
-        if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-            raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
-        self.n_envs = n = int(n_envs)
-        self.config = cfg = config if config is not None else SimConfig()
-        self.seed = int(seed)
-        b = cfg.lidar.beams
-        self._dirs = beam_table(b)
-        self._pack = WorldPack()
-        self._slot = np.full(n, -1, np.int64)
-        self._pose = np.zeros((n, 3))
-        self._goal = np.zeros((n, 2))
-        self._vel = np.zeros((n, 2))
-        self._steps = np.zeros(n, np.int64)
-        self._dist = np.zeros(n)
-        self._ended = np.zeros(n, bool)
-        self._clear = np.zeros(n)
-        self._scan64 = np.zeros((n, b))
-        self._scan = np.zeros((n, b), np.float32)
-        self._state = np.zeros((n, STATE_DIM), np.float32)
-        self._scan_min = np.zeros(n, np.float32)
-        self._episodes = np.zeros(n, np.int64)
-        self._worlds: list[World | None] = [None] * n
-        self._rngs: list[np.random.Generator | None] = [None] * n
-        r = cfg.robot
-        self._prm = np.array([
-            cfg.dt, cfg.substeps, r.radius,
-            -1.0 if r.acc_lim_v is None else r.acc_lim_v,
-            -1.0 if r.acc_lim_w is None else r.acc_lim_w,
-            cfg.goal_tolerance, cfg.lidar.range_min, cfg.lidar.range_max,
-        ])
-        rc = cfg.reward
-        self._rprm = np.array([rc.w_distance, rc.d_threshold, rc.r_c, rc.v_slow,
-                               rc.linear_penalty, rc.w_fast, rc.angular_penalty, rc.r_success,
-                               rc.r_fail])
+    n_envs: int
+    config: SimConfig
+    seed: int
 
     # --- read-only views ----------------------------------------------------------------
 
@@ -258,6 +222,93 @@ class BatchSim:
     def observe(self) -> dict[str, np.ndarray]:
         """The current observation: `state` (N, 40) float32, `scan` (N, B) float32 (copies)."""
         return {"state": self._state.copy(), "scan": self._scan.copy()}
+
+    def _check_reset(self, env_ids, worlds, starts, goals):
+        ids = np.asarray(env_ids)
+        if ids.ndim != 1 or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
+            raise ValueError(f"env_ids must be a 1-D integer array, got shape {ids.shape}")
+        ids = ids.astype(np.int64)
+        k = ids.size
+        if k and (ids.min() < 0 or ids.max() >= self.n_envs):
+            raise ValueError(f"env_ids must be in [0, {self.n_envs}), got {ids.min()}..{ids.max()}")
+        if np.unique(ids).size != k:
+            raise ValueError("env_ids contains duplicates")
+        if isinstance(worlds, World):
+            worlds = [worlds] * k
+        worlds = list(worlds)
+        if len(worlds) != k or not all(isinstance(w, World) for w in worlds):
+            raise ValueError(f"worlds must be {k} World objects, got {len(worlds)}")
+        starts = np.asarray(starts, dtype=np.float64)
+        goals = np.asarray(goals, dtype=np.float64)
+        if starts.shape != (k, 3):
+            raise ValueError(f"starts must have shape ({k}, 3), got {starts.shape}")
+        if goals.shape != (k, 2):
+            raise ValueError(f"goals must have shape ({k}, 2), got {goals.shape}")
+        if not (np.isfinite(starts).all() and np.isfinite(goals).all()):
+            raise ValueError("starts and goals must be finite (got NaN or Inf)")
+        return ids, worlds, np.ascontiguousarray(starts), goals
+
+    def _seed_noise(self, ids: np.ndarray, seeds) -> None:
+        lid = self.config.lidar
+        if lid.noise_std == 0 and lid.dropout == 0:
+            return
+        if seeds is not None:
+            seeds = np.asarray(seeds).reshape(-1)
+            if seeds.shape != ids.shape:
+                raise ValueError(f"seeds must have shape {ids.shape}, got {seeds.shape}")
+        for j, i in enumerate(ids):
+            if seeds is not None:
+                ss = np.random.SeedSequence(int(seeds[j]))
+            else:
+                ss = np.random.SeedSequence(self.seed, spawn_key=(int(i), int(self._episodes[i])))
+            self._rngs[i] = np.random.default_rng(ss)
+
+
+class BatchSim(SimBase):
+    """N envs stepped together (see module docstring and docs/architecture.md).
+
+    Args:
+        n_envs: number of environments N.
+        config: the simulation config (default `SimConfig()`).
+        seed: base seed of the per-env noise streams, used by `reset` when it is given
+            no `seeds` (episode e of env i draws from SeedSequence(seed, (i, e))).
+    """
+
+    def __init__(self, n_envs: int, config: SimConfig | None = None, seed: int = 0) -> None:
+        if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
+        self.n_envs = n = int(n_envs)
+        self.config = cfg = config if config is not None else SimConfig()
+        self.seed = int(seed)
+        b = cfg.lidar.beams
+        self._dirs = beam_table(b)
+        self._pack = WorldPack()
+        self._slot = np.full(n, -1, np.int64)
+        self._pose = np.zeros((n, 3))
+        self._goal = np.zeros((n, 2))
+        self._vel = np.zeros((n, 2))
+        self._steps = np.zeros(n, np.int64)
+        self._dist = np.zeros(n)
+        self._ended = np.zeros(n, bool)
+        self._clear = np.zeros(n)
+        self._scan64 = np.zeros((n, b))
+        self._scan = np.zeros((n, b), np.float32)
+        self._state = np.zeros((n, STATE_DIM), np.float32)
+        self._scan_min = np.zeros(n, np.float32)
+        self._episodes = np.zeros(n, np.int64)
+        self._worlds: list[World | None] = [None] * n
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        r = cfg.robot
+        self._prm = np.array([
+            cfg.dt, cfg.substeps, r.radius,
+            -1.0 if r.acc_lim_v is None else r.acc_lim_v,
+            -1.0 if r.acc_lim_w is None else r.acc_lim_w,
+            cfg.goal_tolerance, cfg.lidar.range_min, cfg.lidar.range_max,
+        ])
+        rc = cfg.reward
+        self._rprm = np.array([rc.w_distance, rc.d_threshold, rc.r_c, rc.v_slow,
+                               rc.linear_penalty, rc.w_fast, rc.angular_penalty, rc.r_success,
+                               rc.r_fail])
 
     # --- episodes -------------------------------------------------------------------------
 
@@ -312,51 +363,11 @@ class BatchSim:
         self._dist[ids] = self._goal_distance()[ids]
         return self.observe()
 
-    def _check_reset(self, env_ids, worlds, starts, goals):
-        ids = np.asarray(env_ids)
-        if ids.ndim != 1 or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
-            raise ValueError(f"env_ids must be a 1-D integer array, got shape {ids.shape}")
-        ids = ids.astype(np.int64)
-        k = ids.size
-        if k and (ids.min() < 0 or ids.max() >= self.n_envs):
-            raise ValueError(f"env_ids must be in [0, {self.n_envs}), got {ids.min()}..{ids.max()}")
-        if np.unique(ids).size != k:
-            raise ValueError("env_ids contains duplicates")
-        if isinstance(worlds, World):
-            worlds = [worlds] * k
-        worlds = list(worlds)
-        if len(worlds) != k or not all(isinstance(w, World) for w in worlds):
-            raise ValueError(f"worlds must be {k} World objects, got {len(worlds)}")
-        starts = np.asarray(starts, dtype=np.float64)
-        goals = np.asarray(goals, dtype=np.float64)
-        if starts.shape != (k, 3):
-            raise ValueError(f"starts must have shape ({k}, 3), got {starts.shape}")
-        if goals.shape != (k, 2):
-            raise ValueError(f"goals must have shape ({k}, 2), got {goals.shape}")
-        if not (np.isfinite(starts).all() and np.isfinite(goals).all()):
-            raise ValueError("starts and goals must be finite (got NaN or Inf)")
-        return ids, worlds, np.ascontiguousarray(starts), goals
-
     def _maybe_compact(self) -> None:
         if self._pack.needs_compaction():
             mapping = self._pack.compact()
             live = self._slot >= 0
             self._slot[live] = mapping[self._slot[live]]
-
-    def _seed_noise(self, ids: np.ndarray, seeds) -> None:
-        lid = self.config.lidar
-        if lid.noise_std == 0 and lid.dropout == 0:
-            return
-        if seeds is not None:
-            seeds = np.asarray(seeds).reshape(-1)
-            if seeds.shape != ids.shape:
-                raise ValueError(f"seeds must have shape {ids.shape}, got {seeds.shape}")
-        for j, i in enumerate(ids):
-            if seeds is not None:
-                ss = np.random.SeedSequence(int(seeds[j]))
-            else:
-                ss = np.random.SeedSequence(self.seed, spawn_key=(int(i), int(self._episodes[i])))
-            self._rngs[i] = np.random.default_rng(ss)
 
     @property
     def _noisy(self) -> bool:
