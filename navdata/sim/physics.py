@@ -48,6 +48,10 @@ from navdata.sim.core import (
 from navdata.worlds.tasks import exact_clearance
 from navdata.worlds.world import World
 
+_COMPOUND_CHILDREN = 16
+"""Shapes per static compound body. pybullet 3.2.7's rayTestBatch misses children of
+compounds with more than 16 (seen from 32 on: many beams returned no hit)."""
+
 URDF_PATH = Path(__file__).resolve().parent / "robots" / "turtlebot3_burger.urdf"
 """The TurtleBot3 Burger URDF (package data)."""
 
@@ -72,6 +76,9 @@ class PhysicsConfig:
     """Thickness of the wall boxes [m] (the kinematic walls have none)."""
     lidar_height: float = 0.18
     """Height of the lidar plane above the ground [m] (the URDF's scan link)."""
+    ray_threads: int = 1
+    """Threads of each `rayTestBatch` call [count] (0: all cores); 1 suits one process per
+    core, as in parallel evaluation."""
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "wheel_radius", "wheel_separation", "motor_torque",
@@ -111,20 +118,7 @@ class _Env:
                                      deterministicOverlappingPairs=1, physicsClientId=c)
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
         self.floor = pb.createMultiBody(0, plane, physicsClientId=c)
-        h = cfg.wall_height
-        for x0, y0, x1, y1 in world.segments:
-            length = math.hypot(x1 - x0, y1 - y0)
-            if length < 1e-9:
-                continue
-            half = [length / 2 + cfg.wall_thickness / 2, cfg.wall_thickness / 2, h / 2]
-            shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
-            orn = pb.getQuaternionFromEuler([0, 0, math.atan2(y1 - y0, x1 - x0)])
-            pb.createMultiBody(0, shape, basePosition=[(x0 + x1) / 2, (y0 + y1) / 2, h / 2],
-                               baseOrientation=orn, physicsClientId=c)
-        for cx, cy, r in world.circles:
-            shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=float(r), height=h,
-                                            physicsClientId=c)
-            pb.createMultiBody(0, shape, basePosition=[cx, cy, h / 2], physicsClientId=c)
+        self._add_static(world)
         self.robot = pb.loadURDF(str(URDF_PATH), [0, 0, cfg.wheel_radius],
                                  flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
         names = {pb.getJointInfo(self.robot, j, physicsClientId=c)[1].decode(): j
@@ -142,6 +136,40 @@ class _Env:
         pb.changeDynamics(self.robot, caster, lateralFriction=0.0, rollingFriction=0.0,
                           spinningFriction=0.0, physicsClientId=c)
         self.world_hash = world.content_hash
+
+    def _add_static(self, world: World) -> None:
+        """The world as a few static bodies, each a compound of up to `_COMPOUND_CHILDREN`
+        boxes (walls) and cylinders (circles): far fewer bodies than one per wall keeps the
+        broadphase and the ray tests cheap."""
+        pb, c, cfg = self.pb, self.cid, self.cfg
+        h, t = cfg.wall_height, cfg.wall_thickness
+        types, extents, radii, lengths, positions, orns = [], [], [], [], [], []
+        for x0, y0, x1, y1 in world.segments:
+            length = math.hypot(x1 - x0, y1 - y0)
+            if length < 1e-9:
+                continue
+            types.append(pb.GEOM_BOX)
+            extents.append([length / 2 + t / 2, t / 2, h / 2])
+            radii.append(0.0)
+            lengths.append(0.0)
+            positions.append([(x0 + x1) / 2, (y0 + y1) / 2, h / 2])
+            orns.append(pb.getQuaternionFromEuler([0, 0, math.atan2(y1 - y0, x1 - x0)]))
+        for cx, cy, r in world.circles:
+            types.append(pb.GEOM_CYLINDER)
+            extents.append([0.0, 0.0, 0.0])
+            radii.append(float(r))
+            lengths.append(h)
+            positions.append([cx, cy, h / 2])
+            orns.append([0.0, 0.0, 0.0, 1.0])
+        for a in range(0, len(types), _COMPOUND_CHILDREN):
+            b = a + _COMPOUND_CHILDREN
+            shape = pb.createCollisionShapeArray(
+                types[a:b], radii=radii[a:b], halfExtents=extents[a:b], lengths=lengths[a:b],
+                collisionFramePositions=positions[a:b], collisionFrameOrientations=orns[a:b],
+                physicsClientId=c)
+            if shape < 0:
+                raise ValueError("createCollisionShapeArray failed")
+            pb.createMultiBody(0, shape, physicsClientId=c)
 
     def place(self, x: float, y: float, th: float) -> None:
         pb, c = self.pb, self.cid
@@ -189,7 +217,8 @@ class _Env:
         z = self.cfg.lidar_height
         start = np.stack([np.full(beams, x), np.full(beams, y), np.full(beams, z)], 1)
         end = start + np.stack([np.cos(ang) * rmax, np.sin(ang) * rmax, np.zeros(beams)], 1)
-        hits = self.pb.rayTestBatch(start.tolist(), end.tolist(), physicsClientId=self.cid)
+        hits = self.pb.rayTestBatch(start, end, numThreads=self.cfg.ray_threads,
+                                    physicsClientId=self.cid)
         frac = np.array([h[2] if h[0] >= 0 else 1.0 for h in hits])
         return np.clip(frac * rmax, rmin, rmax)
 
