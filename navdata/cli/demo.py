@@ -45,6 +45,8 @@ def _demo(args: argparse.Namespace) -> int:
                                 MAX_TASKS_PER_FAMILY)):
         if value is not None and not 1 <= value <= top:
             raise CLIError(f"{option} must be an integer from 1 to {top:,}, got {value}")
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        raise CLIError(f"--out {str(args.out)!r} exists and is not a directory")
     cfg = DemoConfig.small() if args.small else DemoConfig()
     over = {k: v for k, v in (("out", args.out), ("episodes", args.episodes),
                               ("tasks_per_family", args.tasks_per_family),

@@ -136,6 +136,13 @@ def test_sizes_are_bounded(capsys, tmp_path, monkeypatch, argv, needle):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_demo_out_must_be_a_directory(capsys, tmp_path):
+    (tmp_path / "f").write_text("mine")
+    _one_line(capsys, ["demo", "--small", "--out", str(tmp_path / "f")],
+              "exists and is not a directory")
+    assert (tmp_path / "f").read_text() == "mine"
+
+
 def test_info_of_a_missing_directory_names_it_once(capsys, tmp_path):
     missing = tmp_path / "nope"
     err = _one_line(capsys, ["info", str(missing)], "no such directory")
