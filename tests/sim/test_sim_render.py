@@ -3,6 +3,12 @@ vector env's frames, refusals."""
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sys
+import time
+
 import gymnasium
 import numpy as np
 import pytest
@@ -144,3 +150,33 @@ def test_human_mode_shows_frames_in_a_window(monkeypatch):
     env.close()
     assert len(shown) == 4 and shown[-1] == "closed"
     assert all(f.shape == (512, 512, 3) for f in shown[:3])
+
+
+@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="needs Xvfb (a virtual X display)")
+def test_human_mode_opens_a_matplotlib_window_on_a_real_display(tmp_path):
+    display = f":{90 + os.getpid() % 100}"
+    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "800x600x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.0)  # let the server come up
+        code = (
+            "import gymnasium, numpy as np, matplotlib, navdata\n"
+            "import matplotlib.pyplot as plt\n"
+            "env = gymnasium.make('navdata/Maze-v0', render_mode='human')\n"
+            "env.reset(seed=0); env.step(np.array([1.0, 0.0], np.float32))\n"
+            "print(matplotlib.get_backend(), len(plt.get_fignums()))\n"
+            "env.close(); print(len(plt.get_fignums()))\n"
+        )
+        env = {**os.environ, "DISPLAY": display, "MPLBACKEND": ""}
+        env.pop("MPLBACKEND")
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 0, out.stderr[-2000:]
+        backend_line, after_close = out.stdout.split("\n")[:2]
+        backend, windows = backend_line.split()
+        if backend.lower() == "agg":
+            pytest.skip("no interactive matplotlib backend (tkinter) in this Python")
+        assert windows == "1" and after_close == "0"
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
