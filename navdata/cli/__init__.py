@@ -58,9 +58,8 @@ class DefaultsFormatter(argparse.HelpFormatter):
 
     Required options get nothing, nor do the members of a required either-or group (marked
     ``action.either_or = True``; their help says so); ``store_true`` flags read
-    "(default: off)"; an
-    option whose default is None should say in its help what leaving it out means
-    ("default: ...")."""
+    "(default: off)"; an option whose default is None should say in its help what leaving
+    it out means ("default: ..."), else it reads "(default: none)"."""
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
