@@ -32,6 +32,7 @@ _VERB_MODULES = (
     "navdata.cli.expert",
     "navdata.cli.dataset",
     "navdata.cli.eval",
+    "navdata.cli.view",
     "navdata.cli.demo",
 )
 
