@@ -26,6 +26,9 @@ def register(subparsers: Any) -> None:
                    help="image of world, global path and trajectory (.png, .svg, .pdf or "
                    ".jpg; overwritten; default: no image)")
     r.add_argument("--max-steps", default="500", help=f"step limit, 1 to {MAX_STEPS}")
+    r.add_argument("--record", default=None, metavar="OUT.rrd",
+                   help="also write a Rerun recording with the A* path and the DWA candidates "
+                   "coloured by score (needs navdata[viz]; default: none)")
     r.set_defaults(func=_run)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -41,6 +44,11 @@ def _run(args: argparse.Namespace) -> int:
     task_seed = seed if args.task_seed is None else int_arg(args.task_seed, "--task-seed", 0)
     max_steps = int_arg(args.max_steps, "--max-steps", 1, MAX_STEPS)
     out_path = None if args.out is None else image_file(args.out)
+    if args.record is not None:
+        from navdata.viz.record import check_output, require_rerun
+
+        require_rerun()
+        check_output(args.record, ".rrd", "--record")
     world = load_world_source(args, seed)
     tasks = sample_tasks(world, 1, task_seed)
     sim_config = SimConfig(max_steps=max_steps)
@@ -53,6 +61,12 @@ def _run(args: argparse.Namespace) -> int:
     print(f"outcome: {out.cause_name} after {out.steps} steps; path length "
           f"{out.path_length:.2f} m (shortest {shortest:.2f} m); return {out.ret:.1f}; "
           f"replans {out.replans}")
+    if args.record is not None:
+        from navdata.viz.expert import record_expert
+
+        rec, _ = record_expert(world, ep.start, ep.goal, sim_config, args.record,
+                               label=f"{world.family} seed {world.seed}: expert")
+        print(f"wrote {args.record} ({rec.steps + 1} frames, {rec.cause_name})")
     if args.out is not None:
         import matplotlib.pyplot as plt
 

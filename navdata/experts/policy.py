@@ -141,6 +141,9 @@ class ExpertPolicy:
         """(N,) A* failures in the current episodes."""
         self.last_decision: DWADecision | None = None
         """The DWA decision of the last `act` (for debugging and plotting)."""
+        self.debug = False
+        """When True, `last_decision.scores` holds the per-critic (N, K) candidate scores
+        (recordings set it; off by default, so the planner does no extra work)."""
 
     # --- Policy protocol --------------------------------------------------------------
 
@@ -186,7 +189,7 @@ class ExpertPolicy:
             self._plan(int(i), pose[i], goal[i])
         state = np.asarray(obs["state"])
         d = decide(self.config.dwa, pose, state[:, 38:40], obs["scan"], self._paths,
-                   self._progress)
+                   self._progress, debug=self.debug)
         self.last_decision = d
         self._progress = d.path_index.copy()
         self._update_replans(d)

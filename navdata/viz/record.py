@@ -106,7 +106,8 @@ def circle_outline(circles: np.ndarray, n: int = 32) -> list[np.ndarray]:
     return [c[:2] + c[2] * ring for c in np.asarray(circles).reshape(-1, 3)]
 
 
-def _times(rr: Any, frames: np.ndarray, dt: float) -> list[Any]:
+def step_times(rr: Any, frames: np.ndarray, dt: float) -> list[Any]:
+    """The two time columns (frame, sim_time = frame · dt [s]) of `frames`."""
     return [rr.TimeColumn("frame", sequence=frames),
             rr.TimeColumn("sim_time", duration=frames.astype(np.float64) * dt)]
 
@@ -116,8 +117,8 @@ def log_episode(rec: Any, ep: EpisodeFrames, prefix: str = "", first_frame: int 
     rr = require_rerun()
     t = ep.steps
     frames = first_frame + np.arange(t + 1, dtype=np.int64)
-    step_idx = _times(rr, frames[:-1], ep.sim.dt)
-    all_idx = _times(rr, frames, ep.sim.dt)
+    step_idx = step_times(rr, frames[:-1], ep.sim.dt)
+    all_idx = step_times(rr, frames, ep.sim.dt)
     _log_constants(rr, rec, ep, prefix, first_frame)
     pos = ep.pose[:, :2]
     heading = 2.0 * ep.sim.robot.radius * np.stack(
@@ -187,13 +188,16 @@ def _log_constants(rr: Any, rec: Any, ep: EpisodeFrames, prefix: str, first_fram
         rec.log(f"{prefix}plots/{name}", rr.SeriesLines(names=unit), static=True)
 
 
-def blueprint(layout: str, n_episodes: int, extra_plots: Sequence[str] = ()) -> Any:
-    """The viewer layout: map view(s) left; scan, plots and episode info right."""
+def blueprint(layout: str, n_episodes: int, extra_plots: Sequence[str] = (),
+              text_logs: Sequence[str] = ()) -> Any:
+    """The viewer layout: map view(s) left; scan, episode info, plots (``P/plots/<name>``
+    for the standard and `extra_plots` names) and text logs (``P/<name>``) right."""
     import rerun.blueprint as rrb
 
     def side(p: str) -> Any:
         plots = [rrb.TimeSeriesView(name=name, origin=f"/{p}plots/{name}")
                  for name in ("velocity", "reward", "return", "min_range", *extra_plots)]
+        plots += [rrb.TextLogView(name=name, origin=f"/{p}{name}") for name in text_logs]
         return rrb.Vertical(
             rrb.Horizontal(rrb.Spatial2DView(name="scan (robot frame)", origin=f"/{p}scan"),
                            rrb.TextDocumentView(name="episode", origin=f"/{p}info")),
@@ -213,14 +217,15 @@ def blueprint(layout: str, n_episodes: int, extra_plots: Sequence[str] = ()) -> 
 
 @contextmanager
 def recording(path: str | Path | None, layout: str, n_episodes: int,
-              extra_plots: Sequence[str] = (), spawn: bool = False) -> Any:
+              extra_plots: Sequence[str] = (), text_logs: Sequence[str] = (),
+              spawn: bool = False) -> Any:
     """A RecordingStream writing `path` (via a temp file, renamed when complete), or
     spawning the viewer when `spawn`; yields the stream."""
     rr = require_rerun()
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
     rec = rr.RecordingStream(APP_ID, recording_id=f"navdata-{os.getpid()}-{id(object())}")
-    bp = blueprint(layout, n_episodes, extra_plots)
+    bp = blueprint(layout, n_episodes, extra_plots, text_logs)
     tmp = None
     if spawn:
         rec.spawn(default_blueprint=bp)
@@ -244,14 +249,16 @@ def recording(path: str | Path | None, layout: str, n_episodes: int,
 
 def write_episodes(episodes: Sequence[EpisodeFrames], path: str | Path | None, *,
                    layout: str = "sequential", spawn: bool = False,
-                   extra: Extra | None = None, extra_plots: Sequence[str] = ()) -> int:
+                   extra: Extra | None = None, extra_plots: Sequence[str] = (),
+                   text_logs: Sequence[str] = ()) -> int:
     """Record `episodes` to `path` (.rrd) or the spawned viewer; returns frames logged.
 
-    `extra(rec, k, frames, prefix, first_frame)` adds layers per episode (see `Extra`)."""
+    `extra(rec, k, frames, prefix, first_frame)` adds layers per episode (see `Extra`);
+    `extra_plots` / `text_logs` name the views it needs in the blueprint."""
     if not episodes:
         raise ValueError("no episodes to record")
     total = 0
-    with recording(path, layout, len(episodes), extra_plots, spawn) as rec:
+    with recording(path, layout, len(episodes), extra_plots, text_logs, spawn) as rec:
         nxt = 0
         for k, ep in enumerate(episodes):
             prefix = episode_prefix(layout, k)
