@@ -58,6 +58,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--step-timeout", type=float, default=10.0, help="per-step limit [s]")
     e.add_argument("--total-timeout", type=float, default=3600.0, help="total limit [s]")
     e.add_argument("--memory-mb", type=int, default=4096, help="worker memory limit [MiB]")
+    e.add_argument("--record", default=None, metavar="OUT.rrd",
+                   help="also write a Rerun recording of some rollouts, failed ones first "
+                   "(re-simulated; needs navdata[viz])")
+    e.add_argument("--record-episodes", type=int, default=8,
+                   help="episodes in the --record recording (default 8)")
     e.set_defaults(func=_eval)
 
     lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files")
@@ -113,6 +118,13 @@ def _eval(args: argparse.Namespace) -> int:
     sandbox = SandboxConfig(step_timeout=args.step_timeout, total_timeout=args.total_timeout,
                             memory_limit=args.memory_mb << 20,
                             cpu_limit=int(args.total_timeout) + 60)
+    if args.record is not None:
+        from navdata.viz.record import check_output, require_rerun
+
+        require_rerun()
+        check_output(args.record, ".rrd")
+        if args.record_episodes < 1:
+            raise ValueError("--record-episodes must be >= 1")
     suite = load_suite(args.suite)
     if args.limit is not None:
         if args.limit < 1:
@@ -137,6 +149,12 @@ def _eval(args: argparse.Namespace) -> int:
     if args.out is not None:
         write_result(result, args.out)
         log.info("wrote %s", args.out)
+    if args.record is not None:
+        from navdata.viz.evalrec import record_eval
+
+        rec = record_eval(sub, suite, result, args.record, episodes=args.record_episodes,
+                          sim_config=_sim_config(args.sim_config), seed=args.seed)
+        log.info("wrote %s (%d episodes)", args.record, len(rec))
     o = result.summary["overall"]
     if args.json:
         sys.stdout.write(summary_json(result))

@@ -225,6 +225,8 @@ def recording(path: str | Path | None, layout: str, n_episodes: int,
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
     rec = rr.RecordingStream(APP_ID, recording_id=f"navdata-{os.getpid()}-{id(object())}")
+    rec.set_log_time_enabled(False)  # only the frame and sim_time timelines
+    rec.set_log_tick_enabled(False)
     bp = blueprint(layout, n_episodes, extra_plots, text_logs)
     tmp = None
     if spawn:
