@@ -20,7 +20,8 @@ def register(subparsers: Any) -> None:
         "action, the reward terms, the return and the minimum range. Opens the Rerun viewer "
         "when a display exists and neither --save nor --png is given; otherwise writes an "
         ".rrd (open it with `rerun FILE.rrd`).")
-    p.add_argument("dataset", help="dataset directory")
+    p.add_argument("dataset", help="dataset directory (or, with --png, an .rrd recording to "
+                   "draw one frame of)")
     p.add_argument("--episode", action="append", default=None, metavar="K",
                    help="episode index (repeatable; default 0)")
     p.add_argument("--save", default=None, metavar="OUT.rrd", help="write a Rerun recording")
@@ -30,6 +31,8 @@ def register(subparsers: Any) -> None:
                    help="draw the episodes' trajectories and one scan on the map (matplotlib)")
     p.add_argument("--frame", default="-1", metavar="T",
                    help="frame whose scan the PNG shows (default -1: the final scan)")
+    p.add_argument("--around", default=None, metavar="M",
+                   help="PNG of an .rrd: only the square of half-width M metres around the robot")
     p.set_defaults(func=_view)
 
 
@@ -40,6 +43,10 @@ def _view(args: argparse.Namespace) -> int:
     from navdata.viz.record import check_output, has_display
 
     frame = _signed_int(args.frame, "--frame")
+    if Path(args.dataset).suffix.lower() == ".rrd":
+        return _render_rrd(args, frame)
+    if args.around is not None:
+        raise ValueError("--around applies to the PNG of an .rrd recording")
     picks = [int_arg(e, "--episode", 0) for e in (args.episode or ["0"])]
     save = check_output(args.save, ".rrd") if args.save else None
     png = check_output(args.png, ".png") if args.png else None
@@ -78,3 +85,32 @@ def _signed_int(text: str, what: str) -> int:
         return int(str(text), 10)
     except ValueError:
         raise ValueError(f"{what} must be an integer, got {text!r}") from None
+
+
+def _render_rrd(args: argparse.Namespace, frame: int) -> int:
+    """`navdata view REC.rrd --png OUT.png`: draw one frame of a recording's map."""
+    from navdata.viz.record import check_output
+    from navdata.viz.render import render_frame
+
+    if args.png is None or args.save is not None:
+        raise ValueError("an .rrd input needs --png (and no --save): it draws one frame")
+    if not Path(args.dataset).is_file():
+        raise ValueError(f"recording not found: {args.dataset}")
+    if args.episode and len(args.episode) > 1:
+        raise ValueError("an .rrd input takes at most one --episode (side-by-side prefix)")
+    prefix = f"episode_{int_arg(args.episode[0], '--episode', 0)}/" if args.episode else ""
+    around = None
+    if args.around is not None:
+        try:
+            around = float(args.around)
+        except ValueError:
+            raise ValueError(f"--around must be a number of metres, got {args.around!r}"
+                             ) from None
+        if not around > 0:
+            raise ValueError(f"--around must be positive, got {args.around!r}")
+    png = check_output(args.png, ".png")
+    render_frame(args.dataset, frame if frame >= 0 else 2**62, png, prefix=prefix,
+                 around=around, title=f"{Path(args.dataset).name}, "
+                 f"{'frame ' + str(frame) if frame >= 0 else 'last frame'}")
+    print(f"wrote {png}")
+    return 0

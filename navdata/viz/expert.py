@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -139,11 +140,19 @@ def candidate_colors(total: np.ndarray) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=4)
+def rollout_points(cfg: DWAConfig) -> np.ndarray:
+    """(K, S + 1, 2) robot-frame rollout positions [m] of every candidate, origin first."""
+    r = rollouts(cfg)[..., :2]
+    out = np.concatenate([np.zeros((r.shape[0], 1, 2)), r], axis=1)
+    out.setflags(write=False)
+    return out
+
+
 def rejection_points(cfg: DWAConfig, candidates: np.ndarray, scan: np.ndarray) -> np.ndarray:
     """(C, 2) robot-frame point [m] where each candidate's rollout first comes within
     robot_radius + collision_margin of a scan point (its closest approach if never)."""
-    traj = rollouts(cfg)[candidates, :, :2]
-    traj = np.concatenate([np.zeros((len(candidates), 1, 2)), traj], axis=1)
+    traj = rollout_points(cfg)[candidates]
     pts = scan_robot_points(scan)
     pts = pts[scan < cfg.range_cut]
     if len(pts) == 0 or len(candidates) == 0:
@@ -163,8 +172,7 @@ def log_expert(rec: Any, ep: EpisodeFrames, steps: Sequence[StepDecision], cfg: 
     steps = list(steps)[: ep.steps]
     n = len(steps)
     frames = first_frame + np.arange(n, dtype=np.int64)
-    roll = np.concatenate([np.zeros((rollouts(cfg).shape[0], 1, 2)), rollouts(cfg)[..., :2]],
-                          axis=1)
+    roll = rollout_points(cfg)
     strips, colors, counts, marks, mcount, chosen, ccount = [], [], [], [], [], [], []
     for t, d in enumerate(steps):
         pose = ep.pose[t]
@@ -181,7 +189,7 @@ def log_expert(rec: Any, ep: EpisodeFrames, steps: Sequence[StepDecision], cfg: 
             rec.set_time("frame", sequence=int(frames[t]))
             rec.set_time("sim_time", duration=float(frames[t]) * ep.sim.dt)
             rec.log(f"{prefix}map/expert/global_path",
-                    rr.LineStrips2D([d.path], colors=PATH, radii=0.02, labels="A* path"))
+                    rr.LineStrips2D([d.path], colors=PATH, radii=0.008, labels="A* path"))
     rec.reset_time()
     idx = step_times(rr, frames, ep.sim.dt)
     rec.log(f"{prefix}map/expert/candidates", rr.LineStrips2D.from_fields(radii=0.006),
@@ -191,11 +199,11 @@ def log_expert(rec: Any, ep: EpisodeFrames, steps: Sequence[StepDecision], cfg: 
                          strips=np.concatenate(strips), colors=np.concatenate(colors)
                      ).partition(counts))
     rec.log(f"{prefix}map/expert/rejected",
-            rr.Points2D.from_fields(colors=REJECT_MARK, radii=0.02), static=True)
+            rr.Points2D.from_fields(colors=REJECT_MARK, radii=0.015), static=True)
     rec.send_columns(f"{prefix}map/expert/rejected", indexes=idx,
                      columns=rr.Points2D.columns(
                          positions=np.concatenate(marks).reshape(-1, 2)).partition(mcount))
-    rec.log(f"{prefix}map/expert/chosen", rr.LineStrips2D.from_fields(colors=CHOSEN, radii=0.02),
+    rec.log(f"{prefix}map/expert/chosen", rr.LineStrips2D.from_fields(colors=CHOSEN, radii=0.012),
             static=True)
     rec.send_columns(f"{prefix}map/expert/chosen", indexes=idx,
                      columns=rr.LineStrips2D.columns(

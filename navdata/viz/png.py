@@ -42,7 +42,7 @@ def draw_episode(ep: EpisodeFrames, ax: object, frame: int = -1) -> object:
                         zorder=5))
     ax.plot([x, x + 2 * r * np.cos(th)], [y, y + 2 * r * np.sin(th)], "-", color="tab:blue",
             linewidth=1.5, zorder=5)
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(loc="best", fontsize=7, framealpha=0.8)
     return ax
 
 

@@ -46,10 +46,10 @@ log = logging.getLogger(__name__)
 LAYOUTS = ("sequential", "side-by-side")
 APP_ID = "navdata"
 
-WALL = (220, 220, 220)
+WALL = (225, 225, 225)
 OBSTACLE = (160, 160, 160)
 ROBOT = (60, 140, 255, 160)
-HEADING = (60, 140, 255)
+HEADING = (255, 230, 90)
 TRAJECTORY = (255, 150, 40)
 SCAN = (255, 60, 60)
 GOAL = (60, 200, 90, 150)
@@ -155,7 +155,7 @@ def _log_constants(rr: Any, rec: Any, ep: EpisodeFrames, prefix: str, first_fram
     rec.set_time("frame", sequence=first_frame)
     rec.set_time("sim_time", duration=first_frame * ep.sim.dt)
     seg = ep.world.segments.reshape(-1, 2, 2)
-    rec.log(f"{prefix}map/world/walls", rr.LineStrips2D(seg, colors=WALL, radii=0.02))
+    rec.log(f"{prefix}map/world/walls", rr.LineStrips2D(seg, colors=WALL, radii=0.015))
     rec.log(f"{prefix}map/world/obstacles",
             rr.LineStrips2D(circle_outline(ep.world.circles), colors=OBSTACLE, radii=0.015))
     rec.log(f"{prefix}map/goal", rr.Points2D([ep.goal], radii=ep.sim.goal_tolerance,

@@ -144,3 +144,29 @@ def test_missing_rerun_is_one_line(smoke_ds, tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "rerun", None)
     _one_line_error(capsys, ["view", str(smoke_ds), "--save", str(tmp_path / "x.rrd")],
                     "pip install 'navdata[viz]'")
+
+
+def test_png_of_a_recording_uses_the_logged_data(smoke_ds, tmp_path, capsys):
+    from navdata.viz.render import latest_at
+
+    rec = tmp_path / "r.rrd"
+    assert main(["view", str(smoke_ds), "--episode", "0", "--episode", "1",
+                 "--layout", "side-by-side", "--save", str(rec)]) == 0
+    ep = D.load(smoke_ds).episode(1)
+    data = latest_at(rec, 10, "episode_1/")
+    np.testing.assert_allclose(data["/episode_1/map/robot"]["Points2D:positions"][0],
+                               ep.pose[10, :2], atol=1e-5)
+    assert data["/episode_1/map/robot"]["Points2D:radii"][0] == pytest.approx(0.105)
+    assert len(data["/episode_1/map/trajectory"]["LineStrips2D:strips"][0]) == 11
+    out = tmp_path / "frame.png"
+    assert main(["view", str(rec), "--episode", "1", "--png", str(out), "--frame", "10",
+                 "--around", "1.5"]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    bad = tmp_path / "bad.rrd"
+    bad.write_bytes(b"not rerun")
+    capsys.readouterr()
+    _one_line_error(capsys, ["view", str(bad), "--png", str(out)], "not a readable .rrd")
+    _one_line_error(capsys, ["view", str(rec), "--save", str(tmp_path / "x.rrd")],
+                    "needs --png")
+    _one_line_error(capsys, ["view", str(rec), "--png", str(out), "--around", "-1"],
+                    "--around must be positive")
