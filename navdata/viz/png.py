@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -67,9 +68,16 @@ def save_episodes_png(episodes: Sequence[EpisodeFrames], path: str | Path, *, fr
         draw_episode(ep, ax, frame)
     for ax in axes.ravel()[n:]:
         ax.set_axis_off()
+    return save_figure(fig, path, dpi)
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int, **savefig: Any) -> Path:
+    """Lay out, write (creating the directory) and close a matplotlib figure."""
+    from navdata.worlds.plot import _pyplot
+
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, **savefig)
+    _pyplot().close(fig)
+    return out

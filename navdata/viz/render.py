@@ -153,9 +153,6 @@ def render_frame(path: str | Path, frame: int, out: str | Path, *, prefix: str =
         axes[0, 0].add_patch(Rectangle(tuple(c - a), 2 * a, 2 * a, fill=False,
                                        edgecolor="yellow", linewidth=1.0, zorder=20))
         _panel(axes[0, 1], data, c - a, c + a, size, f"around the robot (±{a:g} m)")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi, facecolor=fig.get_facecolor())
-    plt.close(fig)
-    return out
+    from navdata.viz.png import save_figure
+
+    return save_figure(fig, out, dpi, facecolor=fig.get_facecolor())
