@@ -54,6 +54,18 @@ class Rrd:
         order = np.argsort(frames, kind="stable")
         return np.asarray(frames)[order], [values[i] for i in order]
 
+    def view_origins(self) -> dict[str, str]:
+        """The stored blueprint's views: origin -> view class ("2D", "TimeSeries", ...)."""
+        out = {}
+        for entry in self.reader.blueprints():
+            for ch in self.reader.stream(store=entry).to_chunks():
+                b = ch.to_record_batch()
+                if "ViewBlueprint:space_origin" in b.schema.names:
+                    origin = b.column("ViewBlueprint:space_origin")[0].as_py()[0]
+                    kind = b.column("ViewBlueprint:class_identifier")[0].as_py()[0]
+                    out[origin] = kind
+        return out
+
     def static_values(self, entity: str, component: str) -> list[Any]:
         return [v for b in self.static[entity] if component in b.schema.names
                 for v in b.column(component).to_pylist()]

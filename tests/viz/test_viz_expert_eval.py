@@ -74,6 +74,8 @@ def test_expert_run_record(tmp_path, read_rrd, capsys):
               "/map/expert/global_path", "/expert/decision", "/plots/critics/progress",
               "/plots/candidates/legal"):
         assert e in rrd.entities, e
+    views = rrd.view_origins()
+    assert views["/plots/critics"] == "TimeSeries" and views["/expert"] == "TextLog"
     frames, strips = rrd.rows("/map/expert/candidates", "LineStrips2D:strips")
     assert frames.tolist() == list(range(steps))
     _, colors = rrd.rows("/map/expert/candidates", "LineStrips2D:colors")

@@ -36,7 +36,10 @@ def test_view_logs_the_dataset_frames(smoke_ds, tmp_path, read_rrd, capsys):
     rrd = read_rrd(out)
     expected = {f"/{p}" for p in (*MAP, *PLOTS, "scan/points", "scan/robot", "info")}
     assert expected <= rrd.entities
-    assert rrd.reader.blueprints(), "a default blueprint is stored"
+    views = rrd.view_origins()  # the stored default blueprint: map, scan, plots, info
+    assert views["/map"] == "2D" and views["/scan"] == "2D" and views["/info"] == "TextDocument"
+    for name in ("velocity", "reward", "return", "min_range"):
+        assert views[f"/plots/{name}"] == "TimeSeries"
     frames, pos = rrd.rows("/map/robot", "Points2D:positions")
     assert frames.tolist() == list(range(t + 1))
     poses = np.concatenate([ep.pose, ep.final_pose[None]])
@@ -87,6 +90,9 @@ def test_view_layouts(smoke_ds, tmp_path, read_rrd):
         frames, _ = rrd.rows(f"/episode_{k}/map/robot", "Points2D:positions")
         assert frames.tolist() == list(range(n + 1))
     assert not any(e.startswith("/map") for e in rrd.entities)
+    views = rrd.view_origins()
+    assert views["/episode_0/map"] == views["/episode_1/map"] == "2D"
+    assert views["/episode_1/plots/reward"] == "TimeSeries"
 
 
 def test_rrd_verify_accepts_the_file(smoke_ds, tmp_path):
