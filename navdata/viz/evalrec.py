@@ -63,7 +63,7 @@ def replay_tasks(submission: Any, suite: Any, result: Any, rows: list[int],
                        np.array([t.start for t in st]), np.array([t.goal for t in st]), cfg,
                        max_steps=[t.max_steps for t in st],
                        seeds=[seed * 1_000_003 + i for i in tasks],  # as EvalConfig.seed
-                       labels=labels)
+                       labels=labels, progress=True)
     finally:
         if hasattr(policy, "close"):
             policy.close()

@@ -56,6 +56,7 @@ def drive(
     max_steps: Sequence[int] | None = None,
     seeds: Sequence[int] | None = None,
     labels: Sequence[str] | None = None,
+    progress: bool = False,
 ) -> list[EpisodeFrames]:
     """Run K episodes with `policy` (built for K envs) and record every frame.
 
@@ -67,7 +68,10 @@ def drive(
             that reaches its limit ends with cause timeout, as in the eval harness.
         seeds: per-episode lidar-noise seeds (as `BatchSim.reset`).
         labels: per-episode titles.
+        progress: show a tqdm bar on stderr (steps of the longest episode; TTY only).
     """
+    from tqdm import tqdm
+
     cfg = sim_config or SimConfig()
     k = len(worlds)
     limit = np.full(k, cfg.max_steps, np.int64) if max_steps is None else np.asarray(
@@ -84,6 +88,8 @@ def drive(
     failed = [""] * k
     active = np.ones(k, bool)
     obs = sim.observe()
+    bar = tqdm(total=int(limit.max()), desc="recording", unit="step",
+               disable=None if progress else True)
     while active.any():
         full = dict(obs)
         if priv:
@@ -104,6 +110,8 @@ def drive(
         cause[ended] = np.where(out.cause[ended] == 0, CAUSE_TIMEOUT, out.cause[ended])
         active &= ~ended
         obs = out.obs
+        bar.update(1)
+    bar.close()
     return [_episode(rec, i, worlds[i], goals[i], cfg, int(cause[i]), failed[i],
                      labels[i] if labels else f"episode {i}") for i in range(k)]
 
