@@ -74,14 +74,26 @@ def replay_tasks(submission: Any, suite: Any, result: Any, rows: list[int],
                 "steps (evaluation)": str(int(row["steps"])), "spl": f"{float(row['spl']):.3f}"}
         if row["failure_reason"]:
             info["failure cause"] = str(row["failure_reason"])
-        if int(row["steps"]) != ep.steps or (outcome(row) != "failed"
-                                             and outcome(row) != ep.cause_name):
+        if not _same_run(row, ep):
             info["replay"] = (f"differs from the evaluation: {ep.cause_name} after {ep.steps} "
                               "steps (stochastic or batch-dependent policy?)")
-            log.warning("%s: the replay differs from the evaluation (%s)", t.id, info["replay"])
+            log.warning("%s: the replay %s", t.id, info["replay"])
         info.update(ep.info)
         out.append(dataclasses.replace(ep, info=info))
     return out
+
+
+def _same_run(row: dict[str, Any], ep: EpisodeFrames) -> bool:
+    """Whether a replay ended like the evaluated episode: same outcome and step count,
+    same driven path length and final goal distance (to 1e-6 m)."""
+    if outcome(row) == "failed":
+        return int(row["steps"]) == ep.steps
+    if outcome(row) != ep.cause_name or int(row["steps"]) != ep.steps:
+        return False
+    path = float(np.hypot(*np.diff(ep.pose[:, :2], axis=0).T).sum())
+    goal = float(np.hypot(*(ep.pose[-1, :2] - ep.goal)))
+    return (abs(path - float(row["path_length"])) <= 1e-6
+            and abs(goal - float(row["final_goal_distance"])) <= 1e-6)
 
 
 def record_eval(submission: Any, suite: Any, result: Any, path: str | Path, *,

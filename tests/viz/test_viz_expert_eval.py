@@ -126,3 +126,35 @@ def test_eval_record_bad_input(tmp_path, capsys):
     assert main(["eval", "--policy", "random", "--limit", "1", "--record",
                  str(tmp_path / "a.rrd"), "--record-episodes", "0"]) == 2
     assert "--record-episodes must be >= 1" in capsys.readouterr().err
+
+
+POLICY = """
+import numpy as np
+
+
+class Policy:
+    privileged = False
+
+    def reset(self, env_ids, *, worlds=None, goals=None):
+        pass
+
+    def act(self, obs):
+        n = obs["state"].shape[0]  # turns left in a batch of 4, right in a batch of 2
+        return np.tile(np.array([[0.0, 0.6 if n > 2 else -0.6]], np.float32), (n, 1))
+
+
+def make_policy():
+    return Policy()
+"""
+
+
+def test_eval_record_says_when_the_replay_differs(tmp_path, read_rrd, caplog):
+    sub = tmp_path / "batchy"
+    sub.mkdir()
+    (sub / "policy.py").write_text(POLICY)
+    out = tmp_path / "b.rrd"
+    assert main(["eval", "--policy", str(sub), "--suite", "navdata-v1-test", "--limit", "1",
+                 "--record", str(out), "--record-episodes", "2"]) == 0
+    _, docs = read_rrd(out).rows("/info", "TextDocument:text")
+    assert len(docs) == 2 and all("replay: differs from the evaluation" in d[0] for d in docs)
+    assert "the replay differs" in caplog.text
