@@ -54,6 +54,8 @@ def _view(args: argparse.Namespace) -> int:
         ds = load(args.dataset)
     except DatasetFormatError as e:
         raise ValueError(f"{args.dataset}: not a navdata dataset ({e})") from None
+    if len(ds) == 0:
+        raise ValueError(f"{args.dataset} has no episodes")
     for k in picks:
         if k >= len(ds):
             raise ValueError(f"--episode {k} out of range: {args.dataset} has {len(ds)} "
