@@ -60,9 +60,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--memory-mb", type=int, default=4096, help="worker memory limit [MiB]")
     e.add_argument("--record", default=None, metavar="OUT.rrd",
                    help="also write a Rerun recording of some rollouts, failed ones first "
-                   "(re-simulated; needs navdata[viz])")
+                   "(re-simulated; needs navdata[viz]; default: none)")
     e.add_argument("--record-episodes", type=int, default=8,
-                   help="episodes in the --record recording (default 8)")
+                   help="episodes in the --record recording, 1 to 1000")
     e.set_defaults(func=_eval)
 
     lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files")
@@ -119,12 +119,13 @@ def _eval(args: argparse.Namespace) -> int:
                             memory_limit=args.memory_mb << 20,
                             cpu_limit=int(args.total_timeout) + 60)
     if args.record is not None:
-        from navdata.viz.record import check_output, require_rerun
+        from navdata.cli import int_arg
+        from navdata.cli.view import recording_file
+        from navdata.viz.record import require_rerun
 
         require_rerun()
-        check_output(args.record, ".rrd")
-        if args.record_episodes < 1:
-            raise ValueError("--record-episodes must be >= 1")
+        recording_file(args.record, "--record")
+        int_arg(args.record_episodes, "--record-episodes", 1, 1000)
     suite = load_suite(args.suite)
     if args.limit is not None:
         if args.limit < 1:

@@ -45,10 +45,11 @@ def _run(args: argparse.Namespace) -> int:
     max_steps = int_arg(args.max_steps, "--max-steps", 1, MAX_STEPS)
     out_path = None if args.out is None else image_file(args.out)
     if args.record is not None:
-        from navdata.viz.record import check_output, require_rerun
+        from navdata.cli.view import recording_file
+        from navdata.viz.record import require_rerun
 
         require_rerun()
-        check_output(args.record, ".rrd", "--record")
+        recording_file(args.record, "--record")
     world = load_world_source(args, seed)
     tasks = sample_tasks(world, 1, task_seed)
     sim_config = SimConfig(max_steps=max_steps)

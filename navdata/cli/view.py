@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 from pathlib import Path
 from typing import Any
 
-from navdata.cli import int_arg
+from navdata.cli import CLIError, image_file, int_arg, output_file
 
 log = logging.getLogger(__name__)
 
@@ -23,16 +24,20 @@ def register(subparsers: Any) -> None:
     p.add_argument("dataset", help="dataset directory (or, with --png, an .rrd recording to "
                    "draw one frame of)")
     p.add_argument("--episode", action="append", default=None, metavar="K",
-                   help="episode index (repeatable; default 0)")
-    p.add_argument("--save", default=None, metavar="OUT.rrd", help="write a Rerun recording")
+                   help="episode index (repeatable; default: 0)")
+    p.add_argument("--save", default=None, metavar="OUT.rrd",
+                   help="write a Rerun recording (default: open the viewer, or without a "
+                   "display write ./<dataset name>.rrd)")
     p.add_argument("--layout", default="sequential", choices=("sequential", "side-by-side"),
-                   help="several episodes one after another (default) or side by side")
+                   help="several episodes one after another or side by side")
     p.add_argument("--png", default=None, metavar="OUT.png",
-                   help="draw the episodes' trajectories and one scan on the map (matplotlib)")
+                   help="draw the episodes' trajectories and one scan on the map (.png, .svg, "
+                   ".pdf or .jpg; default: no picture)")
     p.add_argument("--frame", default="-1", metavar="T",
-                   help="frame whose scan the PNG shows (default -1: the final scan)")
+                   help="frame whose scan the picture shows (default: -1, the final scan)")
     p.add_argument("--around", default=None, metavar="M",
-                   help="PNG of an .rrd: only the square of half-width M metres around the robot")
+                   help="picture of an .rrd: add a panel of +-M metres around the robot "
+                   "(default: none)")
     p.set_defaults(func=_view)
 
 
@@ -40,7 +45,7 @@ def _view(args: argparse.Namespace) -> int:
     from navdata.dataset.format import DatasetFormatError
     from navdata.dataset.reader import load
     from navdata.viz.frames import from_dataset
-    from navdata.viz.record import check_output, has_display
+    from navdata.viz.record import has_display
 
     frame = _signed_int(args.frame, "--frame")
     if Path(args.dataset).suffix.lower() == ".rrd":
@@ -48,8 +53,8 @@ def _view(args: argparse.Namespace) -> int:
     if args.around is not None:
         raise ValueError("--around applies to the PNG of an .rrd recording")
     picks = [int_arg(e, "--episode", 0) for e in (args.episode or ["0"])]
-    save = check_output(args.save, ".rrd") if args.save else None
-    png = check_output(args.png, ".png") if args.png else None
+    save = recording_file(args.save, "--save") if args.save else None
+    png = image_file(args.png, "--png") if args.png else None
     try:
         ds = load(args.dataset)
     except DatasetFormatError as e:
@@ -73,13 +78,27 @@ def _view(args: argparse.Namespace) -> int:
     require_rerun()
     spawn = save is None and has_display()
     if save is None and not spawn:
-        save = check_output(Path(f"{Path(args.dataset).resolve().name}.rrd"), ".rrd")
+        save = recording_file(f"{Path(args.dataset).resolve().name}.rrd", "--save")
         log.info("no display: writing %s instead of opening the viewer", save)
     n = write_episodes(episodes, save, layout=args.layout, spawn=spawn)
     if save is not None:
         print(f"wrote {save} ({len(episodes)} episodes, {n} frames); open it with "
               f"`rerun {save}`")
     return 0
+
+
+def recording_file(text: str | Path, option: str) -> Path:
+    """An output .rrd path, checked before any work as every output file is
+    (`navdata.cli.output_file`: its directory exists, it is no directory or device), and
+    writable there (probed with an empty file that is removed again)."""
+    path = output_file(text, option, suffixes=(".rrd",))
+    probe = path.with_name(f".{path.name}.probe-{os.getpid()}")
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise CLIError(f"{option}: cannot write {str(text)!r} ({e.strerror or e})") from None
+    return path
 
 
 def _signed_int(text: str, what: str) -> int:
@@ -91,7 +110,6 @@ def _signed_int(text: str, what: str) -> int:
 
 def _render_rrd(args: argparse.Namespace, frame: int) -> int:
     """`navdata view REC.rrd --png OUT.png`: draw one frame of a recording's map."""
-    from navdata.viz.record import check_output
     from navdata.viz.render import render_frame
 
     if args.png is None or args.save is not None:
@@ -110,7 +128,7 @@ def _render_rrd(args: argparse.Namespace, frame: int) -> int:
                              ) from None
         if not around > 0:
             raise ValueError(f"--around must be positive, got {args.around!r}")
-    png = check_output(args.png, ".png")
+    png = image_file(args.png, "--png")
     render_frame(args.dataset, frame if frame >= 0 else 2**62, png, prefix=prefix,
                  around=around, title=f"{Path(args.dataset).name}, "
                  f"{'frame ' + str(frame) if frame >= 0 else 'last frame'}")

@@ -65,8 +65,8 @@ def require_rerun() -> Any:
     try:
         import rerun as rr
     except ImportError:
-        raise RuntimeError("Rerun recordings need rerun-sdk: pip install 'navdata[viz]'"
-                           ) from None
+        raise ImportError("Rerun recordings need rerun-sdk: pip install 'navdata[viz]'",
+                          name="rerun") from None
     return rr
 
 
@@ -75,23 +75,6 @@ def has_display() -> bool:
     if sys.platform in ("darwin", "win32"):
         return True
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def check_output(path: str | Path, suffix: str) -> Path:
-    """The output path, checked before any work: right suffix, creatable, writable."""
-    p = Path(path)
-    if p.suffix.lower() != suffix:
-        raise ValueError(f"output must be a {suffix} file, got {str(path)!r}")
-    if p.is_dir():
-        raise ValueError(f"output {str(path)!r} is a directory")
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        probe = p.with_name(f".{p.name}.probe-{os.getpid()}")
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as e:
-        raise ValueError(f"cannot write {str(path)!r}: {e.strerror or e}") from None
-    return p
 
 
 def episode_prefix(layout: str, k: int) -> str:

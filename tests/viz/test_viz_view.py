@@ -107,11 +107,14 @@ def test_rrd_verify_accepts_the_file(smoke_ds, tmp_path):
 
 
 def test_view_png(smoke_ds, tmp_path):
-    out = tmp_path / "pics" / "ep.png"
+    out = tmp_path / "ep.png"
     assert main(["view", str(smoke_ds), "--episode", "0", "--episode", "1", "--png", str(out),
                  "--frame", "10"]) == 0
     data = out.read_bytes()
     assert data[:4] == b"\x89PNG" and len(data) > 20_000
+    svg = tmp_path / "ep.svg"  # the image formats of every navdata picture
+    assert main(["view", str(smoke_ds), "--png", str(svg)]) == 0
+    assert b"<svg" in svg.read_bytes()[:1000]
     assert not list(tmp_path.rglob("*.rrd"))  # --png alone writes no recording
 
 
@@ -128,17 +131,22 @@ def test_view_without_display_writes_rrd(smoke_ds, tmp_path, monkeypatch, capsys
 @pytest.mark.parametrize(("extra", "needle"), [
     (["--episode", "3"], "--episode 3 out of range"),
     (["--episode", "-1"], "--episode must be a non-negative integer"),
-    (["--save", "out.txt"], "must be a .rrd file"),
-    (["--png", "out.jpg"], "must be a .png file"),
+    (["--save", "out.txt"], "--save must end in .rrd"),
+    (["--png", "out.gif"], "--png must end in .png"),
     (["--frame", "x"], "--frame must be an integer"),
     (["--png", "{tmp}/p.png", "--frame", "999"], "--frame 999 out of range"),
-    (["--save", "{tmp}/file/out.rrd"], "cannot write"),
+    (["--save", "{tmp}/file/out.rrd"], "does not exist"),  # its "directory" is a file
+    (["--save", "{tmp}/missing/out.rrd"], "does not exist"),  # nothing created above it
+    (["--save", "{tmp}/dir.rrd"], "is a directory"),
+    (["--save", "/proc/navdata-viz-test.rrd"], "cannot write"),  # exists, not writable
 ])
 def test_view_bad_input(smoke_ds, tmp_path, capsys, extra, needle):
     (tmp_path / "file").write_text("not a directory")
+    (tmp_path / "dir.rrd").mkdir()
     argv = ["view", str(smoke_ds), *[a.format(tmp=tmp_path) for a in extra]]
     _one_line_error(capsys, argv, needle)
-    assert not list((tmp_path).glob("*.rrd"))
+    left = [q.name for q in tmp_path.iterdir()]
+    assert sorted(left) == ["dir.rrd", "file"], left  # nothing written, no probe left
 
 
 def test_view_not_a_dataset(tmp_path, capsys):
