@@ -40,7 +40,7 @@ def draw_episode(ep: EpisodeFrames, ax: object, frame: int = -1) -> object:
     x, y, th = ep.pose[k]
     r = ep.sim.robot.radius
     ax.add_patch(Circle((x, y), r, facecolor="tab:blue", alpha=0.5, edgecolor="tab:blue",
-                        zorder=5))
+                        zorder=5, label=f"robot, frame {k}"))
     ax.plot([x, x + 2 * r * np.cos(th)], [y, y + 2 * r * np.sin(th)], "-", color="tab:blue",
             linewidth=1.5, zorder=5)
     ax.legend(loc="best", fontsize=7, framealpha=0.8)
