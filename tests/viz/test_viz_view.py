@@ -184,3 +184,16 @@ def test_png_of_a_recording_uses_the_logged_data(smoke_ds, tmp_path, capsys):
                     "needs --png")
     _one_line_error(capsys, ["view", str(rec), "--png", str(out), "--around", "-1"],
                     "--around must be positive")
+
+
+def test_view_opens_the_viewer_when_a_display_exists(smoke_ds, tmp_path, monkeypatch):
+    import rerun as rr
+
+    calls = []
+    monkeypatch.setattr("navdata.viz.record.has_display", lambda: True)
+    monkeypatch.setattr(rr.RecordingStream, "spawn",
+                        lambda self, **kw: calls.append(kw.get("default_blueprint")))
+    monkeypatch.chdir(tmp_path)
+    assert main(["view", str(smoke_ds)]) == 0
+    assert len(calls) == 1 and calls[0] is not None  # spawned with the blueprint
+    assert list(tmp_path.iterdir()) == []  # and no file written
