@@ -24,9 +24,10 @@ import contextlib
 import dataclasses
 import logging
 import math
+import sys
 import time
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -277,10 +278,26 @@ class _EpisodeLoop:
             self.step(actions)
 
 
+class _ProgressRows(dict):
+    """The finished-episode rows; calls `on_row()` for every episode recorded."""
+
+    def __init__(self, on_row: Callable[[], None]) -> None:
+        super().__init__()
+        self._on_row = on_row
+
+    def __setitem__(self, key: int, value: dict[str, Any]) -> None:
+        super().__setitem__(key, value)
+        self._on_row()
+
+
 def run_tasks(policy: Any, suite: Suite, indices: Sequence[int], sim_config: SimConfig,
-              config: EvalConfig) -> tuple[dict[int, dict[str, Any]], int]:
-    """Run the tasks `indices` of `suite`; return ({task index: episode row}, env steps)."""
+              config: EvalConfig, on_episode: Callable[[], None] | None = None
+              ) -> tuple[dict[int, dict[str, Any]], int]:
+    """Run the tasks `indices` of `suite`; return ({task index: episode row}, env steps).
+    `on_episode()` is called after every finished (or abandoned) episode."""
     loop = _EpisodeLoop(policy, suite, indices, sim_config, config)
+    if on_episode is not None:
+        loop.rec.rows = _ProgressRows(on_episode)
     loop.run()
     return loop.rec.rows, loop.env_steps
 
@@ -311,8 +328,10 @@ def blas_limit(threads: int | None) -> contextlib.AbstractContextManager[Any]:
 
 
 def _run_chunk(submission: Any, suite: Suite, indices: list[int], sim_config: SimConfig,
-               config: EvalConfig) -> tuple[dict[int, dict[str, Any]], int, dict[str, Any]]:
-    """Build the policy, run `indices`, close it; never raises for policy failures."""
+               config: EvalConfig, on_episode: Callable[[], None] | None = None
+               ) -> tuple[dict[int, dict[str, Any]], int, dict[str, Any]]:
+    """Build the policy, run `indices`, close it; never raises for policy failures (the
+    harness's own failures, `SandboxUnavailable`, propagate)."""
     from navdata.eval.submission import Submission
 
     v_max = sim_config.robot.v_max
@@ -324,27 +343,50 @@ def _run_chunk(submission: Any, suite: Suite, indices: list[int], sim_config: Si
         rec = _Recorder(1, len(suite.tasks))
         for i in indices:
             _unrun_row(rec, i, suite.tasks[i], v_max, f"not run: {e}")
-        return rec.rows, 0, {"kind": "subprocess", "start_failed": str(e)}
+            if on_episode is not None:
+                on_episode()
+        return rec.rows, 0, {"kind": "bubblewrap", "start_failed": str(e)}
     try:
         with blas_limit(config.blas_threads):
-            rows, steps = run_tasks(policy, suite, indices, sim_config, config)
+            rows, steps = run_tasks(policy, suite, indices, sim_config, config, on_episode)
         iso = policy.isolation() if hasattr(policy, "isolation") else {"kind": "in-process"}
-        return rows, steps, iso
+        return dict(rows), steps, iso
     finally:
         if hasattr(policy, "close"):
             policy.close()
 
 
+def _check_inputs(suite: Suite, sim_config: SimConfig, indices: list[int], workers: int,
+                  config: EvalConfig) -> None:
+    if not indices:
+        raise ValueError("no tasks to evaluate")
+    if any(not 0 <= i < len(suite.tasks) for i in indices):
+        raise ValueError(f"task indices must be in [0, {len(suite.tasks)})")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if not (isinstance(config.seed, int) and 0 <= config.seed <= MAX_SEED):
+        raise ValueError(f"seed must be an integer in [0, {MAX_SEED}], got {config.seed!r}")
+    if not (isinstance(config.batch_size, int) and 1 <= config.batch_size <= MAX_BATCH):
+        raise ValueError(f"batch size must be in [1, {MAX_BATCH}], got {config.batch_size!r}")
+    if abs(sim_config.robot.radius - suite.robot_radius) > 1e-9:
+        raise ValueError(f"suite {suite.name} was built for robot radius {suite.robot_radius} m, "
+                         f"the sim config has {sim_config.robot.radius} m")
+
+
 def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = None,
              config: EvalConfig | None = None, workers: int = 1,
-             tasks: Sequence[int] | None = None, executor: Any = None) -> EvalResult:
+             tasks: Sequence[int] | None = None, executor: Any = None,
+             progress: bool = False) -> EvalResult:
     """Evaluate `policy` (object, builtin name, weights/code path or `Submission`) on `suite`
     (a `Suite`, name or path); `tasks` restricts to those task indices.
 
-    With ``workers > 1`` the tasks are split round-robin into that many chunks, run in a
-    local process pool, or on `executor` when given: anything with ``submit(fn, *args)``
-    returning a future with ``result()`` (a `concurrent.futures` executor, a
-    ``dask.distributed.Client``)."""
+    Code and weights submissions are snapshotted once (`Submission.prepared`) and run
+    sandboxed. With ``workers > 1`` the tasks are split round-robin into that many chunks,
+    run in a local process pool, or on `executor` when given: anything with
+    ``submit(fn, *args)`` returning a future with ``result()`` (a `concurrent.futures`
+    executor, a ``dask.distributed.Client``; the snapshot must be readable there).
+    `progress` shows a tqdm bar on stderr (episodes done / total; per chunk with workers).
+    Raises `SandboxUnavailable` when the harness cannot run the sandbox at all."""
     from navdata.eval.submission import Submission, load_submission
     from navdata.eval.suite import load_suite
 
@@ -354,33 +396,20 @@ def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = 
         suite = load_suite(suite)
     sub = policy if isinstance(policy, Submission) else load_submission(policy)
     indices = list(range(len(suite.tasks))) if tasks is None else [int(i) for i in tasks]
-    if not indices:
-        raise ValueError("no tasks to evaluate")
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    if abs(sim_config.robot.radius - suite.robot_radius) > 1e-9:
-        raise ValueError(f"suite {suite.name} was built for robot radius {suite.robot_radius} m, "
-                         f"the sim config has {sim_config.robot.radius} m")
+    _check_inputs(suite, sim_config, indices, workers, config)
     t0 = time.perf_counter()
     workers = min(workers, len(indices))
-    if workers == 1:
-        rows, steps, iso = _run_chunk(sub, suite, indices, sim_config, config)
-        isolation = [iso]
-    else:
-        chunks = [indices[k::workers] for k in range(workers)]
-        if executor is not None:
-            futs = [executor.submit(_run_chunk, sub, suite, c, sim_config, config)
-                    for c in chunks]
-            results = [f.result() for f in futs]
+    with sub.prepared() as sub, _progress_bar(progress, len(indices), sub.policy_id) as bar:
+        if workers == 1:
+            rows, steps, iso = _run_chunk(sub, suite, indices, sim_config, config,
+                                          bar.update if bar is not None else None)
+            isolation = [iso]
         else:
-            ctx = get_context(config.start_method)
-            with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-                futs = [pool.submit(_run_chunk, sub, suite, c, sim_config, config)
-                        for c in chunks]
-                results = [f.result() for f in futs]
-        rows = {k: v for r in results for k, v in r[0].items()}
-        steps = sum(r[1] for r in results)
-        isolation = [r[2] for r in results]
+            results = _run_parallel(sub, suite, indices, sim_config, config, workers,
+                                    executor, bar)
+            rows = {k: v for r in results for k, v in r[0].items()}
+            steps = sum(r[1] for r in results)
+            isolation = [r[2] for r in results]
     seconds = time.perf_counter() - t0
     eps = episodes_table(rows)
     summary = summarize(eps, suite.families)
@@ -388,9 +417,47 @@ def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = 
                      config.to_dict(), steps, seconds)
     res.extra.update(submission=sub.describe(), isolation=_merge_isolation(isolation),
                      workers=workers, suite_version=suite.version)
+    if suite.build.get("private"):
+        res.extra["private"] = True
     log.info("%s on %s: %d episodes, %d env steps in %.1f s", sub.policy_id, suite.name,
              len(indices), steps, seconds)
     return res
+
+
+MAX_SEED = 2**32 - 1
+"""Largest `EvalConfig.seed`."""
+MAX_BATCH = 1 << 16
+"""Largest `EvalConfig.batch_size` [envs]."""
+
+
+@contextlib.contextmanager
+def _progress_bar(enabled: bool, total: int, name: str) -> Any:
+    if not enabled:
+        yield None
+        return
+    from tqdm.auto import tqdm
+
+    with tqdm(total=total, desc=f"eval {name}", unit="episode", file=sys.stderr,
+              dynamic_ncols=True, leave=False) as bar:
+        yield bar
+
+
+def _run_parallel(sub: Any, suite: Suite, indices: list[int], sim_config: SimConfig,
+                  config: EvalConfig, workers: int, executor: Any, bar: Any) -> list[Any]:
+    chunks = [indices[k::workers] for k in range(workers)]
+    if executor is not None:
+        futs = [executor.submit(_run_chunk, sub, suite, c, sim_config, config) for c in chunks]
+        return [_done(f.result(), bar) for f in futs]
+    ctx = get_context(config.start_method)
+    with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        futs = [pool.submit(_run_chunk, sub, suite, c, sim_config, config) for c in chunks]
+        return [_done(f.result(), bar) for f in futs]
+
+
+def _done(result: Any, bar: Any) -> Any:
+    if bar is not None:
+        bar.update(len(result[0]))
+    return result
 
 
 def _merge_isolation(items: list[dict[str, Any]]) -> dict[str, Any]:

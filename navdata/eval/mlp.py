@@ -1,7 +1,10 @@
 """Weights-only submissions: a safetensors file plus a JSON config of a standard MLP.
 
 No submitted code runs: the weights are read with `safetensors.numpy` (no pickle)
-and the network is evaluated in-process with numpy. The config::
+and the network is evaluated with numpy — in an evaluation inside the same sandboxed
+worker as code submissions (`navdata.eval.sandbox`), so that the same time and memory
+limits apply; the config is read first and bounds how many bytes of weights are ever
+read (`weights_bound`). The config::
 
     {"architecture": "mlp", "layers": [40, 256, 256, 256, 2],
      "activation": "relu", "output": "tanh", "inputs": "state"}
@@ -136,39 +139,95 @@ def default_config_path(weights_path: Path) -> Path:
     return weights_path.with_suffix(".json")
 
 
-def load_weights_policy(
-    weights_path: str | Path, config_path: str | Path | None = None
-) -> tuple[MLPPolicy, str]:
-    """Load a weights-only submission; return (policy, policy_hash)."""
-    from safetensors import SafetensorError
-    from safetensors.numpy import load as st_load
+CONFIG_MAX_BYTES = 1 << 20
+"""Largest weights config file read [bytes]."""
+WEIGHTS_MAX_BYTES = 256 << 20
+"""Default bound of a weights file [bytes] (`SandboxConfig.copy_limit` in evaluations)."""
 
+
+def _read_config(cpath: Path) -> dict[str, Any]:
+    from navdata.eval.snapshot import SnapshotError, read_bounded
+
+    try:
+        raw = read_bounded(cpath, CONFIG_MAX_BYTES)
+    except SnapshotError as e:
+        raise WeightsError(f"weights config: {e}") from None
+    try:
+        return check_config(json.loads(raw.decode()))
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
+        raise WeightsError(f"weights config {cpath} is not valid JSON: {e}") from None
+
+
+def weights_bound(cfg: Mapping[str, Any], max_bytes: int) -> int:
+    """Largest acceptable weights file for `cfg` [bytes]: float32 tensors of its layers
+    (float64 fits too) plus a header, and never more than `max_bytes`."""
+    expected = sum(4 * (a * b + b) for a, b in zip(cfg["layers"][:-1], cfg["layers"][1:],
+                                                    strict=True))
+    if expected > max_bytes:
+        raise WeightsError(f"config 'layers' {cfg['layers']} need {expected} bytes of "
+                           f"weights, more than the limit of {max_bytes} bytes")
+    return min(2 * expected + (1 << 20), max_bytes)
+
+
+def _read_weights(wpath: Path, cfg: Mapping[str, Any], max_bytes: int) -> bytes:
+    from navdata.eval.snapshot import SnapshotError, read_bounded
+
+    bound = weights_bound(cfg, max_bytes)
+    try:
+        return read_bounded(wpath, bound)
+    except SnapshotError as e:
+        raise WeightsError(f"weights file: {e} (the config's layers allow at most {bound} "
+                           "bytes)") from None
+
+
+def weights_hash(blob: bytes, cfg: Mapping[str, Any]) -> str:
+    h = hashlib.sha256(hashlib.sha256(blob).digest())
+    h.update(json.dumps(dict(cfg), sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _paths(weights_path: str | Path, config_path: str | Path | None) -> tuple[Path, Path]:
     wpath = Path(weights_path)
     cpath = Path(config_path) if config_path is not None else default_config_path(wpath)
     for p, what in ((wpath, "weights file"), (cpath, "weights config")):
         if not p.is_file():
             raise WeightsError(f"{what} not found: {p}")
-    try:
-        config = json.loads(cpath.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise WeightsError(f"weights config {cpath} is not valid JSON: {e}") from None
-    cfg = check_config(config)
-    expected = sum(4 * (a * b + b) for a, b in zip(cfg["layers"][:-1], cfg["layers"][1:],
-                                                    strict=True))
-    size = wpath.stat().st_size
-    if size > 2 * expected + (1 << 20):  # float32 tensors plus a header; float64 fits too
-        raise WeightsError(f"{wpath} is {size} bytes, far more than the config's "
-                           f"{expected} bytes of float32 weights")
-    blob = wpath.read_bytes()
+    return wpath, cpath
+
+
+def load_weights_policy(
+    weights_path: str | Path, config_path: str | Path | None = None, *,
+    max_bytes: int = WEIGHTS_MAX_BYTES,
+) -> tuple[MLPPolicy, str]:
+    """Load a weights-only submission; return (policy, policy_hash). The config is read
+    first (at most `CONFIG_MAX_BYTES`), then the weights file, bounded by what the config's
+    layers need (`weights_bound`): never more than that is read."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load as st_load
+
+    wpath, cpath = _paths(weights_path, config_path)
+    cfg = _read_config(cpath)
+    blob = _read_weights(wpath, cfg, max_bytes)
     try:
         tensors = st_load(blob)
     except (SafetensorError, ValueError) as e:
         raise WeightsError(f"{wpath} is not a valid safetensors file: {e}") from None
     tensors = {k: np.asarray(v, dtype=np.float32) for k, v in tensors.items()}
     policy = MLPPolicy(match_tensors(tensors, cfg["layers"]), cfg)
-    h = hashlib.sha256(hashlib.sha256(blob).digest())
-    h.update(json.dumps(cfg, sort_keys=True).encode())
-    return policy, h.hexdigest()
+    return policy, weights_hash(blob, cfg)
+
+
+def snapshot_weights(weights_path: Path, config_path: Path, dest: Path, max_bytes: int) -> str:
+    """Copy a weights submission (bounded reads) into `dest` as ``actor.safetensors`` +
+    ``actor.json``; return its hash (the same as `load_weights_policy`'s)."""
+    cfg = _read_config(config_path)
+    blob = _read_weights(weights_path, cfg, max_bytes)
+    dest.mkdir(mode=0o755)
+    for name, data in (("actor.safetensors", blob),
+                       ("actor.json", json.dumps(cfg, sort_keys=True).encode())):
+        (dest / name).write_bytes(data)
+        (dest / name).chmod(0o644)
+    return weights_hash(blob, cfg)
 
 
 def save_mlp(path: str | Path, weights: Sequence[tuple[np.ndarray, np.ndarray]],

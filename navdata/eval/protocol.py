@@ -100,21 +100,58 @@ def _read_exact(fd: int, n: int, deadline: float | None) -> bytes:
     return b"".join(chunks)
 
 
-def read_frame(
-    fd: int, *, deadline: float | None = None, max_payload: int = 1 << 30
-) -> tuple[dict[str, Any], bytes]:
-    """Read one frame; return (header, payload). Validates magic and sizes before reading."""
-    magic, hlen, plen = _PREFIX.unpack(_read_exact(fd, _PREFIX.size, deadline))
-    if magic != MAGIC:
-        raise ProtocolError(f"bad frame magic {magic!r}")
-    if hlen > MAX_HEADER_BYTES:
-        raise ProtocolError(f"frame header too large ({hlen} bytes)")
+MAX_DEPTH = 8
+"""Deepest nesting of lists/objects accepted in a header."""
+MAX_NUMBER_CHARS = 40
+"""Longest number literal accepted in a header [characters]."""
+
+
+def _number(text: str) -> Any:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise ProtocolError(f"frame header has a {len(text)}-character number")
+    return float(text) if any(c in text for c in ".eE") else int(text)
+
+
+def _no_constant(text: str) -> Any:
+    raise ProtocolError(f"frame header has a non-finite number ({text})")
+
+
+def _depth(obj: Any, limit: int = MAX_DEPTH) -> None:
+    if limit < 0:
+        raise ProtocolError(f"frame header is nested deeper than {MAX_DEPTH} levels")
+    if isinstance(obj, dict):
+        for v in obj.values():
+            _depth(v, limit - 1)
+    elif isinstance(obj, list):
+        for v in obj:
+            _depth(v, limit - 1)
+
+
+def parse_header(raw: bytes) -> dict[str, Any]:
+    """A frame header, parsed with bounded depth and number length (`ProtocolError`)."""
     try:
-        header = json.loads(_read_exact(fd, hlen, deadline).decode())
-    except (UnicodeDecodeError, json.JSONDecodeError):
+        header = json.loads(raw.decode(), parse_int=_number, parse_float=_number,
+                            parse_constant=_no_constant)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError, ValueError):
         raise ProtocolError("frame header is not valid JSON") from None
     if not isinstance(header, dict):
         raise ProtocolError("frame header is not a JSON object")
+    _depth(header)
+    return header
+
+
+def read_frame(
+    fd: int, *, deadline: float | None = None, max_payload: int = 1 << 30,
+    max_header: int = MAX_HEADER_BYTES,
+) -> tuple[dict[str, Any], bytes]:
+    """Read one frame; return (header, payload). Validates magic, sizes, header depth and
+    number lengths before reading on (everything wrong is a `ProtocolError`)."""
+    magic, hlen, plen = _PREFIX.unpack(_read_exact(fd, _PREFIX.size, deadline))
+    if magic != MAGIC:
+        raise ProtocolError(f"bad frame magic {magic!r}")
+    if hlen > max_header:
+        raise ProtocolError(f"frame header too large ({hlen} bytes, at most {max_header})")
+    header = parse_header(_read_exact(fd, hlen, deadline))
     if plen > max_payload:
         raise PayloadTooLarge(
             f"frame payload too large ({plen} bytes, at most {max_payload})", header

@@ -1,31 +1,27 @@
-"""Run a code submission in an isolated worker process and talk to it over pipes.
+"""Run a submission (code or weights) in an isolated worker process, over pipes.
 
 `SandboxedPolicy` implements the `navdata.policy.Policy` protocol on the parent
 side: every `reset`/`act` is one framed request to a ``python -I -m
-navdata.eval.worker`` process (`navdata.eval.protocol`), which is
+navdata.eval.worker`` process (`navdata.eval.protocol`) that runs inside bubblewrap
+(`navdata.eval.isolation`: own PID/network/mount namespaces and identity, read-only
+runtime, a snapshot of the submission, a private ``/tmp``, whole-sandbox process and
+memory limits, dies with the harness). The submission directory is copied once
+(`navdata.eval.snapshot`) and hashed as that copy; restarts run the same copy.
 
-* spawned with `subprocess` in a fresh session, with a minimal environment
-  (`PATH`, `HOME`, `LANG`, single-threaded BLAS/OpenMP), a temporary working
-  directory holding a copy of the submission, and stdin closed;
-* in its own network namespace (``unshare --net`` as root, else ``unshare -r -n``
-  where user namespaces allow; `isolation()` reports what the worker itself saw,
-  so ``network_isolated: false`` in a result means it was not guaranteed) and, where
-  possible, its own PID namespace (nothing it spawns outlives it);
-* run as user ``nobody`` when the harness runs as root (``setpriv``);
-* limited by `resource.setrlimit` (address space, CPU seconds, file size, no core);
-* stopped by the parent (SIGKILL to its process group) when a step takes longer
-  than `SandboxConfig.step_timeout`, when the whole run exceeds
-  `SandboxConfig.total_timeout`, or when it prints more than
-  `SandboxConfig.output_limit` bytes; its output is kept in a bounded buffer.
+The worker is also limited by `resource.setrlimit` (address space, processes, CPU
+seconds, file size, no core) and stopped by the parent when a step takes longer than
+`SandboxConfig.step_timeout`, when the whole run exceeds `SandboxConfig.total_timeout`,
+when its processes together hold more than `SandboxConfig.memory_limit`, or when it
+prints more than `SandboxConfig.output_limit` bytes.
 
-Failures raise `PolicyFailure` with a one-line reason; the harness records the
-affected episodes as failed and may `restart()` the worker.
+Policy failures raise `PolicyFailure` (one-line reason): the harness records the
+affected episodes as failed and may `restart()`. The harness's own failures (no
+bwrap, a worker that cannot even start the interpreter and report ``hello``) raise
+`SandboxUnavailable`: they are errors of the evaluation, never scores.
 """
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import json
 import logging
 import os
@@ -37,12 +33,14 @@ import tempfile
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from navdata.eval import isolation
+from navdata.eval.isolation import SUBMISSION_MOUNT, MemoryWatcher, SandboxUnavailable
 from navdata.eval.protocol import (
     PayloadTooLarge,
     PipeTimeout,
@@ -51,11 +49,12 @@ from navdata.eval.protocol import (
     read_frame,
     write_frame,
 )
+from navdata.eval.snapshot import SnapshotError, SnapshotLimits, take_snapshot
 
 log = logging.getLogger(__name__)
 
-NOBODY = 65534
-_SKIP = {"__pycache__", ".git", ".venv", ".pytest_cache", ".ruff_cache"}
+WORKER_HEADER_BYTES = 64 << 10
+"""Largest frame header the harness accepts from a worker [bytes]."""
 
 
 class PolicyFailure(RuntimeError):
@@ -68,7 +67,7 @@ class SubmissionError(ValueError):
 
 @dataclass(frozen=True)
 class SandboxConfig:
-    """Limits of a sandboxed code submission."""
+    """Limits of a sandboxed submission."""
 
     step_timeout: float = 10.0
     """Wall-clock limit for one reset or act call [s]."""
@@ -77,17 +76,33 @@ class SandboxConfig:
     total_timeout: float = 3600.0
     """Wall-clock limit for the whole evaluation of this submission [s]."""
     memory_limit: int = 4 << 30
-    """Address-space limit of the worker (RLIMIT_AS) [bytes]."""
+    """Memory of the sandbox's processes together (resident, anonymous) and address-space
+    limit of each (RLIMIT_AS) [bytes]."""
+    max_processes: int = 64
+    """Processes and threads of the sandbox together (RLIMIT_NPROC of its identity)."""
     cpu_limit: int = 3600
     """CPU-time limit of the worker (RLIMIT_CPU) [s]."""
     file_size_limit: int = 64 << 20
-    """Largest file the worker may write (RLIMIT_FSIZE) [bytes]."""
+    """Largest file the worker may write (RLIMIT_FSIZE), also the size of its /tmp [bytes]."""
     output_limit: int = 1 << 20
     """stdout+stderr the worker may print before it is stopped [bytes]."""
     copy_limit: int = 256 << 20
-    """Largest submission directory copied into the sandbox [bytes]."""
-    drop_privileges: bool = True
-    """Run the worker as user nobody when the harness runs as root."""
+    """Largest submission directory (or weights file) copied into the sandbox [bytes]."""
+    seccomp: bool = True
+    """Block rarely needed, kernel-surface-widening syscalls (`isolation.seccomp_filter`)."""
+
+    def __post_init__(self) -> None:
+        import math
+
+        for name in ("step_timeout", "startup_timeout", "total_timeout"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 < v <= 30 * 86400):
+                raise ValueError(f"SandboxConfig.{name} must be in (0, 30 days] s, got {v!r}")
+        for name in ("memory_limit", "max_processes", "cpu_limit", "file_size_limit",
+                     "output_limit", "copy_limit"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and 0 < v < 1 << 50):
+                raise ValueError(f"SandboxConfig.{name} must be a positive int, got {v!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -95,38 +110,25 @@ class SandboxConfig:
 
 @dataclass(frozen=True)
 class CodeSubmission:
-    """A resolved code submission: where its code is and which factory builds the policy."""
+    """A resolved submission: where its files are and what the worker runs."""
 
     spec: str
-    """What the user passed (path, ``path:factory`` or ``module:factory``)."""
+    """What the user passed (path, ``path:factory``, ``module:factory``, weights path)."""
     kind: str
-    """``file`` (a file inside `root`) or ``module`` (an importable module)."""
+    """``file`` (a file inside `root`), ``module`` (an importable, installed module) or
+    ``weights`` (`entry` and `config` inside `root`, an MLP; no submitted code runs)."""
     root: Path | None
-    """Directory copied into the sandbox (``file`` kind)."""
+    """Directory snapshotted into the sandbox (``file``, ``weights``)."""
     entry: str
-    """File name relative to `root` (``file``) or dotted module name (``module``)."""
-    factory: str
-    """Name of the zero-argument callable that returns the policy."""
-
-    @property
-    def policy_hash(self) -> str:
-        """sha256 over the submission's files (``file``) or its spec (``module``)."""
-        h = hashlib.sha256(f"{self.kind}:{self.entry}:{self.factory}\n".encode())
-        if self.root is not None:
-            for path in sorted(_files(self.root)):
-                h.update(str(path.relative_to(self.root)).encode() + b"\0")
-                data = os.readlink(path).encode() if path.is_symlink() else path.read_bytes()
-                h.update(hashlib.sha256(data).digest())
-        return h.hexdigest()
-
-
-def _files(root: Path) -> list[Path]:
-    out = []
-    for dirpath, dirnames, filenames in os.walk(root):
-        dirnames[:] = sorted(d for d in dirnames if d not in _SKIP)
-        out.extend(Path(dirpath) / f for f in filenames if not f.endswith(".pyc"))
-        out.extend(Path(dirpath) / d for d in dirnames if (Path(dirpath) / d).is_symlink())
-    return out
+    """File name relative to `root`, or dotted module name (``module``)."""
+    factory: str = "make_policy"
+    """Name of the zero-argument callable that returns the policy (``file``, ``module``)."""
+    config: str = ""
+    """Weights config file name relative to `root` (``weights``)."""
+    snapshot: Path | None = None
+    """The snapshot copy that runs (set by `prepare`), mounted at /submission."""
+    policy_hash: str = ""
+    """sha256 of the snapshot (``file``/``weights``) or of the spec (``module``)."""
 
 
 def parse_submission(spec: str) -> CodeSubmission:
@@ -156,33 +158,31 @@ def parse_submission(spec: str) -> CodeSubmission:
     return CodeSubmission(spec, "module", None, target, factory)
 
 
-@functools.lru_cache(maxsize=1)
-def _net_prefix() -> tuple[str, ...]:
-    """The command prefix that puts the worker in a new network namespace, if any works."""
-    unshare = shutil.which("unshare")
-    if unshare is None:
-        return ()
-    # a new PID namespace too where possible: when the worker dies, the kernel kills
-    # everything it spawned, even processes that left its process group
-    pid = ("--pid", "--fork", "--kill-child")
-    root = [(unshare, "--net", *pid, "--"), (unshare, "--net", "--")]
-    candidates = root if os.geteuid() == 0 else []
-    candidates += [(unshare, "-r", "-n", *pid, "--"), (unshare, "-r", "-n", "--")]
-    for prefix in candidates:
-        try:
-            rc = subprocess.run([*prefix, "true"], capture_output=True, timeout=10).returncode
-        except (OSError, subprocess.SubprocessError):
-            continue
-        if rc == 0:
-            return prefix
-    return ()
+def prepare(sub: CodeSubmission, workdir: Path, config: SandboxConfig) -> CodeSubmission:
+    """Snapshot `sub` into `workdir`/submission (once per evaluation) and hash the copy."""
+    import hashlib
 
+    if sub.kind == "module":
+        h = hashlib.sha256(f"module:{sub.entry}:{sub.factory}".encode()).hexdigest()
+        return replace(sub, policy_hash=h)
+    dest = workdir / "submission"
+    assert sub.root is not None
+    try:
+        if sub.kind == "weights":
+            from navdata.eval.mlp import snapshot_weights
 
-def _drop_prefix(cfg: SandboxConfig) -> tuple[str, ...]:
-    setpriv = shutil.which("setpriv")
-    if not cfg.drop_privileges or os.geteuid() != 0 or setpriv is None:
-        return ()
-    return (setpriv, f"--reuid={NOBODY}", f"--regid={NOBODY}", "--clear-groups", "--")
+            digest = snapshot_weights(sub.root / sub.entry, sub.root / sub.config, dest,
+                                      config.copy_limit)
+            return replace(sub, root=dest, entry="actor.safetensors", config="actor.json",
+                           snapshot=dest, policy_hash=digest)
+        limits = SnapshotLimits(max_bytes=config.copy_limit, max_file_bytes=config.copy_limit)
+        digest = take_snapshot(sub.root, dest, limits)
+    except SnapshotError as e:
+        raise SubmissionError(str(e)) from None
+    import hashlib as _h
+
+    h = _h.sha256(f"file:{sub.entry}:{sub.factory}\n{digest}".encode()).hexdigest()
+    return replace(sub, snapshot=dest, policy_hash=h)
 
 
 class _OutputSink:
@@ -192,6 +192,7 @@ class _OutputSink:
         self.head = bytearray()
         self.total = 0
         self.overflow = False
+        self.eof = threading.Event()
         self._keep = min(limit, 64 << 10)
         self._limit = limit
         self._on_overflow = on_overflow
@@ -211,6 +212,7 @@ class _OutputSink:
             pass
         finally:
             os.close(fd)
+            self.eof.set()
 
     def join(self, timeout: float = 2.0) -> None:
         self._thread.join(timeout)
@@ -222,13 +224,13 @@ class _OutputSink:
 
 def _shape(header: Mapping[str, Any]) -> str:
     try:
-        return str(tuple(header["arrays"][0][1]))
+        return str(tuple(header["arrays"][0][1]))[:40]
     except (KeyError, IndexError, TypeError):
         return "?"
 
 
 class SandboxedPolicy:
-    """A code submission running in a worker process (implements `navdata.policy.Policy`).
+    """A submission running in a sandboxed worker (implements `navdata.policy.Policy`).
 
     Call `start()` (or use it as a context manager), then `reset`/`act` as with
     any policy; `restart()` after a `PolicyFailure`; `close()` at the end.
@@ -243,10 +245,12 @@ class SandboxedPolicy:
         self.config = config or SandboxConfig()
         self._proc: subprocess.Popen[bytes] | None = None
         self._sink: _OutputSink | None = None
-        self._tmp: Path | None = None
+        self._watch: MemoryWatcher | None = None
+        self._own_dir: Path | None = None
         self._deadline: float | None = None
         self.network_isolated: bool | None = None
         self.worker_uid: int | None = None
+        self.host_uid: int | None = None
         self.starts = 0
 
     # --- lifecycle --------------------------------------------------------------------------
@@ -262,41 +266,82 @@ class SandboxedPolicy:
     def time_exhausted(self) -> bool:
         return self._deadline is not None and time.monotonic() >= self._deadline
 
+    @property
+    def policy_hash(self) -> str:
+        return self.submission.policy_hash
+
     def start(self) -> None:
-        """Spawn the worker and build the policy; `PolicyFailure` if that fails."""
+        """Spawn the worker and build the policy; `PolicyFailure` if the policy fails,
+        `SandboxUnavailable` if the harness cannot start a worker at all."""
         cfg = self.config
         if self._deadline is None:
             self._deadline = time.monotonic() + cfg.total_timeout
+        if self.submission.snapshot is None and self.submission.kind != "module":
+            self._own_dir = Path(tempfile.mkdtemp(prefix="navdata-sub-"))
+            self.submission = prepare(self.submission, self._own_dir, cfg)
         self.starts += 1
-        self._tmp = Path(tempfile.mkdtemp(prefix="navdata-worker-"))
         try:
-            self._spawn(self._prepare(self._tmp))
+            self._spawn(self._spec())
         except BaseException:
             self._shutdown()
             raise
 
+    def _spec(self) -> dict[str, Any]:
+        sub, cfg = self.submission, self.config
+        spec: dict[str, Any] = {"mem_bytes": cfg.memory_limit, "cpu_s": cfg.cpu_limit,
+                                "fsize_bytes": cfg.file_size_limit, "nproc": cfg.max_processes,
+                                "kind": sub.kind, "factory": sub.factory}
+        if sub.kind == "module":
+            spec["module"] = sub.entry
+        elif sub.kind == "weights":
+            spec.update(path=f"{SUBMISSION_MOUNT}/{sub.entry}",
+                        config=f"{SUBMISSION_MOUNT}/{sub.config}", max_bytes=cfg.copy_limit)
+        else:
+            spec["path"] = f"{SUBMISSION_MOUNT}/{sub.entry}"
+        return spec
+
+    def _argv(self, seccomp_fd: int | None) -> list[str]:
+        uid = isolation.pick_uid() if os.geteuid() == 0 else None
+        self.host_uid = uid
+        prefix = isolation.bwrap_argv(isolation.find_bwrap(), self.submission.snapshot,
+                                      uid=uid, tmp_bytes=self.config.file_size_limit,
+                                      seccomp_fd=seccomp_fd)
+        return prefix
+
     def _spawn(self, spec: dict[str, Any]) -> None:
         cfg = self.config
-        assert self._tmp is not None
+        seccomp = isolation.seccomp_filter() if cfg.seccomp else None
+        sec_fd = None
+        if seccomp is not None:
+            sec_fd = os.memfd_create("navdata-seccomp", 0)
+            os.write(sec_fd, seccomp)
+            os.lseek(sec_fd, 0, os.SEEK_SET)
         cmd_r, cmd_w = os.pipe()
         rep_r, rep_w = os.pipe()
         out_r, out_w = os.pipe()
-        argv = [*_net_prefix(), *_drop_prefix(cfg), sys.executable, "-I", "-m",
-                "navdata.eval.worker", "--fd-in", str(cmd_r), "--fd-out", str(rep_w),
-                "--spec", json.dumps(spec)]
+        fds = (cmd_r, rep_w) + ((sec_fd,) if sec_fd is not None else ())
         try:
+            argv = [*self._argv(sec_fd), sys.executable, "-I", "-m", "navdata.eval.worker",
+                    "--fd-in", str(cmd_r), "--fd-out", str(rep_w), "--spec", json.dumps(spec)]
             self._proc = subprocess.Popen(
-                argv, stdin=subprocess.DEVNULL, stdout=out_w, stderr=out_w,
-                pass_fds=(cmd_r, rep_w), cwd=self._tmp, env=self._env(self._tmp),
-                start_new_session=True,
+                argv, stdin=subprocess.DEVNULL, stdout=out_w, stderr=out_w, pass_fds=fds,
+                cwd="/", env=self._env(), start_new_session=True,
             )
+        except OSError as e:
+            raise SandboxUnavailable(f"cannot start the sandbox: {e}") from None
         finally:
-            for fd in (cmd_r, rep_w, out_w):
+            for fd in (*fds, out_w):
                 os.close(fd)
         os.set_blocking(cmd_w, False)
         self._cmd, self._rep = cmd_w, rep_r
         self._sink = _OutputSink(out_r, cfg.output_limit, self._kill)
-        hello = self._expect("hello", cfg.startup_timeout)
+        self._watch = MemoryWatcher(self._proc.pid, cfg.memory_limit, lambda used: self._kill())
+        try:
+            hello = self._expect("hello", cfg.startup_timeout)
+        except PolicyFailure as e:
+            detail = self._sink.last_line() if self._sink is not None else ""
+            raise SandboxUnavailable(f"the sandboxed worker could not start ({e}"
+                                     f"{'; ' + detail if detail else ''})") from None
         self.network_isolated = bool(hello.get("network_isolated"))
         self.worker_uid = hello.get("uid")
         ready = self._expect("ready", cfg.startup_timeout)
@@ -304,7 +349,7 @@ class SandboxedPolicy:
             self._fail("code submissions cannot be privileged (privileged = True)")
 
     def restart(self) -> None:
-        self._shutdown()
+        self._shutdown(keep_snapshot=True)
         self.start()
 
     def close(self) -> None:
@@ -317,37 +362,10 @@ class SandboxedPolicy:
                 pass
         self._shutdown()
 
-    def _prepare(self, tmp: Path) -> dict[str, Any]:
-        sub, cfg = self.submission, self.config
-        spec: dict[str, Any] = {"mem_bytes": cfg.memory_limit, "cpu_s": cfg.cpu_limit,
-                                "fsize_bytes": cfg.file_size_limit, "factory": sub.factory}
-        if sub.kind == "file":
-            assert sub.root is not None
-            size = sum(p.lstat().st_size for p in _files(sub.root))
-            if size > cfg.copy_limit:
-                raise SubmissionError(
-                    f"submission directory {sub.root} is too large ({size} bytes)"
-                )
-            dest = tmp / "submission"
-            # symlinks stay links: the worker (nobody) must not read what they point at
-            # through a copy made by the harness (root)
-            shutil.copytree(sub.root, dest, symlinks=True,
-                            ignore=shutil.ignore_patterns(*_SKIP, "*.pyc"))
-            spec.update(kind="file", path=str(dest / sub.entry))
-        else:
-            spec.update(kind="module", module=sub.entry, sys_path=[os.getcwd()])
-        (tmp / "home").mkdir()
-        if _drop_prefix(cfg):
-            for dirpath, _, filenames in os.walk(tmp):
-                os.chown(dirpath, NOBODY, NOBODY)
-                for f in filenames:
-                    os.chown(os.path.join(dirpath, f), NOBODY, NOBODY)
-        return spec
-
     @staticmethod
-    def _env(tmp: Path) -> dict[str, str]:
-        env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp / "home"), "LANG": "C.UTF-8",
-               "TMPDIR": str(tmp), "PYTHONDONTWRITEBYTECODE": "1", "MPLBACKEND": "Agg"}
+    def _env() -> dict[str, str]:
+        env = {"PATH": "/usr/bin:/bin", "HOME": "/tmp", "LANG": "C.UTF-8", "TMPDIR": "/tmp",
+               "PYTHONDONTWRITEBYTECODE": "1", "MPLBACKEND": "Agg"}
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                     "NUMBA_NUM_THREADS"):
             env[var] = "1"
@@ -356,13 +374,12 @@ class SandboxedPolicy:
     def _kill(self) -> None:
         proc = self._proc
         if proc is not None and proc.poll() is None:
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                proc.kill()
+            isolation.kill_tree(proc.pid)
 
-    def _shutdown(self) -> None:
+    def _shutdown(self, keep_snapshot: bool = False) -> None:
         self._kill()
+        if self._watch is not None:
+            self._watch.stop()
         if self._proc is not None:
             try:
                 self._proc.wait(timeout=5.0)
@@ -376,9 +393,10 @@ class SandboxedPolicy:
             if self._sink is not None:
                 self._sink.join()
             self._proc = None
-        if self._tmp is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None
+        if self._own_dir is not None and not keep_snapshot:
+            shutil.rmtree(self._own_dir, ignore_errors=True)
+            self._own_dir = None
+            self.submission = replace(self.submission, snapshot=None)
 
     # --- requests ---------------------------------------------------------------------------
 
@@ -386,12 +404,19 @@ class SandboxedPolicy:
         self._kill()
         raise PolicyFailure(reason)
 
+    def _memory_reason(self) -> str:
+        return (f"policy exceeded its memory limit ({self.config.memory_limit >> 20} MiB "
+                "over all its processes)")
+
     def _expect(self, kind: str, timeout: float, max_payload: int = 0) -> dict[str, Any]:
         assert self._deadline is not None
         deadline = min(time.monotonic() + timeout, self._deadline)
         try:
-            header, payload = read_frame(self._rep, deadline=deadline, max_payload=max_payload)
+            header, payload = read_frame(self._rep, deadline=deadline, max_payload=max_payload,
+                                         max_header=WORKER_HEADER_BYTES)
         except PipeTimeout:
+            if self._watch is not None and self._watch.exceeded:
+                self._fail(self._memory_reason())
             if time.monotonic() >= self._deadline:
                 self._fail(f"total time limit of {self.config.total_timeout:g} s exceeded")
             self._fail(f"policy timed out (no answer within {timeout:g} s)")
@@ -402,6 +427,7 @@ class SandboxedPolicy:
                            f"expected ({max_payload // 8}, 2)")
             self._fail(f"worker protocol error: {e}")
         except ProtocolError as e:
+            self._kill()
             self._fail(self._death_reason(str(e)))
         if header.get("type") == "error":
             message = str(header.get("message", ""))[:300]
@@ -409,7 +435,7 @@ class SandboxedPolicy:
                 self._fail(f"policy exhausted its memory limit ({self.config.memory_limit} bytes)")
             self._fail(f"policy raised {message}")
         if header.get("type") != kind:
-            self._fail(f"worker sent {header.get('type')!r}, expected {kind!r}")
+            self._fail(f"worker sent {str(header.get('type'))[:40]!r}, expected {kind!r}")
         header["_payload"] = payload
         return header
 
@@ -417,6 +443,10 @@ class SandboxedPolicy:
         assert self._proc is not None
         if self._sink is not None and self._sink.overflow:
             return f"policy printed more than {self.config.output_limit} bytes"
+        if self._watch is not None and self._watch.exceeded:
+            return self._memory_reason()
+        if "closed" not in detail:
+            return f"worker protocol error: {detail}"
         try:
             rc = self._proc.wait(timeout=2.0)
         except subprocess.TimeoutExpired:
@@ -424,9 +454,9 @@ class SandboxedPolicy:
         if self._sink is not None:
             self._sink.join()
         tail = self._sink.last_line() if self._sink is not None else ""
-        if "MemoryError" in tail or rc == -signal.SIGKILL and "memory" in tail.lower():
+        if "MemoryError" in tail:
             return f"policy exhausted its memory limit ({self.config.memory_limit} bytes)"
-        if rc == -signal.SIGXCPU:
+        if rc == -signal.SIGXCPU or "CPU time limit" in tail:
             return f"policy exceeded its CPU limit ({self.config.cpu_limit} s)"
         what = f"signal {-rc}" if rc < 0 else f"exit status {rc}"
         return f"worker died ({what}){': ' + tail if tail else ''}"
@@ -465,11 +495,11 @@ class SandboxedPolicy:
     def isolation(self) -> dict[str, Any]:
         """What the result metadata records about this sandbox."""
         return {
-            "kind": "subprocess",
+            "kind": "bubblewrap",
             "network_isolated": self.network_isolated,
-            "network_note": None if self.network_isolated else
-            "network isolation was not guaranteed (no network namespace available)",
-            "worker_uid": self.worker_uid,
-            "pid_namespace": "--pid" in _net_prefix(),
+            "identity": "per-run uid" if self.host_uid is not None else "user namespace",
+            "worker_uid": None if self.host_uid is not None else self.worker_uid,
+            "pid_namespace": True,
+            "seccomp": self.config.seccomp and isolation.seccomp_filter() is not None,
             "limits": self.config.to_dict(),
         }

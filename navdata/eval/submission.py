@@ -3,27 +3,63 @@
 1. **object**: any Python object implementing `navdata.policy.Policy`, run
    in-process (reference policies, people's own scripts).
 2. **code**: a directory with ``policy.py`` defining ``make_policy()``, a
-   ``FILE.py[:factory]``, ``DIR:factory`` or an importable ``module:factory``;
+   ``FILE.py[:factory]``, ``DIR:factory`` or an installed ``module:factory``;
    run only in sandboxed worker processes (`navdata.eval.sandbox`).
 3. **weights**: a ``.safetensors`` file plus a JSON MLP config (beside it as
-   ``NAME.json`` or given explicitly), evaluated in-process with numpy
+   ``NAME.json`` or given explicitly), or a directory holding ``actor.safetensors``
+   and ``actor.json``; evaluated with numpy in the same sandboxed worker as code
    (`navdata.eval.mlp`); no submitted code runs.
 
-Built-in names: ``expert`` (A* + DWA, privileged), ``random``, ``goal-seeker``.
+Code and weights are copied once per evaluation (`Submission.prepared`) and hashed as
+that copy, which is what every worker (and every restart) runs.
+
+Built-in names: ``expert`` (A* + DWA, privileged), ``random``, ``goal-seeker``; they are
+reserved: no other submission may use them as its name.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
-from dataclasses import dataclass, field
+import re
+import shutil
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from navdata.eval.sandbox import SandboxConfig, SandboxedPolicy, SubmissionError, parse_submission
+from navdata.eval.sandbox import (
+    CodeSubmission,
+    SandboxConfig,
+    SandboxedPolicy,
+    SubmissionError,
+    parse_submission,
+    prepare,
+)
 from navdata.sim.config import SimConfig
 
 BUILTINS = ("expert", "random", "goal-seeker")
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")
+"""Policy names in results and the leaderboard: letters, digits, ``._+-``, at most 64."""
+
+
+def check_policy_name(name: str, kind: str) -> str:
+    """`name` if it is a valid, unreserved row name for a `kind` submission (one line)."""
+    if not NAME_RE.fullmatch(name):
+        raise SubmissionError(f"policy name {name[:80]!r} is not allowed: use 1-64 letters, "
+                              "digits and ._+- (give --name)")
+    if name in BUILTINS and kind != "builtin":
+        raise SubmissionError(f"policy name {name!r} is reserved for the reference policy "
+                              "(give another --name)")
+    return name
+
+
+def default_policy_name(text: str) -> str:
+    """A valid row name derived from a path component (other characters become ``-``)."""
+    name = re.sub(r"[^A-Za-z0-9._+-]+", "-", text).strip("-._+")[:64]
+    return name or "policy"
 
 
 @dataclass(frozen=True)
@@ -44,6 +80,22 @@ class Submission:
     """Limits of sandboxed code submissions."""
     obj: Any = None
     """The in-process object (object kind)."""
+    target: CodeSubmission | None = None
+    """What the sandboxed worker runs (code, weights); its snapshot once `prepared`."""
+
+    @contextlib.contextmanager
+    def prepared(self) -> Iterator[Submission]:
+        """This submission with its files snapshotted and hashed (code, weights) for the
+        duration of an evaluation; the snapshot is removed afterwards."""
+        if self.target is None or self.target.snapshot is not None:
+            yield self
+            return
+        work = Path(tempfile.mkdtemp(prefix="navdata-sub-"))
+        try:
+            target = prepare(self.target, work, self.sandbox)
+            yield replace(self, target=target, policy_hash=target.policy_hash)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
 
     def build(self, n_envs: int = 1, sim_config: SimConfig | None = None) -> Any:
         """Instantiate the policy for `n_envs` envs of `sim_config` (starts the sandbox
@@ -52,23 +104,23 @@ class Submission:
             return self.obj
         if self.kind == "builtin":
             return make_builtin(self.spec, n_envs, sim_config)
-        if self.kind == "weights":
-            from navdata.eval.mlp import load_weights_policy
-
-            return load_weights_policy(self.spec, self.config_path)[0]
-        policy = SandboxedPolicy(parse_submission(self.spec), self.sandbox)
-        policy.start()
+        assert self.target is not None
+        policy = SandboxedPolicy(self.target, self.sandbox)
+        try:
+            policy.start()
+        except BaseException:
+            policy.close()
+            raise
         return policy
 
     def describe(self) -> dict[str, Any]:
         """JSON-able metadata recorded in results."""
         d: dict[str, Any] = {"id": self.policy_id, "kind": self.kind, "hash": self.policy_hash}
         if self.kind == "weights":
-            from navdata.eval.mlp import check_config
+            from navdata.eval.mlp import _read_config
 
-            cpath = Path(self.config_path) if self.config_path else Path(self.spec).with_suffix(
-                ".json")
-            d["config"] = check_config(json.loads(cpath.read_text()))
+            assert self.config_path is not None
+            d["config"] = _read_config(Path(self.config_path))
         if self.kind == "builtin":
             d["config"] = builtin_config(self.spec)
         return d
@@ -106,9 +158,9 @@ def builtin_config(name: str) -> dict[str, Any]:
 def load_submission(policy: Any, *, config_path: str | Path | None = None,
                     sandbox: SandboxConfig | None = None, policy_id: str | None = None
                     ) -> Submission:
-    """Resolve what the user passed (object, builtin name, weights or code path)."""
-    from navdata import __version__
-
+    """Resolve what the user passed (object, builtin name, weights file or directory, code
+    path); `policy_id` (else a name derived from the path) is checked by
+    `check_policy_name`."""
     sandbox = sandbox or SandboxConfig()
     if isinstance(policy, Submission):
         return policy
@@ -118,18 +170,39 @@ def load_submission(policy: Any, *, config_path: str | Path | None = None,
         return Submission("object", policy_id or type(policy).__name__, "", obj=policy)
     spec = str(policy)
     if spec in BUILTINS:
+        from navdata import __version__
+
+        if policy_id is not None and policy_id != spec:
+            check_policy_name(policy_id, "builtin-renamed")
         cfg = json.dumps(builtin_config(spec), sort_keys=True, default=str)
         h = hashlib.sha256(f"builtin:{spec}:{__version__}:{cfg}".encode()).hexdigest()
         return Submission("builtin", policy_id or spec, h, spec, sandbox=sandbox)
-    if spec.endswith(".safetensors"):
-        from navdata.eval.mlp import load_weights_policy
-
-        _, h = load_weights_policy(spec, config_path)  # validates now: one-line errors early
-        name = policy_id or Path(spec).stem
-        return Submission("weights", name, h, str(Path(spec).resolve()),
-                          str(Path(config_path).resolve()) if config_path else None, sandbox)
+    path = Path(spec)
+    if spec.endswith(".safetensors") or (path.is_dir() and not (path / "policy.py").exists()
+                                         and (path / "actor.safetensors").exists()):
+        return _weights_submission(path, config_path, sandbox, policy_id)
     sub = parse_submission(spec)
-    name = policy_id or (sub.root.name if sub.root is not None and sub.entry == "policy.py"
-                         else Path(sub.entry).stem if sub.kind == "file" else sub.entry)
+    derived = (sub.root.name if sub.root is not None and sub.entry == "policy.py"
+               else Path(sub.entry).stem if sub.kind == "file" else sub.entry)
+    name = check_policy_name(policy_id or default_policy_name(derived), "code")
     spec_abs = f"{sub.root / sub.entry}:{sub.factory}" if sub.root is not None else spec
-    return Submission("code", name, sub.policy_hash, spec_abs, sandbox=sandbox)
+    return Submission("code", name, "", spec_abs, sandbox=sandbox, target=sub)
+
+
+def _weights_submission(path: Path, config_path: str | Path | None, sandbox: SandboxConfig,
+                        policy_id: str | None) -> Submission:
+    from navdata.eval.mlp import default_config_path, load_weights_policy
+
+    wpath = path / "actor.safetensors" if path.is_dir() else path
+    cpath = Path(config_path) if config_path is not None else default_config_path(wpath)
+    # validated now (bounded reads, no code runs): one-line errors before anything starts
+    _, h = load_weights_policy(wpath, cpath, max_bytes=sandbox.copy_limit)
+    derived = path.resolve().name if path.is_dir() else wpath.stem
+    name = check_policy_name(policy_id or default_policy_name(derived), "weights")
+    wabs, cabs = wpath.resolve(), cpath.resolve()
+    target = CodeSubmission(str(path), "weights", wabs.parent, wabs.name, "", "")
+    if cabs.parent != wabs.parent:  # a config elsewhere: snapshot reads it by absolute path
+        target = replace(target, config=str(cabs))
+    else:
+        target = replace(target, config=cabs.name)
+    return Submission("weights", name, h, str(wabs), str(cabs), sandbox, target=target)

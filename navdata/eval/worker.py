@@ -6,8 +6,10 @@ no script directory on ``sys.path``), with a minimal environment, a temporary
 working directory, its stdout/stderr captured by the parent, and the protocol
 on two inherited pipe file descriptors (see `navdata.eval.protocol`).
 
-Order of events: set resource limits, report ``hello`` (pid, whether the network
-is isolated: only the loopback interface exists), import the submission and
+It runs inside bubblewrap (`navdata.eval.isolation`); the submission's snapshot is
+at ``/submission``. Order of events: set resource limits (address space, processes,
+CPU, file size, no core), report ``hello`` (pid, uid, whether the network is isolated:
+only the loopback interface exists), import the submission (or load the weights) and
 build the policy, report ``ready``, then serve ``reset`` / ``act`` until
 ``close``. Any exception from the submission is reported as one ``error`` frame
 and the worker exits.
@@ -32,8 +34,10 @@ import numpy as np
 from navdata.eval.protocol import decode_arrays, encode_frame, read_frame, write_frame
 
 
-def _set_limits(mem_bytes: int, cpu_s: int, fsize_bytes: int) -> None:
+def _set_limits(mem_bytes: int, cpu_s: int, fsize_bytes: int, nproc: int = 0) -> None:
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    if nproc > 0:  # counts every process and thread of this (unique) identity
+        resource.setrlimit(resource.RLIMIT_NPROC, (nproc, nproc))
     if mem_bytes > 0:
         resource.setrlimit(resource.RLIMIT_AS, (mem_bytes, mem_bytes))
     if cpu_s > 0:
@@ -52,9 +56,13 @@ def network_isolated() -> bool:
 
 
 def load_factory(spec: dict[str, Any]) -> Any:
-    """The submission's factory callable, from a file path or an importable module."""
-    for p in spec.get("sys_path", []):
-        sys.path.insert(0, p)
+    """The submission's factory callable, from a file path or an importable module (for
+    ``weights``: a factory of the MLP policy, loaded from the snapshot with bounded reads)."""
+    if spec["kind"] == "weights":
+        from navdata.eval.mlp import load_weights_policy
+
+        return lambda: load_weights_policy(spec["path"], spec["config"],
+                                           max_bytes=int(spec["max_bytes"]))[0]
     if spec["kind"] == "file":
         path = Path(spec["path"])
         sys.path.insert(0, str(path.parent))
@@ -110,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--spec", required=True, help="JSON: submission spec and limits")
     args = ap.parse_args(argv)
     spec = json.loads(args.spec)
-    _set_limits(int(spec["mem_bytes"]), int(spec["cpu_s"]), int(spec["fsize_bytes"]))
+    _set_limits(int(spec["mem_bytes"]), int(spec["cpu_s"]), int(spec["fsize_bytes"]),
+                int(spec.get("nproc", 0)))
     hello = {"type": "hello", "pid": os.getpid(), "network_isolated": network_isolated(),
              "uid": os.getuid()}
     write_frame(args.fd_out, encode_frame(hello))

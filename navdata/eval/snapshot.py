@@ -1,0 +1,149 @@
+"""A snapshot of a submission directory: copied once, checked, hashed as the copy that runs.
+
+`take_snapshot(src, dest)` copies the files of `src` into `dest` (a fresh directory the
+harness owns) and returns the sha256 of what it wrote. It refuses, with a one-line
+`SnapshotError`:
+
+* special files (FIFOs, sockets, devices) — every file is opened with ``O_NOFOLLOW |
+  O_NONBLOCK`` and checked with ``fstat`` on the open descriptor, so a FIFO never blocks
+  and a file swapped for a link between the check and the open is refused too;
+* hard links (a regular file with more than one link: it may be a link to a file the
+  submitter could not read, made in a shared directory);
+* symbolic links that leave the directory (or dangle); links inside it are copied as the
+  files they point to;
+* files or totals larger than `SnapshotLimits` — sizes are the real ones: the bytes read
+  are counted while copying (at most the limit plus one byte is ever read, in 1 MiB chunks),
+  so a sparse multi-GiB file fails fast and never lands in memory.
+
+Directories named in `SKIP` (``__pycache__``, ``.git``, virtualenvs) and ``*.pyc`` are not
+copied. The copy is made world-readable (files 0644, directories 0755) so that the sandbox's
+own identity can read it through the read-only bind mount; its parent stays private.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import stat
+from dataclasses import dataclass
+from pathlib import Path
+
+SKIP = frozenset({"__pycache__", ".git", ".venv", ".pytest_cache", ".ruff_cache"})
+_CHUNK = 1 << 20
+
+
+class SnapshotError(ValueError):
+    """A submission directory that cannot be snapshotted (one-line message)."""
+
+
+@dataclass(frozen=True)
+class SnapshotLimits:
+    """Bounds of a snapshot."""
+
+    max_bytes: int = 256 << 20
+    """Total bytes copied [bytes]."""
+    max_file_bytes: int = 256 << 20
+    """Largest single file [bytes]."""
+    max_files: int = 10_000
+    """Files and directories copied [count]."""
+
+
+def _inside(root: Path, target: Path) -> bool:
+    try:
+        target.relative_to(root)
+    except ValueError:
+        return False
+    return True
+
+
+def _open_regular(path: Path, root: Path) -> int:
+    """An fd of the regular file `path` (following only links that stay inside `root`)."""
+    flags = os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+    rel = path.relative_to(root)
+    if path.is_symlink():
+        target = Path(os.path.realpath(path))
+        if not _inside(root, target):
+            raise SnapshotError(f"submission file {rel} is a link leaving the directory")
+        path = target
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise SnapshotError(f"submission file {rel} is a dangling link") from None
+    except OSError as e:
+        raise SnapshotError(f"cannot open submission file {rel}: {e.strerror}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        raise SnapshotError(f"submission file {rel} is not a regular file (FIFO, socket or "
+                            "device)")
+    if st.st_nlink > 1:
+        os.close(fd)
+        raise SnapshotError(f"submission file {rel} is a hard link ({st.st_nlink} links)")
+    return fd
+
+
+def _copy_fd(fd: int, dest: Path, limit: int, rel: Path, h: hashlib._Hash) -> int:
+    """Copy at most `limit` bytes from `fd` to `dest`, hashing; return the size."""
+    n = 0
+    with open(dest, "xb") as out:
+        while chunk := os.read(fd, min(_CHUNK, limit + 1 - n)):
+            n += len(chunk)
+            if n > limit:
+                raise SnapshotError(f"submission file {rel} is larger than {limit} bytes")
+            h.update(chunk)
+            out.write(chunk)
+    os.chmod(dest, 0o644)
+    return n
+
+
+def take_snapshot(src: str | Path, dest: str | Path,
+                  limits: SnapshotLimits | None = None) -> str:
+    """Copy `src` into the new directory `dest` (see module docstring); return the sha256
+    over the relative paths and contents of what was copied."""
+    limits = limits or SnapshotLimits()
+    root = Path(os.path.realpath(src))
+    if not root.is_dir():
+        raise SnapshotError(f"submission directory not found: {src}")
+    dest = Path(dest)
+    dest.mkdir(mode=0o755)
+    total = count = 0
+    digest = hashlib.sha256()
+    for dirpath, dirnames, filenames in os.walk(root):
+        here = Path(dirpath)
+        dirnames[:] = sorted(d for d in dirnames if d not in SKIP)
+        for d in list(dirnames):
+            if (here / d).is_symlink():
+                raise SnapshotError(f"submission entry {(here / d).relative_to(root)} is a "
+                                    "linked directory")
+            (dest / (here / d).relative_to(root)).mkdir(mode=0o755)
+        for name in sorted(f for f in filenames if not f.endswith(".pyc")):
+            count += 1
+            if count > limits.max_files:
+                raise SnapshotError(f"submission has more than {limits.max_files} files")
+            rel = (here / name).relative_to(root)
+            fd = _open_regular(here / name, root)
+            h = hashlib.sha256()
+            try:
+                budget = min(limits.max_file_bytes, limits.max_bytes - total)
+                total += _copy_fd(fd, dest / rel, budget, rel, h)
+            finally:
+                os.close(fd)
+            digest.update(rel.as_posix().encode() + b"\0" + h.digest())
+    return digest.hexdigest()
+
+
+def read_bounded(path: str | Path, limit: int) -> bytes:
+    """The bytes of the regular file `path`, refusing special files and anything longer
+    than `limit` bytes (never reads more than ``limit + 1``)."""
+    p = Path(path)
+    fd = _open_regular(p, p.parent)
+    try:
+        chunks, n = [], 0
+        while chunk := os.read(fd, min(_CHUNK, limit + 1 - n)):
+            n += len(chunk)
+            if n > limit:
+                raise SnapshotError(f"{p} is larger than {limit} bytes")
+            chunks.append(chunk)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
