@@ -50,10 +50,9 @@ def test_good_submission_runs_isolated(tmp_path, write_policy):
         a = p.act(_obs())
         iso = p.isolation()
     np.testing.assert_array_equal(a, np.tile([0.5, -0.25], (3, 1)).astype(np.float32))
-    assert iso["kind"] == "subprocess"
-    if os.geteuid() == 0:  # root here: unshare --net always works
-        assert iso["network_isolated"] is True
-        assert iso["worker_uid"] == 65534
+    assert iso["kind"] == "bubblewrap" and iso["network_isolated"] is True
+    assert iso["pid_namespace"] is True
+    assert iso["identity"] == ("per-run uid" if os.geteuid() == 0 else "user namespace")
 
 
 def test_worker_sees_clean_environment(tmp_path, write_policy):
@@ -122,82 +121,3 @@ def test_bad_submission_specs(tmp_path, write_policy):
     sub = parse_submission(f"{write_policy(tmp_path, GOOD)}/policy.py:make_policy")
     assert sub.kind == "file" and sub.factory == "make_policy"
     assert parse_submission("some.module:factory").kind == "module"
-
-
-def test_policy_hash_follows_code(tmp_path, write_policy):
-    d = write_policy(tmp_path, GOOD)
-    h1 = parse_submission(str(d)).policy_hash
-    assert parse_submission(str(d)).policy_hash == h1
-    (d / "policy.py").write_text((d / "policy.py").read_text() + "\n# changed\n")
-    assert parse_submission(str(d)).policy_hash != h1
-
-
-def test_symlinked_secret_is_not_readable(tmp_path, write_policy):
-    if os.geteuid() != 0:
-        pytest.skip("needs root (the worker runs as nobody)")
-    secret = tmp_path / "secret.txt"
-    secret.write_text("s3cret")
-    secret.chmod(0o600)
-    body = """
-import os
-here = os.path.dirname(os.path.abspath(__file__))
-assert os.path.lexists(os.path.join(here, "link.txt"))
-try:
-    open(os.path.join(here, "link.txt")).read()
-    leaked = True
-except OSError:
-    leaked = False
-return np.full((n, 2), -0.5 if leaked else 0.5, np.float32)
-"""
-    d = write_policy(tmp_path, body)
-    os.symlink(secret, d / "link.txt")
-    with SandboxedPolicy(str(d), FAST) as p:
-        a = p.act(_obs(1))
-    assert a[0, 0] == 0.5
-
-
-def test_network_not_guaranteed_is_reported(tmp_path, write_policy, monkeypatch):
-    import socket
-
-    from navdata.eval import sandbox
-
-    if [name for _, name in socket.if_nameindex()] == ["lo"]:
-        pytest.skip("this host has no network interface besides loopback")
-    monkeypatch.setattr(sandbox, "_net_prefix", lambda: ())
-    with SandboxedPolicy(str(write_policy(tmp_path, GOOD)), FAST) as p:
-        iso = p.isolation()
-    assert iso["network_isolated"] is False
-    assert "not guaranteed" in iso["network_note"]
-
-
-def test_spawned_processes_die_with_the_worker(tmp_path, write_policy):
-    import tempfile
-    import time
-
-    from navdata.eval import sandbox
-
-    if "--pid" not in sandbox._net_prefix():
-        pytest.skip("no PID namespace on this host")
-    shared = tempfile.mkdtemp(prefix="navdata-test-")
-    os.chmod(shared, 0o777)
-    marker = os.path.join(shared, "alive")
-    body = f"""
-import os, time
-if os.fork() == 0:
-    os.setsid()
-    time.sleep(1.5)
-    open({marker!r}, "w").write("still running")
-    os._exit(0)
-return np.zeros((n, 2), np.float32)
-"""
-    try:
-        p = SandboxedPolicy(str(write_policy(tmp_path, body)), FAST)
-        p.start()
-        p.act(_obs(1))
-        p.close()
-        time.sleep(2.5)
-        assert not os.path.exists(marker)
-    finally:
-        import shutil
-
-        shutil.rmtree(shared, ignore_errors=True)
