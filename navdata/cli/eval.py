@@ -10,9 +10,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from navdata.eval.sandbox import SandboxConfig
     from navdata.sim.config import SimConfig
 
 log = logging.getLogger(__name__)
+
+DEFAULT_SUITE = "navdata-v1-val"
+MAX_SEED = 2**32 - 1
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,29 +39,46 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     z.set_defaults(func=_suite_seal)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
-    e = subparsers.add_parser("eval", help="evaluate a policy on a suite")
+    e = subparsers.add_parser(
+        "eval", help="evaluate a policy on a suite (default: the val suite)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     e.add_argument("--policy", required=True,
-                   help="expert | random | goal-seeker | code submission (DIR, FILE.py[:factory],"
-                   " module:factory) | weights FILE.safetensors")
-    e.add_argument("--suite", default="navdata-v1-test", help="suite name or path")
-    e.add_argument("--out", type=Path, default=None, help="result directory (default: none)")
+                   help="expert | random | goal-seeker | code submission (DIR with policy.py, "
+                   "FILE.py[:factory], module:factory) | weights (FILE.safetensors, or DIR "
+                   "with actor.safetensors + actor.json); code and weights run sandboxed")
+    e.add_argument("--suite", default=DEFAULT_SUITE,
+                   help="suite name or path; the default is the validation suite: tune on it "
+                   "and score navdata-v1-test (or a private suite) only for the final number")
+    e.add_argument("--out", type=Path, default=None,
+                   help="result directory (not a symlink; files replaced atomically)")
     e.add_argument("--config", type=Path, default=None,
                    help="MLP config JSON of a .safetensors policy (default: NAME.json beside it)")
-    e.add_argument("--name", default=None, help="policy id in results and the leaderboard")
+    e.add_argument("--name", default=None,
+                   help="row name in results and the leaderboard (default: the --out "
+                   "directory's name, else derived from --policy; a reference policy keeps "
+                   "its name); 1-64 of [A-Za-z0-9._+-]; expert/random/goal-seeker are "
+                   "reserved")
     e.add_argument("--sim-config", type=Path, default=None,
                    help="SimConfig JSON (e.g. lidar noise) instead of the defaults; "
                    "recorded in the result")
-    e.add_argument("--seed", type=int, default=0, help="base seed of the lidar noise streams")
+    e.add_argument("--seed", default="0", help=f"base seed of the lidar noise streams "
+                   f"[0, {MAX_SEED}]")
     e.add_argument("--json", action="store_true", help="print the summary JSON")
-    e.add_argument("--workers", type=int, default=1, help="evaluation processes [count]")
+    e.add_argument("--workers", default="1", help="evaluation processes [count]")
     e.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run the --workers chunks on this dask.distributed scheduler")
-    e.add_argument("--batch-size", type=int, default=400, help="envs stepped together")
-    e.add_argument("--limit", type=int, default=None,
+    e.add_argument("--batch-size", default="400", help="envs stepped together [count]")
+    e.add_argument("--limit", default=None,
                    help="only the first N tasks of each family (a different, smaller suite)")
-    e.add_argument("--step-timeout", type=float, default=10.0, help="per-step limit [s]")
-    e.add_argument("--total-timeout", type=float, default=3600.0, help="total limit [s]")
-    e.add_argument("--memory-mb", type=int, default=4096, help="worker memory limit [MiB]")
+    e.add_argument("--step-timeout", default="10", help="per-step limit of a sandboxed "
+                   "policy [s], in (0, 3600]")
+    e.add_argument("--total-timeout", default="3600", help="total limit of a sandboxed "
+                   "policy [s], in (0, 604800]")
+    e.add_argument("--memory-mb", default="4096", help="memory of a sandboxed policy, all its "
+                   "processes together [MiB], in [256, 1048576]")
+    e.add_argument("--max-processes", default="64", help="processes and threads of a "
+                   "sandboxed policy together [count], in [1, 4096]")
+    e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.set_defaults(func=_eval)
 
     lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files")
@@ -98,28 +119,55 @@ def _suite_seal(args: argparse.Namespace) -> int:
     return 0
 
 
-def _eval(args: argparse.Namespace) -> int:
-    from navdata.eval.harness import EvalConfig, evaluate
-    from navdata.eval.results import summary_json, write_result
+def _number(text: object, what: str, lo: float, hi: float, *, integer: bool = False,
+            lo_open: bool = False) -> float:
+    """A finite number option in [lo, hi] ((lo, hi] with `lo_open`), or a one-line error."""
+    import math
+
+    interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+    try:
+        value: float = int(str(text), 10) if integer else float(str(text))
+    except (TypeError, ValueError):
+        kind = "an integer" if integer else "a number"
+        raise ValueError(f"{what} must be {kind} in {interval}, got {text!r}") from None
+    if not math.isfinite(value) or value < lo or value > hi or (lo_open and value == lo):
+        raise ValueError(f"{what} must be in {interval}, got {text!r}")
+    return value
+
+
+def _sandbox_config(args: argparse.Namespace) -> SandboxConfig:
     from navdata.eval.sandbox import SandboxConfig
+
+    step = _number(args.step_timeout, "--step-timeout", 0, 3600, lo_open=True)
+    total = _number(args.total_timeout, "--total-timeout", 0, 7 * 86400, lo_open=True)
+    mem = int(_number(args.memory_mb, "--memory-mb", 256, 1 << 20, integer=True))
+    procs = int(_number(args.max_processes, "--max-processes", 1, 4096, integer=True))
+    return SandboxConfig(step_timeout=step, total_timeout=total, memory_limit=mem << 20,
+                         max_processes=procs, cpu_limit=int(total) + 60)
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from navdata.eval.harness import MAX_BATCH, EvalConfig, evaluate
+    from navdata.eval.results import check_out_dir, summary_json, write_result
     from navdata.eval.submission import load_submission
     from navdata.eval.suite import load_suite
 
-    for name in ("workers", "batch_size", "memory_mb"):
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
-    if args.step_timeout <= 0 or args.total_timeout <= 0:
-        raise ValueError("--step-timeout and --total-timeout must be positive")
-    sandbox = SandboxConfig(step_timeout=args.step_timeout, total_timeout=args.total_timeout,
-                            memory_limit=args.memory_mb << 20,
-                            cpu_limit=int(args.total_timeout) + 60)
+    workers = int(_number(args.workers, "--workers", 1, 256, integer=True))
+    batch = int(_number(args.batch_size, "--batch-size", 1, MAX_BATCH, integer=True))
+    seed = int(_number(args.seed, "--seed", 0, MAX_SEED, integer=True))
+    sandbox = _sandbox_config(args)
+    if args.out is not None:
+        check_out_dir(args.out)
     suite = load_suite(args.suite)
     if args.limit is not None:
-        if args.limit < 1:
-            raise ValueError("--limit must be >= 1")
-        suite = suite.subset(args.limit)
+        suite = suite.subset(int(_number(args.limit, "--limit", 1, 1 << 20, integer=True)))
+    from navdata.eval.submission import BUILTINS
+
+    name = args.name
+    if name is None and args.out is not None and args.policy not in BUILTINS:
+        name = args.out.resolve().name
     sub = load_submission(args.policy, config_path=args.config, sandbox=sandbox,
-                          policy_id=args.name)
+                          policy_id=name)
     client = None
     if args.dask:
         try:
@@ -129,8 +177,8 @@ def _eval(args: argparse.Namespace) -> int:
         client = Client(args.dask)
     try:
         result = evaluate(sub, suite, sim_config=_sim_config(args.sim_config),
-                          config=EvalConfig(batch_size=args.batch_size, seed=args.seed),
-                          workers=args.workers, executor=client)
+                          config=EvalConfig(batch_size=batch, seed=seed),
+                          workers=workers, executor=client, progress=not args.no_progress)
     finally:
         if client is not None:
             client.close()

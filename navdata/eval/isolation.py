@@ -115,7 +115,8 @@ def runtime_paths(executable: str = sys.executable) -> list[str]:
     paths.add(str(exe.resolve().parent.parent))
     out = []
     for p in sorted(paths, key=len):  # drop paths already inside a bound one
-        if p != "/usr" and not p.startswith("/usr/") and not any(p == q or p.startswith(q + "/") for q in out):
+        inside = any(p == q or p.startswith(q + "/") for q in ("/usr", *out))
+        if not inside:
             out.append(p)
     if not os.access(pkg / "eval" / "worker.py", os.R_OK):
         raise SandboxUnavailable(f"the navdata install is not readable: {pkg}")

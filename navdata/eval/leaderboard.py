@@ -1,10 +1,15 @@
 """LEADERBOARD.md, generated from result files (``results/**/summary.json``) only.
 
-One section per suite (name, version, content hash); in it one row per policy,
-ranked by overall success then SPL: per-family success / SPL, overall success
-with its 95% Wilson interval, SPL, BARN score, collision and timeout rates. When
-several result files exist for the same policy and suite, the one whose path
-sorts last wins (a deterministic choice; the duplicates are logged).
+One section per suite (name, version, content hash; private suites marked); in it
+one row per policy, ranked by overall success then SPL: per-family success / SPL,
+overall success with its 95% Wilson interval, SPL, BARN score, collision and timeout
+rates. When private results exist, a first table puts each policy's public and private
+scores side by side, ranked by the private ones (public suites can be memorised).
+
+Integrity: every summary must be well-formed (`read_summary`); two result files for
+the same policy name and suite are refused (`ResultFileError` naming both); the
+reference names (``expert``, ``goal-seeker``, ``random``) belong to the built-in
+reference policies only; names and paths are sanitised before they reach Markdown.
 """
 
 from __future__ import annotations
@@ -28,25 +33,31 @@ def collect(results_dir: str | Path) -> list[tuple[Path, dict[str, Any]]]:
     root = Path(results_dir)
     if not root.is_dir():
         raise ResultFileError(f"results directory not found: {root}")
-    out = []
-    for p in sorted(root.rglob("summary.json")):
-        try:
-            out.append((p, read_summary(p)))
-        except ResultFileError as e:
-            log.warning("skipping %s", e)
-    return out
+    return [(p, read_summary(p)) for p in sorted(root.rglob("summary.json"))]
+
+
+def _md(text: Any, limit: int = 80) -> str:
+    """`text` safe inside a Markdown table cell in backticks: printable ASCII only, no
+    ``|``, backtick, ``<``/``>``; at most `limit` characters."""
+    clean = "".join(c if c.isascii() and c.isprintable() and c not in "|`<>\\" else "?"
+                    for c in str(text))
+    return clean[:limit]
 
 
 def _fmt(v: Any, digits: int = 2) -> str:
-    return "–" if v is None else f"{float(v):.{digits}f}"
+    return "–" if not isinstance(v, (int, float)) or isinstance(v, bool) else f"{v:.{digits}f}"
 
 
 def _rows(entries: list[tuple[Path, dict[str, Any]]]) -> list[dict[str, Any]]:
     best: dict[str, tuple[Path, dict[str, Any]]] = {}
     for p, d in entries:
+        if d["policy"] in REFERENCE_POLICIES and d.get("policy_kind") != "builtin":
+            raise ResultFileError(f"{p}: the name {d['policy']!r} is reserved for the "
+                                  f"reference policy (this result is a {d.get('policy_kind')!r}"
+                                  " submission)")
         if d["policy"] in best:
-            log.info("duplicate result for %s on %s: %s replaces %s", d["policy"], d["suite"],
-                     p, best[d["policy"]][0])
+            raise ResultFileError(f"two results for {_md(d['policy'])!r} on {_md(d['suite'])}: "
+                                  f"{best[d['policy']][0]} and {p} (remove or rename one)")
         best[d["policy"]] = (p, d)
     rows = [d | {"_path": p} for p, d in best.values()]
     rows.sort(key=lambda d: (-(d["overall"].get("success") or 0.0),
@@ -60,45 +71,90 @@ def _family_order(names: set[str]) -> list[str]:
     return [f for f in FAMILIES if f in names] + sorted(names - set(FAMILIES))
 
 
+INTRO = (
+    "Success rate and SPL per family (success / SPL), overall success with its 95% Wilson "
+    "interval, SPL, BARN score, collision and timeout rates. Reference rows: `expert` "
+    "(A* + DWA, privileged: it sees the map), `goal-seeker` (turn toward the goal and "
+    "drive), `random`; these names are reserved for them.\n",
+    "To be scored: `navdata eval --policy P --suite SUITE --out results/NAME`, where P is a "
+    "directory with `policy.py` defining `make_policy()`, `module:factory`, or a directory "
+    "holding `actor.safetensors` + `actor.json` (an MLP config); code and weights run "
+    "sandboxed. The row name is `--name`, else the `--out` directory's name (`NAME`); one "
+    "row per name and suite. Tune on `navdata-v1-val` (the default suite); "
+    "`navdata-v1-test` is for the final number; then `navdata leaderboard`.\n",
+)
+
+
+def _cells(r: dict[str, Any], rank: int, fams: list[str], base: Path | None) -> list[str]:
+    o = r["overall"]
+    ci = o.get("success_ci") or [None, None]
+    fam_cells = []
+    for f in fams:
+        g = r["families"].get(f)
+        fam_cells.append("–" if g is None else f"{_fmt(g['success'])} / {_fmt(g['spl'])}")
+    path = r["_path"].resolve().parent
+    rel = path.relative_to(base) if base is not None and path.is_relative_to(base) else path
+    return [str(rank), f"`{_md(r['policy'])}`", _md(r.get("policy_kind") or "?", 16),
+            *fam_cells, f"{_fmt(o['success'])} [{_fmt(ci[0])}, {_fmt(ci[1])}]",
+            _fmt(o["spl"]), _fmt(o.get("barn")), _fmt(o.get("collision")),
+            _fmt(o.get("timeout")), str(o.get("episodes", "?")), f"`{_md(rel.as_posix(), 200)}`"]
+
+
+def _score_cells(x: tuple[str, dict] | None) -> tuple[str, str]:
+    if x is None:
+        return "–", "–"
+    return f"`{_md(x[0])}`", f"{_fmt(x[1].get('success'))} / {_fmt(x[1].get('spl'))}"
+
+
+def _side_by_side(groups: dict[tuple[str, str], list]) -> list[str]:
+    """Public vs private scores per policy (only when private results exist)."""
+    public: dict[str, tuple[str, dict]] = {}
+    private: dict[str, tuple[str, dict]] = {}
+    for (suite, _), group in sorted(groups.items()):
+        for _, d in group:
+            side = private if d.get("private") else public
+            side.setdefault(d["policy"], (suite, d["overall"]))
+    if not private:
+        return []
+    names = sorted(set(public) | set(private), key=lambda n: (
+        -(private.get(n, ("", {}))[1].get("success") or 0.0),
+        -(private.get(n, ("", {}))[1].get("spl") or 0.0), n))
+    lines = ["## Public and private suites\n",
+             "The ranking uses the **private** suite: its worlds and tasks come from a secret "
+             "seed and never reach a submission, so its scores cannot be memorised. Public "
+             "scores are shown beside them.\n",
+             "| # | policy | public suite | public success / SPL | private suite | "
+             "private success / SPL |", "|---|---|---|---|---|---|"]
+    for rank, n in enumerate(names, 1):
+        pub, prv = public.get(n), private.get(n)
+        cells = [*_score_cells(pub), *_score_cells(prv)]
+        lines.append(f"| {rank} | `{_md(n)}` | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
 def render(entries: list[tuple[Path, dict[str, Any]]], base: Path | None = None) -> str:
     """The Markdown text of the leaderboard for these result summaries."""
-    lines = [HEADER, "# navdata leaderboard\n",
-             "Success rate and SPL per family (success / SPL), overall success with its 95% "
-             "Wilson interval, SPL, BARN score, collision and timeout rates. Reference rows: "
-             "`expert` (A* + DWA, privileged: it sees the map), `goal-seeker` (turn toward "
-             "the goal and drive), `random`.\n",
-             "To be scored: `navdata eval --policy P --suite navdata-v1-test --out "
-             "results/NAME`, where P is a directory with `policy.py` defining `make_policy()` "
-             "(run sandboxed), `module:factory`, or `actor.safetensors` with `actor.json` "
-             "(an MLP config) beside it; then `navdata leaderboard`.\n"]
+    lines = [HEADER, "# navdata leaderboard\n", *INTRO]
     by_suite: dict[tuple[str, str], list] = {}
     for p, d in entries:
         by_suite.setdefault((d["suite"], d["suite_hash"]), []).append((p, d))
     if not by_suite:
         lines.append("_No results yet._\n")
+    lines += _side_by_side(by_suite)
     for (suite, shash), group in sorted(by_suite.items()):
         rows = _rows(group)
-        version = rows[0].get("suite_version") or "?"
-        fams = _family_order({f for r in rows for f in r["families"]})
-        lines.append(f"## {suite} (suite version {version}, hash `{shash[:12]}`)\n")
+        version = _md(rows[0].get("suite_version") or "?", 16)
+        private = " — private" if any(r.get("private") for r in rows) else ""
+        fams = _family_order({_md(f, 32) for r in rows for f in r["families"]})
+        lines.append(f"## {_md(suite)} (suite version {version}, hash `{_md(shash[:12])}`"
+                     f"{private})\n")
         head = ["#", "policy", "kind", *fams, "success (95% CI)", "SPL", "BARN", "collision",
                 "timeout", "episodes", "result"]
         lines.append("| " + " | ".join(head) + " |")
         lines.append("|" + "|".join(["---"] * len(head)) + "|")
         for rank, r in enumerate(rows, 1):
-            o = r["overall"]
-            ci = o.get("success_ci") or [None, None]
-            fam_cells = []
-            for f in fams:
-                g = r["families"].get(f)
-                fam_cells.append("–" if g is None else f"{_fmt(g['success'])} / {_fmt(g['spl'])}")
-            path = r["_path"].resolve().parent
-            rel = path.relative_to(base) if base is not None and path.is_relative_to(base) else path
-            cells = [str(rank), f"`{r['policy']}`", str(r.get("policy_kind", "?")), *fam_cells,
-                     f"{_fmt(o['success'])} [{_fmt(ci[0])}, {_fmt(ci[1])}]", _fmt(o["spl"]),
-                     _fmt(o.get("barn")), _fmt(o.get("collision")), _fmt(o.get("timeout")),
-                     str(o.get("episodes", "?")), f"`{rel.as_posix()}`"]
-            lines.append("| " + " | ".join(cells) + " |")
+            r = r | {"families": {_md(k, 32): v for k, v in r["families"].items()}}
+            lines.append("| " + " | ".join(_cells(r, rank, fams, base)) + " |")
         lines.append("")
     return "\n".join(lines).rstrip() + "\n"
 
@@ -106,32 +162,49 @@ def render(entries: list[tuple[Path, dict[str, Any]]], base: Path | None = None)
 def write_leaderboard(results_dir: str | Path = "results",
                       out: str | Path = "LEADERBOARD.md") -> Path:
     """Regenerate `out` from the result files under `results_dir`; return its path."""
+    import os
+    import tempfile
+
     out = Path(out)
+    if out.is_symlink():
+        raise ResultFileError(f"{out} is a symlink: refusing to write through it")
     text = render(collect(results_dir), base=out.resolve().parent)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(out)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.resolve().parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return out
 
 
 REFERENCE_POLICIES = ("expert", "goal-seeker", "random")
 """The leaderboard's fixed rows, re-run by `rerun_reference`."""
+REFERENCE_SUITES = {"navdata-v1-test": ".", "navdata-v1-val": "val"}
+"""Suites with reference rows → their directory under ``results/``."""
 
 
-def rerun_reference(results_dir: str | Path = "results", suite: str = "navdata-v1-test",
-                    policies: tuple[str, ...] = REFERENCE_POLICIES) -> list[Path]:
-    """Evaluate the reference policies on `suite` and write ``results_dir/NAME`` for each
-    (after a change to the simulator, the expert or a policy config)."""
+def rerun_reference(results_dir: str | Path = "results",
+                    suites: tuple[str, ...] = tuple(REFERENCE_SUITES),
+                    policies: tuple[str, ...] = REFERENCE_POLICIES,
+                    progress: bool = False) -> list[Path]:
+    """Evaluate the reference policies on `suites` and write
+    ``results_dir/[SUITE_DIR/]NAME`` for each (after a change to the simulator, the expert
+    or a policy config)."""
     from navdata.eval.harness import evaluate
     from navdata.eval.results import write_result
     from navdata.eval.suite import load_suite
 
-    loaded = load_suite(suite)
     out = []
-    for name in policies:
-        res = evaluate(name, loaded)
-        out.append(write_result(res, Path(results_dir) / name))
-        log.info("%s: success %.3f, spl %.3f", name, res.summary["overall"]["success"],
-                 res.summary["overall"]["spl"])
+    for suite in suites:
+        loaded = load_suite(suite)
+        where = Path(results_dir) / REFERENCE_SUITES.get(suite, suite)
+        for name in policies:
+            res = evaluate(name, loaded, progress=progress)
+            out.append(write_result(res, where / name))
+            log.info("%s on %s: success %.3f, spl %.3f", name, suite,
+                     res.summary["overall"]["success"], res.summary["overall"]["spl"])
     return out
-

@@ -176,8 +176,10 @@ def _read_weights(wpath: Path, cfg: Mapping[str, Any], max_bytes: int) -> bytes:
     try:
         return read_bounded(wpath, bound)
     except SnapshotError as e:
-        raise WeightsError(f"weights file: {e} (the config's layers allow at most {bound} "
-                           "bytes)") from None
+        if "larger than" in str(e):
+            raise WeightsError(f"weights file {wpath} is larger than the {bound} bytes the "
+                               "config's layers allow") from None
+        raise WeightsError(f"weights file: {e}") from None
 
 
 def weights_hash(blob: bytes, cfg: Mapping[str, Any]) -> str:

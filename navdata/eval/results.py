@@ -12,12 +12,16 @@ so the same policy, suite and configs give the same bytes.
 Step limits come from the suite's tasks (``max_steps`` each), not from
 ``sim_config.max_steps``, which the harness raises to the largest task limit.
 
+A result on a private suite (`navdata.eval.standard.build_private_suite`) also holds
+``"private": true``.
+
 ``episodes.parquet`` has one row per task (`navdata.eval.harness.EPISODE_COLUMNS`).
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -55,48 +59,110 @@ def summary_dict(result: EvalResult) -> dict[str, Any]:
         "env_steps": int(result.env_steps),
         "overall": result.summary["overall"],
         "families": result.summary["families"],
-    }
+    } | ({"private": True} if result.extra.get("private") else {})
 
 
 def summary_json(result: EvalResult) -> str:
     return json.dumps(summary_dict(result), indent=1, sort_keys=True, allow_nan=False) + "\n"
 
 
-def write_result(result: EvalResult, out_dir: str | Path) -> Path:
-    """Write ``summary.json`` and ``episodes.parquet`` into `out_dir`; return it."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
+def check_out_dir(out_dir: str | Path) -> Path:
+    """`out_dir` if a result may be written there: not a symlink, nor a non-directory, and
+    no symlinked result files inside (one-line `ResultFileError`)."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    cols = {c: result.episodes[c] for c in EPISODE_COLUMNS}
-    table = pa.table({c: pa.array(np.asarray(v).tolist()) for c, v in cols.items()})
-    table = table.replace_schema_metadata({"navdata.result": summary_json(result)})
-    tmp = out / (EPISODES_FILE + ".tmp")
-    pq.write_table(table, tmp)
-    tmp.replace(out / EPISODES_FILE)
-    tmp = out / (SUMMARY_FILE + ".tmp")
-    tmp.write_text(summary_json(result))
-    tmp.replace(out / SUMMARY_FILE)
+    if out.is_symlink():
+        raise ResultFileError(f"result directory {out} is a symlink: refusing to write "
+                              "through it")
+    if out.exists() and not out.is_dir():
+        raise ResultFileError(f"result directory {out} exists and is not a directory")
+    for name in (SUMMARY_FILE, EPISODES_FILE):
+        if (out / name).is_symlink():
+            raise ResultFileError(f"{out / name} is a symlink: refusing to write through it")
     return out
 
 
+def write_result(result: EvalResult, out_dir: str | Path) -> Path:
+    """Write ``summary.json`` and ``episodes.parquet`` into `out_dir`; return it. Each file
+    is written to a fresh temporary file beside it and renamed into place (never through a
+    symlink: `check_out_dir`)."""
+    import tempfile
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = check_out_dir(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    check_out_dir(out)
+    cols = {c: result.episodes[c] for c in EPISODE_COLUMNS}
+    table = pa.table({c: pa.array(np.asarray(v).tolist()) for c, v in cols.items()})
+    text = summary_json(result)
+    table = table.replace_schema_metadata({"navdata.result": text})
+    for name, write in ((EPISODES_FILE, lambda f: pq.write_table(table, f)),
+                        (SUMMARY_FILE, lambda f: f.write(text.encode()))):
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                write(f)
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, out / name)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    return out
+
+
+def _is_num(v: Any) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+
+
+def _check_group(p: Path, where: str, g: Any) -> None:
+    if not isinstance(g, dict):
+        raise ResultFileError(f"{p}: {where} is not an object")
+    for key in ("success", "spl", "collision", "timeout", "barn", "failed"):
+        if key in g and not _is_num(g[key]):
+            raise ResultFileError(f"{p}: {where}.{key} is not a number")
+    if "success" not in g or "spl" not in g:
+        raise ResultFileError(f"{p}: {where} has no success/spl")
+    ci = g.get("success_ci")
+    if ci is not None and not (isinstance(ci, list) and len(ci) == 2 and all(map(_is_num, ci))):
+        raise ResultFileError(f"{p}: {where}.success_ci is not a pair of numbers")
+    if "episodes" in g and not (isinstance(g["episodes"], int)
+                                and not isinstance(g["episodes"], bool)):
+        raise ResultFileError(f"{p}: {where}.episodes is not an integer")
+
+
 def read_summary(path: str | Path) -> dict[str, Any]:
-    """Read a ``summary.json`` (or the directory holding it)."""
+    """Read and check a ``summary.json`` (or the directory holding it): every field the
+    leaderboard uses has the right type, else a one-line `ResultFileError`."""
     p = Path(path)
     if p.is_dir():
         p = p / SUMMARY_FILE
     try:
+        if p.stat().st_size > 16 << 20:
+            raise ResultFileError(f"result summary {p} is larger than 16 MiB")
         d = json.loads(p.read_text())
     except FileNotFoundError:
         raise ResultFileError(f"result summary not found: {p}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise ResultFileError(f"cannot read result summary {p}: {e}") from None
     if not isinstance(d, dict) or d.get("format") != RESULT_FORMAT:
         raise ResultFileError(f"{p} is not a {RESULT_FORMAT} summary")
     for key in ("suite", "suite_hash", "policy", "overall", "families"):
         if key not in d:
             raise ResultFileError(f"{p} is missing field {key!r}")
+    for key in ("suite", "suite_hash", "policy"):
+        if not isinstance(d[key], str) or not d[key]:
+            raise ResultFileError(f"{p}: field {key!r} is not a non-empty string")
+    for key in ("policy_kind", "suite_version"):
+        if d.get(key) is not None and not isinstance(d[key], str):
+            raise ResultFileError(f"{p}: field {key!r} is not a string")
+    _check_group(p, "overall", d["overall"])
+    if not isinstance(d["families"], dict):
+        raise ResultFileError(f"{p}: field 'families' is not an object")
+    for name, g in d["families"].items():
+        _check_group(p, f"families.{name}", g)
+    if not isinstance(d.get("private", False), bool):
+        raise ResultFileError(f"{p}: field 'private' is not true/false")
     return d
 
 

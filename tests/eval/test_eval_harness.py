@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from navdata.eval.harness import EvalConfig, evaluate
-from navdata.eval.mlp import random_mlp_weights, save_mlp
+from navdata.eval.mlp import load_weights_policy, random_mlp_weights, save_mlp
 from navdata.eval.sandbox import SandboxConfig
 from navdata.eval.submission import load_submission
 from navdata.policies import GoalSeekerPolicy
@@ -71,8 +71,9 @@ def test_code_submission_matches_in_process(tiny_suite, tmp_path, write_policy):
     ref = evaluate("goal-seeker", tiny_suite)
     np.testing.assert_array_equal(res.episodes["success"], ref.episodes["success"])
     np.testing.assert_allclose(res.episodes["path_length"], ref.episodes["path_length"])
-    assert res.extra["isolation"]["kind"] == "subprocess"
-    assert res.extra["submission"]["hash"] == sub.policy_hash
+    assert res.extra["isolation"]["kind"] == "bubblewrap"
+    h = res.extra["submission"]["hash"]
+    assert len(h) == 64 and evaluate(sub, tiny_suite, tasks=[0]).extra["submission"]["hash"] == h
 
 
 def test_weights_submission(tiny_suite, tmp_path):
@@ -81,7 +82,10 @@ def test_weights_submission(tiny_suite, tmp_path):
     res = evaluate(str(path), tiny_suite)
     _check_columns(res, 8)
     assert res.extra["submission"]["kind"] == "weights"
-    assert res.extra["isolation"]["kind"] == "in-process"
+    assert res.extra["isolation"]["kind"] == "bubblewrap"  # the same limits as code
+    assert res.extra["submission"]["hash"] == load_submission(str(path)).policy_hash
+    in_process = evaluate(load_weights_policy(path)[0], tiny_suite)
+    np.testing.assert_array_equal(res.episodes["steps"], in_process.episodes["steps"])
 
 
 @pytest.mark.parametrize("body, reason", [

@@ -3,7 +3,8 @@
 * an interpreter (venv) under a 0700 directory the sandbox's identity cannot traverse;
 * a non-root harness (a user made for the test with ``useradd``): the worker runs in a
   user namespace and cannot touch that user's files;
-* a benign code submission scores exactly what the same policy scores in-process.
+
+(A benign code submission scoring what it scores in-process: `test_eval_harness`.)
 """
 
 from __future__ import annotations
@@ -14,23 +15,17 @@ import pwd
 import shutil
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from navdata.eval.harness import evaluate
 from navdata.eval.isolation import find_bwrap
-from navdata.eval.sandbox import SandboxConfig
-from navdata.eval.submission import load_submission
 
 ROOT = os.geteuid() == 0
 TEST_USER = "navdata-sbx"
 
 SCRIPT = """
 import json, sys
-import numpy as np
 from navdata.eval.sandbox import SandboxConfig, SandboxedPolicy
 p = SandboxedPolicy(sys.argv[1], SandboxConfig(startup_timeout=60.0))
 with p:
@@ -40,7 +35,6 @@ with p:
 
 POLICY = """
 import os
-import numpy as np
 
 class Policy:
     privileged = False
@@ -147,25 +141,3 @@ def test_non_root_harness_cannot_be_touched(tmp_path):
         assert own.read_text() == "mine" and not (shared / "new.txt").exists()
     finally:
         shutil.rmtree(shared, ignore_errors=True)
-
-
-GOAL_SEEKER = """
-from navdata.policies import GoalSeekerConfig, GoalSeekerPolicy
-
-def make_policy():
-    return GoalSeekerPolicy(GoalSeekerConfig())
-"""
-
-
-def test_benign_code_scores_what_it_scores_in_process(tmp_path, tiny_suite):
-    d = tmp_path / "gs"
-    d.mkdir()
-    (d / "policy.py").write_text(textwrap.dedent(GOAL_SEEKER))
-    sandboxed = evaluate(load_submission(str(d), sandbox=SandboxConfig(startup_timeout=60.0)),
-                         tiny_suite)
-    in_process = evaluate("goal-seeker", tiny_suite)
-    assert not sandboxed.episodes["failed"].any(), sandboxed.episodes["failure_reason"]
-    for col in ("success", "collision", "steps", "path_length", "spl"):
-        np.testing.assert_array_equal(sandboxed.episodes[col], in_process.episodes[col])
-    assert sandboxed.summary == in_process.summary
-    assert sandboxed.extra["isolation"]["kind"] == "bubblewrap"

@@ -95,5 +95,43 @@ def test_oversized_weights_file_refused(tmp_path):
                     dict(CFG, layers=[40, 2]))
     with path.open("ab") as f:
         f.write(b"\0" * (2 << 20))
-    with pytest.raises(WeightsError, match="far more than the config's"):
+    with pytest.raises(WeightsError, match="larger than the .* bytes the config.s layers allow"):
         load_weights_policy(path)
+
+
+def test_sparse_weights_file_and_huge_configs_refused(tmp_path):
+    """A sparse 4 GiB file is refused after reading at most the config's bound (no
+    MemoryError); a config whose layers alone exceed the limit is refused unread."""
+    path = _save(tmp_path)
+    with path.open("r+b") as f:
+        f.truncate(4 << 30)
+    with pytest.raises(WeightsError, match="larger than"):
+        load_weights_policy(path)
+    (tmp_path / "m.json").write_text(json.dumps(dict(CFG, layers=[40, 1 << 20, 1 << 20, 2])))
+    with pytest.raises(WeightsError, match="more than the limit"):
+        load_weights_policy(path)
+
+
+def test_weights_run_under_the_sandbox_limits(tmp_path, tiny_suite):
+    """A valid but slow MLP hits the step and total time limits; one that does not fit the
+    memory limit fails to start: the evaluation goes on and records why."""
+    from navdata.eval.harness import EvalConfig, evaluate
+    from navdata.eval.sandbox import SandboxConfig
+    from navdata.eval.submission import load_submission
+
+    layers = [40, 2048, 2048, 2]  # 16 MiB of weights, a few ms per batch-1 step
+    path = save_mlp(tmp_path / "slow" / "actor.safetensors", random_mlp_weights(layers, 0),
+                    dict(CFG, layers=layers))
+    slow = SandboxConfig(step_timeout=0.001, total_timeout=20.0, startup_timeout=30.0)
+    res = evaluate(load_submission(str(path.parent), sandbox=slow), tiny_suite, tasks=[0, 1],
+                   config=EvalConfig(max_policy_failures=0))
+    assert res.episodes["failed"].all()
+    assert "timed out" in res.episodes["failure_reason"][0]
+    small = SandboxConfig(memory_limit=256 << 20, startup_timeout=30.0)
+    big = [40, 4096, 4096, 2]  # 64 MiB of float32 weights: read, parsed, transposed
+    zeros = [(np.zeros((o, i), np.float32), np.zeros(o, np.float32))
+             for i, o in zip(big[:-1], big[1:], strict=True)]
+    path = save_mlp(tmp_path / "big" / "actor.safetensors", zeros, dict(CFG, layers=big))
+    res = evaluate(load_submission(str(path.parent), sandbox=small), tiny_suite, tasks=[0])
+    assert res.episodes["failed"].all()
+    assert "memory" in res.episodes["failure_reason"][0]
