@@ -438,7 +438,7 @@ def _progress_bar(enabled: bool, total: int, name: str) -> Any:
     from tqdm.auto import tqdm
 
     with tqdm(total=total, desc=f"eval {name}", unit="episode", file=sys.stderr,
-              dynamic_ncols=True, leave=False) as bar:
+              dynamic_ncols=True, leave=False, disable=None) as bar:
         yield bar
 
 

@@ -118,3 +118,120 @@ def test_sim_config_option(capsys, tmp_path, tiny_suite_file):
     cfg.write_text(json.dumps({"dt": 0.5, "warp": 9}))
     _one_line_error(capsys, ["eval", "--policy", "random", "--suite", str(tiny_suite_file),
                              "--sim-config", str(cfg)], "unknown config keys ['warp']")
+
+
+def test_eval_defaults_to_the_val_suite_and_says_so(capsys):
+    from navdata.cli import build_parser
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["eval", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "default: navdata-v1-val" in text and "validation suite" in text
+
+
+@pytest.mark.parametrize("option, value", [
+    ("--step-timeout", "nan"), ("--step-timeout", "0"), ("--total-timeout", "1e300"),
+    ("--total-timeout", "inf"), ("--memory-mb", "0"), ("--seed", "99999999999999999999999"),
+    ("--seed", "-1"), ("--batch-size", "x"), ("--max-processes", "0"), ("--limit", "0"),
+])
+def test_numeric_options_are_validated(capsys, tiny_suite_file, option, value):
+    _one_line_error(capsys, ["eval", "--policy", "random", "--suite", str(tiny_suite_file),
+                             option, value], option)
+
+
+def test_weights_directory_and_row_name_from_out(tiny_suite_file, tmp_path, capsys):
+    d = tmp_path / "my-actor"
+    save_mlp(d / "actor.safetensors", random_mlp_weights([40, 8, 2], 0),
+             {"architecture": "mlp", "layers": [40, 8, 2]})
+    out = tmp_path / "results" / "team-a.v2"
+    assert main(["eval", "--policy", str(d), "--suite", str(tiny_suite_file), "--out",
+                 str(out), "--no-progress"]) == 0
+    s = read_summary(out)
+    assert s["policy"] == "team-a.v2" and s["policy_kind"] == "weights"
+    capsys.readouterr()
+    assert main(["eval", "--policy", str(d), "--suite", str(tiny_suite_file), "--json",
+                 "--name", "other"]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == "other"
+
+
+def test_reserved_and_unsafe_names_are_refused(tiny_suite_file, tmp_path, capsys, write_policy):
+    d = write_policy(tmp_path, "return np.zeros((n, 2), np.float32)", name="expert")
+    _one_line_error(capsys, ["eval", "--policy", str(d), "--suite", str(tiny_suite_file)],
+                    "reserved")
+    _one_line_error(capsys, ["eval", "--policy", "random", "--name", "expert", "--suite",
+                             str(tiny_suite_file)], "reserved")
+    _one_line_error(capsys, ["eval", "--policy", str(d), "--name", "x\n## injected",
+                             "--suite", str(tiny_suite_file)], "not allowed")
+
+
+def test_out_refuses_symlinks(tiny_suite_file, tmp_path, capsys):
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "summary.json").write_text("precious")
+    (tmp_path / "link").symlink_to(victim)
+    _one_line_error(capsys, ["eval", "--policy", "random", "--suite", str(tiny_suite_file),
+                             "--out", str(tmp_path / "link")], "symlink")
+    out = tmp_path / "real"
+    out.mkdir()
+    (out / "summary.json").symlink_to(victim / "summary.json")
+    _one_line_error(capsys, ["eval", "--policy", "random", "--suite", str(tiny_suite_file),
+                             "--out", str(out)], "symlink")
+    assert (victim / "summary.json").read_text() == "precious"
+
+
+def _result(tmp_path, tiny_suite_file, policy, out, *extra):
+    assert main(["eval", "--policy", policy, "--suite", str(tiny_suite_file), "--out",
+                 str(out), "--no-progress", *extra]) == 0
+
+
+def test_leaderboard_refuses_duplicates_spoofs_and_malformed(tiny_suite_file, tmp_path, capsys):
+    res = tmp_path / "results"
+    _result(tmp_path, tiny_suite_file, "random", res / "random")
+    _result(tmp_path, tiny_suite_file, "random", res / "again" / "random")
+    _one_line_error(capsys, ["leaderboard", "--results", str(res), "--out",
+                             str(tmp_path / "LB.md")], "two results for 'random'")
+    import shutil
+
+    shutil.rmtree(res / "again")
+    spoof = json.loads((res / "random" / "summary.json").read_text())
+    (res / "fake").mkdir()
+    (res / "fake" / "summary.json").write_text(json.dumps(
+        spoof | {"policy": "expert", "policy_kind": "code"}))
+    _one_line_error(capsys, ["leaderboard", "--results", str(res), "--out",
+                             str(tmp_path / "LB.md")], "reserved")
+    for bad, match in [({"overall": []}, "overall is not an object"),
+                       ({"policy": ["x"]}, "'policy' is not a non-empty string"),
+                       ({"overall": spoof["overall"] | {"success": "1.0"}},
+                        "overall.success is not a number")]:
+        (res / "fake" / "summary.json").write_text(json.dumps(spoof | bad))
+        _one_line_error(capsys, ["leaderboard", "--results", str(res), "--out",
+                                 str(tmp_path / "LB.md")], match)
+    (res / "fake" / "summary.json").write_text(json.dumps(
+        spoof | {"policy": "evil|\n## heading", "policy_kind": "code"}))
+    assert main(["leaderboard", "--results", str(res), "--out", str(tmp_path / "LB.md")]) == 0
+    text = (tmp_path / "LB.md").read_text()
+    assert "`evil??## heading`" in text
+    assert not any(ln.startswith("## heading") for ln in text.splitlines())
+
+
+def test_harness_failures_are_errors_without_results(tiny_suite_file, tmp_path, capsys,
+                                                     write_policy, monkeypatch):
+    from navdata.eval import isolation
+
+    d = write_policy(tmp_path, "return np.zeros((n, 2), np.float32)")
+    out = tmp_path / "res"
+
+    def missing():
+        raise isolation.SandboxUnavailable("bubblewrap (bwrap) not found: code submissions "
+                                           "need it")
+
+    monkeypatch.setattr(isolation, "find_bwrap", missing)
+    _one_line_error(capsys, ["eval", "--policy", str(d), "--suite", str(tiny_suite_file),
+                             "--out", str(out)], "bwrap) not found")
+    assert not (out / "summary.json").exists()
+    monkeypatch.undo()
+    # an install the worker cannot use (nothing mounted): the worker never says hello
+    monkeypatch.setattr(isolation, "runtime_paths", lambda exe: [])
+    _one_line_error(capsys, ["eval", "--policy", str(d), "--suite", str(tiny_suite_file),
+                             "--out", str(out)], "could not start")
+    assert not (out / "summary.json").exists()
