@@ -29,6 +29,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="directory of the suite files (default: navdata/suites/ in the package)")
     b.add_argument("--split", choices=("val", "test"), action="append",
                    help="only this split (repeatable)")
+    b.add_argument("--private", action="store_true",
+                   help="build a private suite from --secret into --out (a .json file); keep "
+                   "both outside the repository (see docs/official-eval.md)")
+    b.add_argument("--secret", type=Path, default=None,
+                   help="secret seed file of --private (mode 0600, outside the repository)")
+    b.add_argument("--new-secret", action="store_true",
+                   help="create --secret first (refuses to overwrite)")
+    b.add_argument("--name", default=None,
+                   help="name of the --private suite (default: navdata-v1-private-<id>)")
     b.set_defaults(func=_suite_build)
     s = sub.add_parser("show", help="print a suite's summary as JSON")
     s.add_argument("suite", help="suite name or path")
@@ -90,9 +99,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     lb.set_defaults(func=_leaderboard)
 
 
+def _suite_build_private(args: argparse.Namespace) -> int:
+    import os
+
+    from navdata.eval.private import _check_outside, build_private_suite, create_secret
+
+    if args.secret is None or args.out is None or args.out.suffix != ".json":
+        raise ValueError("--private needs --secret FILE and --out FILE.json")
+    if args.check or args.split:
+        raise ValueError("--private cannot be combined with --check or --split")
+    _check_outside(args.out)
+    if args.out.exists():
+        raise ValueError(f"{args.out} exists already (a private suite is never overwritten)")
+    if args.new_secret:
+        create_secret(args.secret)
+    suite = build_private_suite(args.secret, name=args.name)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    umask = os.umask(0o077)  # never readable by others, not even for a moment
+    try:
+        suite.save(args.out)
+    finally:
+        os.umask(umask)
+    print(f"{args.out}: private suite {suite.name}, {len(suite.tasks)} tasks, content_hash "
+          f"{suite.content_hash[:12]} (keep it and {args.secret} private)")
+    return 0
+
+
 def _suite_build(args: argparse.Namespace) -> int:
     from navdata.eval.standard import STANDARD_SPLITS, build_standard_suites
 
+    if args.private or args.secret or args.new_secret:
+        return _suite_build_private(args)
     splits = tuple(args.split) if args.split else STANDARD_SPLITS
     for path in build_standard_suites(args.out, check=args.check, splits=splits):
         print(f"{path}: {'ok' if args.check else 'up to date'}")

@@ -68,28 +68,37 @@ def standard_name(split: str) -> str:
 
 def build_standard_suite(split: str, config: SuiteBuildConfig | None = None) -> Suite:
     """Build the standard suite of `split` (``val`` or ``test``) in memory."""
-    from navdata.worlds import FAMILIES, GENERATOR_VERSIONS, SEED_SPLITS, generate
+    from navdata.worlds import FAMILIES, SEED_SPLITS
 
     if split not in STANDARD_SPLITS:
         raise SuiteError(f"standard suites exist for {STANDARD_SPLITS}, not {split!r}")
     cfg = config or SuiteBuildConfig()
-    tasks: list[SuiteTask] = []
-    worlds = []
+    seeds = {}
     for fam in FAMILIES:
         lo, hi = _seed_range(SEED_SPLITS, fam, split)
         if hi - lo < cfg.worlds_per_family:
             raise SuiteError(f"{fam} {split} seed range [{lo}, {hi}) has too few seeds")
-        for seed in range(lo, lo + cfg.worlds_per_family):
+        seeds[fam] = range(lo, lo + cfg.worlds_per_family)
+    build = {"split": split, "config": dataclasses.asdict(cfg)}
+    desc = (f"navdata standard {split} suite v{SUITE_VERSION}: {cfg.worlds_per_family} worlds x "
+            f"{cfg.tasks_per_world} tasks per family from the {split} seed ranges")
+    return _build_suite(standard_name(split), seeds, cfg, build, desc)
+
+
+def _build_suite(name: str, seeds: dict[str, Any], cfg: SuiteBuildConfig, build: dict[str, Any],
+                 desc: str) -> Suite:
+    from navdata.worlds import GENERATOR_VERSIONS, generate
+
+    tasks: list[SuiteTask] = []
+    worlds = []
+    for fam, fam_seeds in seeds.items():
+        for seed in fam_seeds:
             world = generate(fam, seed)
             for t in _world_tasks(world, fam, seed, str(GENERATOR_VERSIONS[fam]), cfg):
                 tasks.append(t)
                 worlds.append(world)
-        log.info("suite %s: %s done (%d tasks)", split, fam, len(tasks))
-    build = {"split": split, "config": dataclasses.asdict(cfg)}
-    desc = (f"navdata standard {split} suite v{SUITE_VERSION}: {cfg.worlds_per_family} worlds x "
-            f"{cfg.tasks_per_world} tasks per family from the {split} seed ranges")
-    return Suite(standard_name(split), SUITE_VERSION, desc, cfg.robot_radius, tuple(tasks),
-                 tuple(worlds), build)
+        log.info("suite %s: %s done (%d tasks)", name, fam, len(tasks))
+    return Suite(name, SUITE_VERSION, desc, cfg.robot_radius, tuple(tasks), tuple(worlds), build)
 
 
 def _seed_range(splits: Any, family: str, split: str) -> tuple[int, int]:
