@@ -90,12 +90,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.set_defaults(func=_eval)
 
-    lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files")
-    lb.add_argument("--results", type=Path, default=Path("results"))
-    lb.add_argument("--out", type=Path, default=Path("LEADERBOARD.md"))
+    lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files",
+                               formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    lb.add_argument("--results", type=Path, default=Path("results"),
+                    help="directory searched for */summary.json")
+    lb.add_argument("--out", type=Path, default=Path("LEADERBOARD.md"),
+                    help="Markdown file written (atomically; not through a symlink)")
     lb.add_argument("--rerun-reference", action="store_true",
                     help="first re-run expert, goal-seeker and random on navdata-v1-test "
-                    "into --results (after a simulator or expert change)")
+                    "(into --results/NAME) and navdata-v1-val (--results/val/NAME), after a "
+                    "simulator or expert change")
     lb.set_defaults(func=_leaderboard)
 
 
@@ -253,7 +257,7 @@ def _leaderboard(args: argparse.Namespace) -> int:
     from navdata.eval.leaderboard import rerun_reference, write_leaderboard
 
     if args.rerun_reference:
-        rerun_reference(args.results)
+        rerun_reference(args.results, progress=True)
     path = write_leaderboard(args.results, args.out)
     print(f"wrote {path}")
     return 0

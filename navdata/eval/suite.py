@@ -136,13 +136,16 @@ class Suite:
         return path
 
     def subset(self, n: int) -> Suite:
-        """The first `n` tasks of every family (for quick runs); a different suite."""
+        """The first `n` tasks of every family (for quick runs); a different suite, unless
+        no task is dropped (then this suite: its results belong with the full suite's)."""
         keep = []
         seen: dict[str, int] = {}
         for i, t in enumerate(self.tasks):
             seen[t.family] = seen.get(t.family, 0) + 1
             if seen[t.family] <= n:
                 keep.append(i)
+        if len(keep) == len(self.tasks):
+            return self
         return Suite(f"{self.name}[:{n}]", self.version, self.description, self.robot_radius,
                      tuple(self.tasks[i] for i in keep), tuple(self.worlds[i] for i in keep),
                      self.build, self.path)

@@ -311,3 +311,19 @@ def test_forged_frame_in_an_evaluation_gives_failed_episodes(tmp_path, write_pol
     res = evaluate(sub, tiny_suite, tasks=[0, 1])
     assert res.episodes["failed"].all()
     assert "5000-character number" in res.episodes["failure_reason"][0]
+
+
+@pytest.mark.skipif(os.uname().machine != "x86_64", reason="the seccomp filter is x86-64 only")
+def test_seccomp_refuses_kernel_surface(tmp_path, write_policy):
+    body = """
+import ctypes, os
+libc = ctypes.CDLL(None, use_errno=True)
+status = open("/proc/self/status").read()
+assert "Seccomp:\\t2" in status, "no seccomp filter"
+for nr in (425, 323, 321, 101):  # io_uring_setup, userfaultfd, bpf, ptrace
+    if libc.syscall(nr, 0, 0, 0, 0) != -1 or ctypes.get_errno() != 1:
+        raise RuntimeError(f"syscall {nr} allowed")
+return np.zeros((n, 2), np.float32)
+"""
+    with SandboxedPolicy(str(write_policy(tmp_path, body)), FAST) as p:
+        p.act(_obs())

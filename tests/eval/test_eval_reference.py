@@ -23,6 +23,7 @@ from navdata.eval.suite import REPO_SUITES_DIR, load_suite
 REPO = REPO_SUITES_DIR.parents[1]
 RESULTS = REPO / "results"
 REFERENCE = ("expert", "goal-seeker", "random")
+SUITE_DIRS = {"navdata-v1-test": RESULTS, "navdata-v1-val": RESULTS / "val"}
 
 pytestmark = pytest.mark.skipif(not (RESULTS / "expert").is_dir(),
                                 reason="reference results not in this checkout")
@@ -38,13 +39,40 @@ def test_leaderboard_is_generated_from_results():
     assert text == render(collect(RESULTS), base=REPO), "LEADERBOARD.md is stale or hand-edited"
 
 
-def test_reference_results_are_on_the_shipped_suite(test_suite):
+@pytest.mark.parametrize("suite_name", sorted(SUITE_DIRS))
+def test_reference_results_are_on_the_shipped_suite(suite_name):
+    suite = load_suite(suite_name, resolve=False)
     for name in REFERENCE:
-        s = read_summary(RESULTS / name)
-        assert s["policy"] == name and s["suite"] == "navdata-v1-test"
-        assert s["suite_hash"] == test_suite.content_hash
+        s = read_summary(SUITE_DIRS[suite_name] / name)
+        assert s["policy"] == name and s["suite"] == suite_name
+        assert s["suite_hash"] == suite.content_hash
         assert s["overall"]["episodes"] == 400
         assert s["policy_hash"] == load_submission(name).policy_hash, f"{name}: config changed"
+
+
+def test_val_reference_reproduces():
+    val = load_suite("navdata-v1-val")
+    assert summary_dict(evaluate("goal-seeker", val)) == read_summary(
+        SUITE_DIRS["navdata-v1-val"] / "goal-seeker")
+
+
+def test_demo_and_user_val_results_share_a_section(tmp_path, capsys):
+    """The demo's val results (`navdata.demo`: the val suite's first N tasks per family)
+    and a user's `navdata eval --suite navdata-v1-val --limit N` land in one section."""
+    from navdata.cli import main
+    from navdata.demo import DemoConfig
+    from navdata.eval.results import write_result
+
+    cfg = DemoConfig.small()
+    suite = load_suite(cfg.suite).subset(cfg.tasks_per_family)  # what the demo evaluates
+    write_result(evaluate("random", suite), tmp_path / "demo" / "results" / "random")
+    assert main(["eval", "--policy", "goal-seeker", "--suite", cfg.suite, "--limit",
+                 str(cfg.tasks_per_family), "--out", str(tmp_path / "mine"), "--name",
+                 "mine", "--no-progress"]) == 0
+    text = render(collect(tmp_path))
+    assert text.count("\n## ") == 1 and "`random`" in text and "`mine`" in text
+    full = load_suite(cfg.suite)  # the default demo: all 100 tasks per family, same suite
+    assert full.subset(DemoConfig().tasks_per_family) is full
 
 
 @pytest.mark.parametrize("name", ["goal-seeker", "random"])
