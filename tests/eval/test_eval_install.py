@@ -26,6 +26,7 @@ TEST_USER = "navdata-sbx"
 
 SCRIPT = """
 import json, sys
+import numpy as np
 from navdata.eval.sandbox import SandboxConfig, SandboxedPolicy
 p = SandboxedPolicy(sys.argv[1], SandboxConfig(startup_timeout=60.0))
 with p:
@@ -35,6 +36,7 @@ with p:
 
 POLICY = """
 import os
+import numpy as np
 
 class Policy:
     privileged = False

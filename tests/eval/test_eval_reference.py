@@ -64,14 +64,15 @@ def test_demo_and_user_val_results_share_a_section(tmp_path, capsys):
     from navdata.eval.results import write_result
 
     cfg = DemoConfig.small()
-    suite = load_suite(cfg.suite).subset(cfg.tasks_per_family)  # what the demo evaluates
+    full = load_suite(cfg.suite)
+    suite = full.subset(cfg.tasks_per_family)  # what the demo evaluates
     write_result(evaluate("random", suite), tmp_path / "demo" / "results" / "random")
     assert main(["eval", "--policy", "goal-seeker", "--suite", cfg.suite, "--limit",
                  str(cfg.tasks_per_family), "--out", str(tmp_path / "mine"), "--name",
                  "mine", "--no-progress"]) == 0
     text = render(collect(tmp_path))
     assert text.count("\n## ") == 1 and "`random`" in text and "`mine`" in text
-    full = load_suite(cfg.suite)  # the default demo: all 100 tasks per family, same suite
+    # the default demo: all 100 tasks per family, the same suite (and section)
     assert full.subset(DemoConfig().tasks_per_family) is full
 
 
