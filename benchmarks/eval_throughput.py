@@ -7,8 +7,9 @@ evaluated in-process with numpy as a weights-only submission would be). The batc
 harness runs the whole suite (all tasks in one BatchSim, `EvalConfig.batch_size`); the
 reference loop runs `--loop-tasks` tasks per family one at a time (batch_size=1, the
 same harness code), and its rates are per-episode/per-step so they compare directly.
-Then the same MLP as a sandboxed code submission (worker process, pipe protocol) on the
-whole suite, and the batched run again with the BLAS library's default thread count
+Then the same MLP as a sandboxed code submission (bubblewrap worker: own namespaces and
+identity, snapshot copy, whole-sandbox limits, seccomp; pipe protocol) on the whole suite
+(target: under 2x the batched in-process run; the ratio is printed), and the batched run again with the BLAS library's default thread count
 (instead of `EvalConfig.blas_threads=1`). The last line is JSON.
 """
 
@@ -100,6 +101,8 @@ def main() -> None:
               f"{r['episodes_per_s']:.1f} episodes/s, {r['env_steps']} env steps = "
               f"{r['env_steps_per_s']:.0f} env-steps/s (success {r['success']:.3f})")
     print(f"speed-up (env-steps/s): {batched['env_steps_per_s'] / loop['env_steps_per_s']:.1f}x")
+    ratio = sandboxed["seconds"] / batched["seconds"]
+    print(f"sandboxed / in-process (suite seconds): {ratio:.2f}x (target < 2x)")
     print(json.dumps({
         "suite": suite.name, "suite_tasks": len(suite.tasks),
         "suite_seconds": round(batched["seconds"], 3),
@@ -112,6 +115,7 @@ def main() -> None:
         "speedup_env_steps": round(batched["env_steps_per_s"] / loop["env_steps_per_s"], 2),
         "sandboxed_suite_seconds": round(sandboxed["seconds"], 3),
         "sandboxed_episodes_per_s": round(sandboxed["episodes_per_s"], 2),
+        "sandboxed_over_in_process": round(ratio, 2),
         "default_blas_suite_seconds": round(default_blas["seconds"], 3),
     }))
 

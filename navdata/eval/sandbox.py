@@ -222,6 +222,20 @@ class _OutputSink:
         return lines[-1][:300] if lines else ""
 
 
+def _grow_pipe(fd: int, size: int = 1 << 20) -> None:
+    """Make the pipe hold a whole observation frame (400 envs: 640 KB), so that one step is
+    one write and one read instead of a ping-pong of 64 KiB chunks (each a context switch,
+    costly on a loaded machine); best effort, up to /proc/sys/fs/pipe-max-size."""
+    import fcntl
+
+    try:
+        with open("/proc/sys/fs/pipe-max-size") as f:
+            size = min(size, int(f.read()))
+        fcntl.fcntl(fd, getattr(fcntl, "F_SETPIPE_SZ", 1031), size)
+    except (OSError, ValueError):
+        pass
+
+
 def _shape(header: Mapping[str, Any]) -> str:
     try:
         return str(tuple(header["arrays"][0][1]))[:40]
@@ -318,6 +332,7 @@ class SandboxedPolicy:
             os.lseek(sec_fd, 0, os.SEEK_SET)
         cmd_r, cmd_w = os.pipe()
         rep_r, rep_w = os.pipe()
+        _grow_pipe(cmd_w)
         out_r, out_w = os.pipe()
         fds = (cmd_r, rep_w) + ((sec_fd,) if sec_fd is not None else ())
         try:
