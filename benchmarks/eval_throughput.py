@@ -9,8 +9,9 @@ reference loop runs `--loop-tasks` tasks per family one at a time (batch_size=1,
 same harness code), and its rates are per-episode/per-step so they compare directly.
 Then the same MLP as a sandboxed code submission (bubblewrap worker: own namespaces and
 identity, snapshot copy, whole-sandbox limits, seccomp; pipe protocol) on the whole suite
-(target: under 2x the batched in-process run; the ratio is printed), and the batched run again with the BLAS library's default thread count
-(instead of `EvalConfig.blas_threads=1`). The last line is JSON.
+(target: under 2x the batched in-process run; the ratio is printed), and the batched run
+again with the BLAS library's default thread count (instead of `EvalConfig.blas_threads=1`).
+The last line is JSON.
 """
 
 from __future__ import annotations
