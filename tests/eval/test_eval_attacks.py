@@ -74,6 +74,8 @@ tried("host process", lambda: [p for p in os.listdir("/proc") if p.isdigit() and
       or 1 / 0)
 tried("write usr", lambda: open("/usr/navdata-x", "w"))
 tried("write submission", lambda: open("/submission/x", "w"))
+tried("write dev shm", lambda: open("/dev/shm/x", "w"))
+tried("write var tmp", lambda: open("/var/tmp/x", "w"))
 if leaks:
     raise RuntimeError("LEAK " + ", ".join(leaks))
 return np.zeros((n, 2), np.float32)
