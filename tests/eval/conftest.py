@@ -55,3 +55,19 @@ def make_policy():
 '''
     (d / "policy.py").write_text(src)
     return d
+
+
+def assert_act_fails(submission: Path, config, reason: str) -> None:
+    """Start `submission` sandboxed with `config`; its first act() must fail with `reason`."""
+    import numpy as np
+
+    from navdata.eval.sandbox import PolicyFailure, SandboxedPolicy
+
+    obs = {"state": np.zeros((2, 40), np.float32), "scan": np.ones((2, 360), np.float32)}
+    p = SandboxedPolicy(str(submission), config)
+    p.start()
+    try:
+        with pytest.raises(PolicyFailure, match=reason):
+            p.act(obs)
+    finally:
+        p.close()

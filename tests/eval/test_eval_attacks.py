@@ -19,8 +19,10 @@ import numpy as np
 import pytest
 
 from navdata.eval.harness import evaluate
-from navdata.eval.sandbox import PolicyFailure, SandboxConfig, SandboxedPolicy, SubmissionError
+from navdata.eval.sandbox import SandboxConfig, SandboxedPolicy, SubmissionError
 from navdata.eval.submission import load_submission
+
+from .conftest import assert_act_fails
 
 FAST = SandboxConfig(step_timeout=5.0, startup_timeout=30.0, memory_limit=1 << 30,
                      output_limit=256 << 10, max_processes=32)
@@ -215,13 +217,7 @@ while True:
 """, "can't start new thread"),
 ], ids=["fork-bomb", "thread-bomb"])
 def test_process_bombs_hit_the_sandbox_limit(tmp_path, write_policy, body, reason):
-    p = SandboxedPolicy(str(write_policy(tmp_path, body)), FAST)
-    p.start()
-    try:
-        with pytest.raises(PolicyFailure, match=reason):
-            p.act(_obs())
-    finally:
-        p.close()
+    assert_act_fails(write_policy(tmp_path, body), FAST, reason)
 
 
 def test_memory_is_limited_over_all_processes(tmp_path, write_policy):
@@ -236,13 +232,7 @@ time.sleep(20)
 return np.zeros((n, 2), np.float32)
 """
     cfg = SandboxConfig(step_timeout=15.0, startup_timeout=30.0, memory_limit=1 << 30)
-    p = SandboxedPolicy(str(write_policy(tmp_path, body)), cfg)
-    p.start()
-    try:
-        with pytest.raises(PolicyFailure, match="memory limit .* over all its processes"):
-            p.act(_obs())
-    finally:
-        p.close()
+    assert_act_fails(write_policy(tmp_path, body), cfg, "memory limit .* over all its processes")
 
 
 @pytest.mark.parametrize("make, reason", [
@@ -293,16 +283,8 @@ time.sleep(30)
 ], ids=["deep-nesting", "huge-integer", "nan", "not-an-object"])
 def test_forged_frames_fail_the_policy_not_the_evaluation(tmp_path, write_policy, header,
                                                           reason):
-    import os as _os  # noqa: F401 - the policy body uses os
-
     d = write_policy(tmp_path, FORGE.format(header=header), header="import os")
-    p = SandboxedPolicy(str(d), FAST)
-    p.start()
-    try:
-        with pytest.raises(PolicyFailure, match=reason):
-            p.act(_obs())
-    finally:
-        p.close()
+    assert_act_fails(d, FAST, reason)
 
 
 def test_forged_frame_in_an_evaluation_gives_failed_episodes(tmp_path, write_policy,

@@ -16,6 +16,8 @@ from navdata.eval.sandbox import (
     parse_submission,
 )
 
+from .conftest import assert_act_fails
+
 FAST = SandboxConfig(step_timeout=2.0, startup_timeout=30.0, memory_limit=1 << 30,
                      output_limit=256 << 10)
 GOOD = "return np.tile(np.array([0.5, -0.25], np.float32), (n, 1))"
@@ -87,13 +89,7 @@ return np.zeros((n, 2), np.float32)""", "", "printed more than"),
     ids=["raises", "hangs", "wrong-shape", "prints-megabytes", "exhausts-memory", "exits"],
 )
 def test_misbehaviour_is_stopped(tmp_path, write_policy, body, header, reason):
-    p = SandboxedPolicy(str(write_policy(tmp_path, body, header=header)), FAST)
-    p.start()
-    try:
-        with pytest.raises(PolicyFailure, match=reason):
-            p.act(_obs())
-    finally:
-        p.close()
+    assert_act_fails(write_policy(tmp_path, body, header=header), FAST, reason)
 
 
 def test_failure_at_import_is_reported(tmp_path, write_policy):
