@@ -4,10 +4,11 @@
     result = evaluate("expert", "navdata-v1-test")      # or a Policy object, a code
     write_result(result, "results/expert")               # submission path, a .safetensors
 
-Modules: `suite` (the suite format), `standard` (navdata-v1-val/test), `submission`
-(the three submission kinds), `sandbox` + `worker` + `protocol` (isolated code
-submissions), `mlp` (weights-only), `harness` (`evaluate`), `metrics`, `results`,
-`leaderboard`, `reference` (random and goal-seeker policies).
+Modules: `suite` (the suite format), `standard` (navdata-v1-val/test), `private`
+(private suites from a secret seed), `submission` (the three submission kinds),
+`sandbox` + `worker` + `protocol` + `isolation` + `snapshot` (sandboxed code and weights
+submissions: bubblewrap, limits, the snapshot copy), `mlp` (weights-only), `harness`
+(`evaluate`), `metrics`, `results`, `leaderboard`.
 
 Names are imported lazily so that ``python -m navdata.eval.worker`` stays light.
 """
@@ -24,7 +25,8 @@ _EXPORTS = {
     "build_standard_suites": "standard",
     "Submission": "submission", "load_submission": "submission", "BUILTINS": "submission",
     "SandboxConfig": "sandbox", "SandboxedPolicy": "sandbox", "PolicyFailure": "sandbox",
-    "SubmissionError": "sandbox",
+    "SubmissionError": "sandbox", "SandboxUnavailable": "isolation",
+    "build_private_suite": "private", "create_secret": "private",
     "MLPPolicy": "mlp", "WeightsError": "mlp", "load_weights_policy": "mlp", "save_mlp": "mlp",
     "EvalConfig": "harness", "EvalResult": "harness", "evaluate": "harness",
     "summarize": "metrics", "wilson_interval": "metrics", "bootstrap_interval": "metrics",
