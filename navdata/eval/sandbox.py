@@ -442,8 +442,7 @@ class SandboxedPolicy:
                            f"expected ({max_payload // 8}, 2)")
             self._fail(f"worker protocol error: {e}")
         except ProtocolError as e:
-            self._kill()
-            self._fail(self._death_reason(str(e)))
+            self._fail(self._death_reason(str(e)))  # waits for the exit status first
         if header.get("type") == "error":
             message = str(header.get("message", ""))[:300]
             if message.startswith("MemoryError"):

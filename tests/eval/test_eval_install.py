@@ -28,7 +28,7 @@ SCRIPT = """
 import json, sys
 import numpy as np
 from navdata.eval.sandbox import SandboxConfig, SandboxedPolicy
-p = SandboxedPolicy(sys.argv[1], SandboxConfig(startup_timeout=60.0))
+p = SandboxedPolicy(sys.argv[1], SandboxConfig(startup_timeout=60.0, max_processes=16))
 with p:
     a = p.act({"state": np.zeros((2, 40), np.float32), "scan": np.ones((2, 360), np.float32)})
     print(json.dumps({"action": a[0].tolist(), "isolation": p.isolation()}))
@@ -44,6 +44,18 @@ class Policy:
         pass
     def act(self, obs):
         ok = 1.0
+        forked = 0
+        try:
+            for _ in range(50):  # the process limit holds here too
+                if os.fork() == 0:
+                    import time
+                    time.sleep(2)
+                    os._exit(0)
+                forked += 1
+        except OSError:
+            pass
+        if forked >= 16:
+            ok = -2.0
         for path in {targets!r}:
             try:
                 open(path, "w").write("overwritten")
