@@ -19,6 +19,16 @@ DEFAULT_SUITE = "navdata-v1-val"
 MAX_SEED = 2**32 - 1
 
 
+class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows an option's default in --help unless it has none or the text names it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action) or text
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("suite", help="build, check, show or seal benchmark suites")
     sub = p.add_subparsers(dest="suite_command", metavar="SUITE_COMMAND")
@@ -50,14 +60,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     e = subparsers.add_parser(
         "eval", help="evaluate a policy on a suite (default: the val suite)",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=_Defaults)
     e.add_argument("--policy", required=True,
                    help="expert | random | goal-seeker | code submission (DIR with policy.py, "
                    "FILE.py[:factory], module:factory) | weights (FILE.safetensors, or DIR "
                    "with actor.safetensors + actor.json); code and weights run sandboxed")
     e.add_argument("--suite", default=DEFAULT_SUITE,
-                   help="suite name or path; the default is the validation suite: tune on it "
-                   "and score navdata-v1-test (or a private suite) only for the final number")
+                   help=f"suite name or path (default: {DEFAULT_SUITE}, the validation suite: "
+                   "tune on it, and score navdata-v1-test or a private suite only for the "
+                   "final number)")
     e.add_argument("--out", type=Path, default=None,
                    help="result directory (not a symlink; files replaced atomically)")
     e.add_argument("--config", type=Path, default=None,
@@ -91,7 +102,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.set_defaults(func=_eval)
 
     lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files",
-                               formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                               formatter_class=_Defaults)
     lb.add_argument("--results", type=Path, default=Path("results"),
                     help="directory searched for */summary.json")
     lb.add_argument("--out", type=Path, default=Path("LEADERBOARD.md"),
@@ -165,7 +176,8 @@ def _number(text: object, what: str, lo: float, hi: float, *, integer: bool = Fa
     """A finite number option in [lo, hi] ((lo, hi] with `lo_open`), or a one-line error."""
     import math
 
-    interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+    fmt = (lambda v: str(int(v))) if integer else (lambda v: f"{v:g}")
+    interval = f"{'(' if lo_open else '['}{fmt(lo)}, {fmt(hi)}]"
     try:
         value: float = int(str(text), 10) if integer else float(str(text))
     except (TypeError, ValueError):
