@@ -410,12 +410,13 @@ def evaluate(policy: Any, suite: Suite | str, *, sim_config: SimConfig | None = 
             rows = {k: v for r in results for k, v in r[0].items()}
             steps = sum(r[1] for r in results)
             isolation = [r[2] for r in results]
+        described = sub.describe()  # while the snapshot (what ran) still exists
     seconds = time.perf_counter() - t0
     eps = episodes_table(rows)
     summary = summarize(eps, suite.families)
     res = EvalResult(suite.name, suite.content_hash, eps, summary, sim_config.to_dict(),
                      config.to_dict(), steps, seconds)
-    res.extra.update(submission=sub.describe(), isolation=_merge_isolation(isolation),
+    res.extra.update(submission=described, isolation=_merge_isolation(isolation),
                      workers=workers, suite_version=suite.version)
     if suite.build.get("private"):
         res.extra["private"] = True

@@ -119,8 +119,9 @@ class Submission:
         if self.kind == "weights":
             from navdata.eval.mlp import _read_config
 
-            assert self.config_path is not None
-            d["config"] = _read_config(Path(self.config_path))
+            assert self.target is not None and self.target.root is not None
+            # the snapshot's config once prepared: what ran, not what the file says now
+            d["config"] = _read_config(self.target.root / self.target.config)
         if self.kind == "builtin":
             d["config"] = builtin_config(self.spec)
         return d
