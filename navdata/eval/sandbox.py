@@ -292,7 +292,12 @@ class SandboxedPolicy:
             self._deadline = time.monotonic() + cfg.total_timeout
         if self.submission.snapshot is None and self.submission.kind != "module":
             self._own_dir = Path(tempfile.mkdtemp(prefix="navdata-sub-"))
-            self.submission = prepare(self.submission, self._own_dir, cfg)
+            try:
+                self.submission = prepare(self.submission, self._own_dir, cfg)
+            except BaseException:
+                shutil.rmtree(self._own_dir, ignore_errors=True)
+                self._own_dir = None
+                raise
         self.starts += 1
         try:
             self._spawn(self._spec())

@@ -183,7 +183,9 @@ return np.zeros((n, 2), np.float32)
         print(p.host_uid, flush=True)
         time.sleep(60)
     """)
-    harness = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    env = dict(os.environ, TMPDIR=str(tmp_path))  # its snapshot stays in tmp_path
+    harness = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                               env=env)
     try:
         uid = int(harness.stdout.readline())
         assert _uid_processes(uid)
