@@ -4,13 +4,14 @@
 harness owns) and returns the sha256 of what it wrote. It refuses, with a one-line
 `SnapshotError`:
 
-* special files (FIFOs, sockets, devices) — every file is opened with ``O_NOFOLLOW |
-  O_NONBLOCK`` and checked with ``fstat`` on the open descriptor, so a FIFO never blocks
-  and a file swapped for a link between the check and the open is refused too;
+* special files (FIFOs, sockets, devices) — the walk holds directory descriptors
+  (`os.fwalk`), every file is opened relative to them with ``O_NOFOLLOW | O_NONBLOCK``
+  and checked with ``fstat`` on the open descriptor, so a FIFO never blocks and a file
+  or directory swapped for a link during the copy is never followed;
 * hard links (a regular file with more than one link: it may be a link to a file the
   submitter could not read, made in a shared directory);
-* symbolic links that leave the directory (or dangle); links inside it are copied as the
-  files they point to;
+* symbolic links that leave the directory (absolute, or ``..`` past its top); links
+  inside it are copied as links (in the sandbox they resolve within the snapshot);
 * files or totals larger than `SnapshotLimits` — sizes are the real ones: the bytes read
   are counted while copying (at most the limit plus one byte is ever read, in 1 MiB chunks),
   so a sparse multi-GiB file fails fast and never lands in memory.
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import posixpath
 import stat
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,29 +50,7 @@ class SnapshotLimits:
     """Files and directories copied [count]."""
 
 
-def _inside(root: Path, target: Path) -> bool:
-    try:
-        target.relative_to(root)
-    except ValueError:
-        return False
-    return True
-
-
-def _open_regular(path: Path, root: Path) -> int:
-    """An fd of the regular file `path` (following only links that stay inside `root`)."""
-    flags = os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
-    rel = path.relative_to(root)
-    if path.is_symlink():
-        target = Path(os.path.realpath(path))
-        if not _inside(root, target):
-            raise SnapshotError(f"submission file {rel} is a link leaving the directory")
-        path = target
-    try:
-        fd = os.open(path, flags)
-    except FileNotFoundError:
-        raise SnapshotError(f"submission file {rel} is a dangling link") from None
-    except OSError as e:
-        raise SnapshotError(f"cannot open submission file {rel}: {e.strerror}") from None
+def _check_fd(fd: int, rel: str) -> None:
     st = os.fstat(fd)
     if not stat.S_ISREG(st.st_mode):
         os.close(fd)
@@ -79,10 +59,22 @@ def _open_regular(path: Path, root: Path) -> int:
     if st.st_nlink > 1:
         os.close(fd)
         raise SnapshotError(f"submission file {rel} is a hard link ({st.st_nlink} links)")
+
+
+_FLAGS = os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+
+
+def _open_at(name: str, dir_fd: int, rel: str) -> int:
+    """An fd of the regular file `name` in the directory `dir_fd` (never a link)."""
+    try:
+        fd = os.open(name, _FLAGS, dir_fd=dir_fd)
+    except OSError as e:
+        raise SnapshotError(f"cannot open submission file {rel}: {e.strerror}") from None
+    _check_fd(fd, rel)
     return fd
 
 
-def _copy_fd(fd: int, dest: Path, limit: int, rel: Path, h: hashlib._Hash) -> int:
+def _copy_fd(fd: int, dest: Path, limit: int, rel: str, h: hashlib._Hash) -> int:
     """Copy at most `limit` bytes from `fd` to `dest`, hashing; return the size."""
     n = 0
     with open(dest, "xb") as out:
@@ -96,10 +88,22 @@ def _copy_fd(fd: int, dest: Path, limit: int, rel: Path, h: hashlib._Hash) -> in
     return n
 
 
+def _link_target(name: str, dir_fd: int, rel: str) -> str:
+    """The target of the symlink `name`, if it stays inside the submission (lexically:
+    inside the sandbox it resolves against the snapshot, which holds nothing else)."""
+    target = os.readlink(name, dir_fd=dir_fd)
+    resolved = posixpath.normpath(posixpath.join(posixpath.dirname(rel), target))
+    if posixpath.isabs(target) or resolved == ".." or resolved.startswith("../"):
+        raise SnapshotError(f"submission file {rel} is a link leaving the directory")
+    return target
+
+
 def take_snapshot(src: str | Path, dest: str | Path,
                   limits: SnapshotLimits | None = None) -> str:
     """Copy `src` into the new directory `dest` (see module docstring); return the sha256
-    over the relative paths and contents of what was copied."""
+    over the relative paths and contents of what was copied. The walk holds directory file
+    descriptors (`os.fwalk`) and opens every file relative to them without following links,
+    so swapping a directory for a link during the copy cannot redirect it."""
     limits = limits or SnapshotLimits()
     root = Path(os.path.realpath(src))
     if not root.is_dir():
@@ -108,27 +112,33 @@ def take_snapshot(src: str | Path, dest: str | Path,
     dest.mkdir(mode=0o755)
     total = count = 0
     digest = hashlib.sha256()
-    for dirpath, dirnames, filenames in os.walk(root):
-        here = Path(dirpath)
+    for dirpath, dirnames, filenames, dir_fd in os.fwalk(root, follow_symlinks=False):
+        here = posixpath.relpath(dirpath, root) if dirpath != str(root) else ""
+        entries = sorted(dirnames + filenames)
         dirnames[:] = sorted(d for d in dirnames if d not in SKIP)
-        for d in list(dirnames):
-            if (here / d).is_symlink():
-                raise SnapshotError(f"submission entry {(here / d).relative_to(root)} is a "
-                                    "linked directory")
-            (dest / (here / d).relative_to(root)).mkdir(mode=0o755)
-        for name in sorted(f for f in filenames if not f.endswith(".pyc")):
+        for name in entries:
+            if name in SKIP or name.endswith(".pyc"):
+                continue
             count += 1
             if count > limits.max_files:
                 raise SnapshotError(f"submission has more than {limits.max_files} files")
-            rel = (here / name).relative_to(root)
-            fd = _open_regular(here / name, root)
-            h = hashlib.sha256()
-            try:
-                budget = min(limits.max_file_bytes, limits.max_bytes - total)
-                total += _copy_fd(fd, dest / rel, budget, rel, h)
-            finally:
-                os.close(fd)
-            digest.update(rel.as_posix().encode() + b"\0" + h.digest())
+            rel = posixpath.join(here, name) if here else name
+            st = os.stat(name, dir_fd=dir_fd, follow_symlinks=False)
+            if stat.S_ISLNK(st.st_mode):
+                target = _link_target(name, dir_fd, rel)
+                os.symlink(target, dest / rel)
+                digest.update(rel.encode() + b"\0->" + target.encode() + b"\0")
+            elif stat.S_ISDIR(st.st_mode):
+                (dest / rel).mkdir(mode=0o755)
+            else:
+                fd = _open_at(name, dir_fd, rel)
+                h = hashlib.sha256()
+                try:
+                    budget = min(limits.max_file_bytes, limits.max_bytes - total)
+                    total += _copy_fd(fd, dest / rel, budget, rel, h)
+                finally:
+                    os.close(fd)
+                digest.update(rel.encode() + b"\0" + h.digest())
     return digest.hexdigest()
 
 
@@ -136,7 +146,11 @@ def read_bounded(path: str | Path, limit: int) -> bytes:
     """The bytes of the regular file `path`, refusing special files and anything longer
     than `limit` bytes (never reads more than ``limit + 1``)."""
     p = Path(path)
-    fd = _open_regular(p, p.parent)
+    try:
+        fd = os.open(p, _FLAGS)
+    except OSError as e:
+        raise SnapshotError(f"cannot open {p}: {e.strerror}") from None
+    _check_fd(fd, str(p))
     try:
         chunks, n = [], 0
         while chunk := os.read(fd, min(_CHUNK, limit + 1 - n)):

@@ -313,3 +313,17 @@ return np.zeros((n, 2), np.float32)
 """
     with SandboxedPolicy(str(write_policy(tmp_path, body)), FAST) as p:
         p.act(_obs())
+
+
+def test_links_inside_the_submission_still_work(tmp_path, write_policy):
+    d = write_policy(tmp_path, "from helper import VALUE\nreturn np.full((n, 2), VALUE, "
+                     "np.float32)")
+    (d / "lib").mkdir()
+    (d / "lib" / "helper.py").write_text("VALUE = 0.25\n")
+    os.symlink("lib/helper.py", d / "helper.py")
+    os.symlink("lib", d / "lib2")
+    with SandboxedPolicy(str(d), FAST) as p:
+        assert p.act(_obs())[0, 0] == 0.25
+    os.symlink("../../etc", d / "lib" / "up")
+    with pytest.raises(SubmissionError, match="leaving the directory"):
+        SandboxedPolicy(str(d), FAST).start()
