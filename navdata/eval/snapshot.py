@@ -143,9 +143,11 @@ def take_snapshot(src: str | Path, dest: str | Path,
 
 
 def read_bounded(path: str | Path, limit: int) -> bytes:
-    """The bytes of the regular file `path`, refusing special files and anything longer
-    than `limit` bytes (never reads more than ``limit + 1``)."""
+    """The bytes of the regular file `path`, refusing links, hard links, special files and
+    anything longer than `limit` bytes (never reads more than ``limit + 1``)."""
     p = Path(path)
+    if p.is_symlink():
+        raise SnapshotError(f"{p} is a symbolic link: pass the file it points to")
     try:
         fd = os.open(p, _FLAGS)
     except OSError as e:
