@@ -102,8 +102,11 @@ def _test_user() -> pwd.struct_passwd:
     try:
         return pwd.getpwnam(TEST_USER)
     except KeyError:
+        if shutil.which("useradd") is None:
+            pytest.skip("useradd not installed")
+        # may race with a concurrent run creating the same user: look it up either way
         subprocess.run(["useradd", "--no-create-home", "--shell", "/usr/sbin/nologin",
-                        TEST_USER], check=True, timeout=30)
+                        TEST_USER], capture_output=True, timeout=30)
         return pwd.getpwnam(TEST_USER)
 
 
