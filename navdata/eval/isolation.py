@@ -144,7 +144,8 @@ def bwrap_argv(bwrap: str, snapshot: Path | None, *, uid: int | None, tmp_bytes:
     uid a root harness switches to (inside, via setpriv); None: a user namespace."""
     argv = [bwrap, "--unshare-pid", "--unshare-net", "--unshare-ipc", "--unshare-uts",
             "--unshare-cgroup-try", "--die-with-parent", "--new-session",
-            "--proc", "/proc", "--dev", "/dev",
+            "--proc", "/proc", "--dev", "/dev", "--size", "4096", "--tmpfs", "/dev/shm",
+            "--remount-ro", "/dev/shm", "--remount-ro", "/dev",
             "--perms", "1777", "--size", str(tmp_bytes), "--tmpfs", "/tmp"]
     for link in ("bin", "lib", "lib64", "sbin"):
         target = Path("/") / link
@@ -169,7 +170,9 @@ def bwrap_argv(bwrap: str, snapshot: Path | None, *, uid: int | None, tmp_bytes:
         argv += ["--perms", "0555", "--size", "4096", "--tmpfs", str(suites)]
     if snapshot is not None:
         argv += ["--ro-bind", str(snapshot), SUBMISSION_MOUNT]
-    argv += ["--chdir", "/tmp", "--setenv", "HOME", "/tmp", "--setenv", "TMPDIR", "/tmp"]
+    # the root tmpfs and the mount points bwrap made in it: read-only once all is mounted
+    argv += ["--remount-ro", "/", "--chdir", "/tmp", "--setenv", "HOME", "/tmp",
+             "--setenv", "TMPDIR", "/tmp"]
     if seccomp_fd is not None:
         argv += ["--seccomp", str(seccomp_fd)]
     if uid is None:

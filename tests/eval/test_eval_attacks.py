@@ -77,6 +77,9 @@ tried("host process", lambda: [p for p in os.listdir("/proc") if p.isdigit() and
 tried("write usr", lambda: open("/usr/navdata-x", "w"))
 tried("write submission", lambda: open("/submission/x", "w"))
 tried("write dev shm", lambda: open("/dev/shm/x", "w"))
+tried("write dev", lambda: open("/dev/x", "w"))
+tried("write root", lambda: open("/x", "w"))
+tried("write mount point", lambda: open({str(STANDARD_SUITES_DIR.parents[1])!r} + "/x", "w"))
 tried("write var tmp", lambda: open("/var/tmp/x", "w"))
 if leaks:
     raise RuntimeError("LEAK " + ", ".join(leaks))
