@@ -25,6 +25,7 @@ _VERB_MODULES = (
     "navdata.cli.expert",
     "navdata.cli.dataset",
     "navdata.cli.eval",
+    "navdata.cli.hub",
     "navdata.cli.demo",
 )
 

@@ -232,5 +232,10 @@ def read_episodes(root: Path) -> pa.Table:
 
 
 def load(path: str | Path) -> NavDataset:
-    """Open a dataset directory (validates info.json and navdata.json on open)."""
+    """Open a dataset directory (validates info.json and navdata.json on open), or
+    ``hf://ORG/NAME[@REV]``: pulled from the Hub and verified first (`navdata.hub`)."""
+    if str(path).startswith("hf://"):
+        from navdata.hub import resolve_dataset
+
+        path = resolve_dataset(str(path))
     return NavDataset(path)

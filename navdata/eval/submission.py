@@ -117,6 +117,11 @@ def load_submission(policy: Any, *, config_path: str | Path | None = None,
             raise SubmissionError(f"{type(policy).__name__} does not implement act() and reset()")
         return Submission("object", policy_id or type(policy).__name__, "", obj=policy)
     spec = str(policy)
+    if spec.startswith("hf://"):  # weights-only from the Hub, sha256-checked; never code
+        from navdata.hub import pull_policy
+
+        weights, config_path, hub_id = pull_policy(spec)
+        spec, policy_id = str(weights), policy_id or hub_id
     if spec in BUILTINS:
         cfg = json.dumps(builtin_config(spec), sort_keys=True, default=str)
         h = hashlib.sha256(f"builtin:{spec}:{__version__}:{cfg}".encode()).hexdigest()
