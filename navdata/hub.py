@@ -164,8 +164,8 @@ def _is_transport_error(e: BaseException) -> bool:
     errors = _hub().errors
     mod = type(e).__module__.split(".")[0]
     return isinstance(e, (errors.HfHubHTTPError, errors.LocalEntryNotFoundError,
-                          errors.OfflineModeIsEnabled, OSError)) or mod in ("httpx", "httpcore",
-                                                                             "requests", "urllib3")
+                          errors.OfflineModeIsEnabled, OSError)) or mod.startswith(
+        ("httpx", "httpcore", "requests", "urllib3", "h11"))
 
 
 def _call(what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
@@ -177,6 +177,30 @@ def _call(what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
         if _is_transport_error(e):
             raise _explain(e, what) from None
         raise
+
+
+def _download(repo_id: str, repo_type: str, rev: str, **kwargs: Any) -> Path:
+    """snapshot_download into the cache; an unknown revision of an existing repo is named
+    as such with the tags there are (some servers answer both with "repo not found")."""
+    hub = _hub()
+    what = f"{repo_id}@{rev}"
+    try:
+        return Path(hub.snapshot_download(repo_id, repo_type=repo_type, revision=rev,
+                                          endpoint=_endpoint(), cache_dir=_cache_dir(),
+                                          token=hub.get_token(), **kwargs))
+    except Exception as e:
+        if not _is_transport_error(e):
+            raise
+        if isinstance(e, hub.errors.RepositoryNotFoundError) and rev != "main":
+            try:
+                refs = hub.HfApi(endpoint=_endpoint()).list_repo_refs(
+                    repo_id, repo_type=repo_type, token=hub.get_token())
+            except Exception:
+                refs = None
+            if refs is not None:
+                tags = ", ".join(sorted(t.name for t in refs.tags)) or "none"
+                raise HubError(f"{what}: revision not found (tags: {tags})") from None
+        raise _explain(e, what) from None
 
 
 # --- content comparison (is this tag already that content?) -----------------------------------
@@ -392,6 +416,20 @@ def _evict(snapshot: Path, bad: list[str]) -> None:
     shutil.rmtree(snapshot, ignore_errors=True)
 
 
+def _drop_partial_snapshot(repo_id: str, rev: str) -> None:
+    """After a failed download: remove the half-built snapshot folder (links only), so no
+    reader of the cache sees it; the complete blobs and the ``.incomplete`` part stay, so a
+    retry resumes where this one stopped."""
+    cache = Path(_cache_dir() or _hub().constants.HF_HUB_CACHE)
+    folder = cache / ("datasets--" + repo_id.replace("/", "--"))
+    ref = folder / "refs" / rev
+    sha = rev if re.fullmatch(r"[0-9a-f]{40}", rev) else (
+        ref.read_text().strip() if ref.is_file() else None)
+    snap = folder / "snapshots" / sha if sha else None
+    if snap is not None and snap.is_dir() and verify_dataset(snap)[0]:
+        shutil.rmtree(snap, ignore_errors=True)
+
+
 def pull_dataset(repo_id: str, *, version: str | None = None, revision: str | None = None,
                  to: str | Path | None = None) -> Path:
     """Download dataset repo `repo_id` at ``v<version>`` / `revision` (default main) into the
@@ -400,10 +438,12 @@ def pull_dataset(repo_id: str, *, version: str | None = None, revision: str | No
     Works offline from the cache once pulled; an interrupted download resumes on retry."""
     repo_id = parse_repo_id(repo_id)
     rev = _revision(version, revision)
-    hub = _hub()
     what = f"{repo_id}@{rev}"
-    snap = Path(_call(what, hub.snapshot_download, repo_id, repo_type="dataset", revision=rev,
-                      endpoint=_endpoint(), cache_dir=_cache_dir(), token=hub.get_token()))
+    try:
+        snap = _download(repo_id, "dataset", rev)
+    except HubError:
+        _drop_partial_snapshot(repo_id, rev)
+        raise
     problems, bad = verify_dataset(snap)
     if problems:
         _evict(snap, bad)
@@ -532,11 +572,9 @@ def pull_policy(uri: str) -> tuple[Path, Path, str]:
     ``actor.json`` and ``README.md`` are downloaded: no code ever comes from the Hub."""
     repo_id, rev = parse_hf_uri(uri)
     rev = rev or "main"
-    hub = _hub()
     what = f"{repo_id}@{rev}"
-    snap = Path(_call(what, hub.snapshot_download, repo_id, repo_type="model", revision=rev,
-                      allow_patterns=[WEIGHTS_FILE, CONFIG_FILE, "README.md"],
-                      endpoint=_endpoint(), cache_dir=_cache_dir(), token=hub.get_token()))
+    snap = _download(repo_id, "model", rev,
+                     allow_patterns=[WEIGHTS_FILE, CONFIG_FILE, "README.md"])
     readme = snap / "README.md"
     try:
         files = card_header(readme.read_text())["navdata"]["files"]

@@ -1,0 +1,142 @@
+"""Pull through a real Hub-protocol server: olah, offline, serving git repos on loopback."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import hubservers
+import pytest
+
+from navdata.cli import main
+from navdata.dataset import load
+from navdata.hub import HubError, pull_dataset, verify_dataset
+
+REPO = "navdata/smoke"
+DATA = "data/chunk-000/file-000.parquet"
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and not p.name.startswith(".")}
+
+
+def _error_lines(stderr: str) -> list[str]:
+    """navdata's own lines of stderr (the client's progress bars aside); no traceback."""
+    assert "Traceback" not in stderr
+    return [line for line in stderr.splitlines() if line.startswith("navdata:")]
+
+
+def _snapshots(hf_home: Path) -> list[Path]:
+    return sorted((hf_home / "hub").glob("datasets--*/snapshots/*"))
+
+
+def test_pull_verifies_loads_and_works_offline(smoke_dir, mirrors, olah, hf_env, tmp_path,
+                                               capsys):
+    hubservers.serve_folder(mirrors, REPO, smoke_dir, ["v1.0.0", "v3.0"])
+    root = pull_dataset(REPO, version="1.0.0")
+    assert root.is_relative_to(hf_env)
+    assert verify_dataset(root) == ([], [])
+    assert _files(root) == _files(smoke_dir)
+    ds = load(f"hf://{REPO}@v1.0.0")
+    assert len(ds) == 6 and ds.total_frames == load(smoke_dir).total_frames
+
+    assert main(["pull", REPO, "--version", "1.0.0", "--to", str(tmp_path / "copy")]) == 0
+    assert "6 episodes" in capsys.readouterr().out
+    assert _files(tmp_path / "copy") == _files(smoke_dir)
+    assert not list(tmp_path.glob(".copy*"))
+
+    olah.__exit__()  # the server goes away: the cache still serves the pulled version
+    ds = load(f"hf://{REPO}@v1.0.0")
+    assert len(ds) == 6
+    with pytest.raises(HubError, match="cannot reach .* not in the local cache"):
+        pull_dataset(REPO, version="2.0.0")
+
+
+def test_tampered_file_is_refused_and_nothing_kept(smoke_dir, mirrors, olah, hf_env, tmp_path,
+                                                   capsys):
+    repo = hubservers.serve_folder(mirrors, REPO, smoke_dir, ["v1.0.0"])
+    blob = bytearray((repo / DATA).read_bytes())
+    blob[len(blob) // 2] ^= 0xFF
+    (repo / DATA).write_bytes(bytes(blob))
+    hubservers.git(repo, "commit", "-qam", "tamper")
+    hubservers.git(repo, "tag", "-f", "v1.0.0")
+
+    target = tmp_path / "target"
+    assert main(["pull", REPO, "--version", "1.0.0", "--to", str(target)]) == 2
+    err = _error_lines(capsys.readouterr().err)
+    assert len(err) == 1 and "failed verification" in err[0] and DATA in err[0]
+    assert not target.exists() and not list(tmp_path.glob(".target*"))
+    assert _snapshots(hf_env) == []  # the bad snapshot and blob are evicted
+    with pytest.raises(HubError, match="sha256 mismatch"):
+        load(f"hf://{REPO}@v1.0.0")
+
+    (repo / DATA).write_bytes((smoke_dir / DATA).read_bytes())  # the publisher repairs it
+    hubservers.git(repo, "commit", "-qam", "repair")
+    hubservers.git(repo, "tag", "-f", "v1.0.0")
+    assert _files(pull_dataset(REPO, version="1.0.0", to=target)) == _files(smoke_dir)
+
+
+def test_interrupted_download_fails_cleanly_then_resumes(smoke_dir, mirrors, olah, hf_env,
+                                                         tmp_path, monkeypatch):
+    """The server drops the data file mid-transfer: the client resumes it from the byte it
+    had (Range) until it gives up; the pull fails in one line leaving no snapshot and no
+    target; the retry fetches only what is still missing (finished files stay cached)."""
+    import huggingface_hub.constants
+
+    # the client keeps what it wrote in chunks of this size (10 MB by default; the smoke
+    # data file is smaller, so without this there would be nothing to resume from)
+    monkeypatch.setattr(huggingface_hub.constants, "DOWNLOAD_CHUNK_SIZE", 1024)
+    hubservers.serve_folder(mirrors, REPO, smoke_dir, ["v1.0.0"])
+    with hubservers.FlakyProxy(olah.port, DATA, cut_after=4096) as proxy:
+        monkeypatch.setenv("HF_ENDPOINT", proxy.url)
+        target = tmp_path / "target"
+        with pytest.raises(HubError, match=f"{REPO}@v1.0.0: cannot reach") as e:
+            pull_dataset(REPO, version="1.0.0", to=target)
+        assert "\n" not in str(e.value)
+        assert not target.exists() and _snapshots(hf_env) == []
+        tries = [r for m, p, r in proxy.seen if m == "GET" and p.endswith(DATA)]
+        assert tries[0] is None and "bytes=4096-" in tries[1:]
+        first = len(proxy.seen)
+        proxy.broken = False
+        root = pull_dataset(REPO, version="1.0.0", to=target)
+        assert _files(root) == _files(smoke_dir)
+        fetched = [p for m, p, _ in proxy.seen[first:] if m == "GET" and "/resolve/" in p]
+        assert len(fetched) == 1 and fetched[0].endswith(DATA), fetched
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["pull", "not a repo"], "invalid repo id"),
+    (["pull", "a/b/c"], "invalid repo id"),
+    (["pull", REPO, "--version", "1.0"], "not semver"),
+    (["pull", REPO, "--revision", "v9.9.9"], "revision not found"),
+    (["pull", "navdata/absent"], "repository not found"),
+])
+def test_bad_input_one_line_errors(argv, message, smoke_dir, mirrors, olah, tmp_path, capsys):
+    hubservers.serve_folder(mirrors, REPO, smoke_dir, ["v1.0.0"])
+    target = tmp_path / "t"
+    assert main([*argv, "--to", str(target)]) == 2
+    err = _error_lines(capsys.readouterr().err)
+    assert len(err) == 1 and err[0].startswith("navdata: error:") and message in err[0], err
+    assert not target.exists()
+
+
+def test_unreachable_server(hf_env, monkeypatch, tmp_path):
+    monkeypatch.setenv("HF_ENDPOINT", f"http://127.0.0.1:{hubservers.free_port()}")
+    with pytest.raises(HubError, match="cannot reach http://127.0.0.1"):
+        pull_dataset(REPO, version="1.0.0", to=tmp_path / "t")
+    assert not (tmp_path / "t").exists()
+
+
+def test_target_must_be_new_or_empty(smoke_dir, mirrors, olah, tmp_path):
+    hubservers.serve_folder(mirrors, REPO, smoke_dir, ["v1.0.0"])
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "mine.txt").write_text("keep me")
+    with pytest.raises(HubError, match="exists and is not this dataset"):
+        pull_dataset(REPO, version="1.0.0", to=busy)
+    assert (busy / "mine.txt").read_text() == "keep me"
+    shutil.rmtree(busy)
+    busy.mkdir()
+    assert pull_dataset(REPO, version="1.0.0", to=busy) == busy
+    assert pull_dataset(REPO, version="1.0.0", to=busy) == busy  # already there: fine
