@@ -317,17 +317,20 @@ def check_dataset_card(text: str) -> None:
 
 
 def _stage_dataset(root: Path, tmp: Path) -> Path:
-    """`root` itself when its README.md is the current card; else a hard-linked copy with
-    the card re-rendered and its manifest entry updated."""
+    """`root` itself when its README.md is a dataset card with the Hub header (the writer
+    renders it; published byte for byte); else a hard-linked copy with the card rendered
+    from ``meta/navdata.json`` and its manifest entry updated."""
     from navdata.dataset.card import render_card
 
+    readme = root / fmt.README_PATH
+    try:
+        check_dataset_card(readme.read_text())
+        return root
+    except (OSError, UnicodeDecodeError, HubError) as e:
+        log.info("%s: README.md is no dataset card (%s); publishing a rendered one", root, e)
     meta = fmt.read_json(root / fmt.NAVDATA_PATH, fmt.NAVDATA_PATH)
     card = render_card(meta, meta["summary"])
     check_dataset_card(card)
-    readme = root / fmt.README_PATH
-    if readme.is_file() and readme.read_bytes() == card.encode():
-        return root
-    log.info("%s: README.md is not the current dataset card; publishing a re-rendered one", root)
     stage = tmp / "dataset"
     shutil.copytree(root, stage, copy_function=_link_or_copy,
                     ignore=shutil.ignore_patterns(".*"))

@@ -324,7 +324,8 @@ class HubStandIn(_Threaded):
         sha = self._write_commit(repo, branch, files, header.get("summary", "commit"), parent)
         self.commits.append({"repo": repo, "branch": branch, "sha": sha, "added": added,
                              "deleted": deleted, "summary": header.get("summary")})
-        return 200, {"commitUrl": f"{self.url}/commit/{sha}", "commitOid": sha,
+        where = f"{repo.parent.parent.name}/{repo.parent.name}/{repo.name}"
+        return 200, {"commitUrl": f"{self.url}/{where}/commit/{sha}", "commitOid": sha,
                      "pullRequestUrl": None}, None
 
     def _branch(self, method, repo, rest, query, body) -> tuple:
