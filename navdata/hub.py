@@ -162,10 +162,11 @@ def _explain(e: BaseException, what: str) -> HubError:
 
 def _is_transport_error(e: BaseException) -> bool:
     errors = _hub().errors
+    known = (errors.HfHubHTTPError, errors.LocalEntryNotFoundError,
+             errors.OfflineModeIsEnabled, ConnectionError, TimeoutError)
     mod = type(e).__module__.split(".")[0]
-    return isinstance(e, (errors.HfHubHTTPError, errors.LocalEntryNotFoundError,
-                          errors.OfflineModeIsEnabled, OSError)) or mod.startswith(
-        ("httpx", "httpcore", "requests", "urllib3", "h11"))
+    return isinstance(e, known) or mod.startswith(("httpx", "httpcore", "requests", "urllib3",
+                                                   "h11"))
 
 
 def _call(what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
