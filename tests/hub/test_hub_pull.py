@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import hubservers
@@ -51,6 +54,10 @@ def test_pull_verifies_loads_and_works_offline(smoke_dir, mirrors, olah, hf_env,
     assert len(ds) == 6
     with pytest.raises(HubError, match="cannot reach .* not in the local cache"):
         pull_dataset(REPO, version="2.0.0")
+    env = {**os.environ, "HF_HUB_OFFLINE": "1"}  # read at import: a fresh process
+    proc = subprocess.run([sys.executable, "-m", "navdata", "pull", REPO, "--version", "1.0.0"],
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0 and "6 episodes" in proc.stdout, proc.stderr[-2000:]
 
 
 def test_tampered_file_is_refused_and_nothing_kept(smoke_dir, mirrors, olah, hf_env, tmp_path,

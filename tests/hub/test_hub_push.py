@@ -168,3 +168,13 @@ def test_push_to_unreachable_server(smoke_dir, hf_env, monkeypatch):
     monkeypatch.setenv("HF_ENDPOINT", f"http://127.0.0.1:{hubservers.free_port()}")
     with pytest.raises(HubError, match="cannot reach http://127.0.0.1"):
         push_dataset(smoke_dir, REPO)
+
+
+def test_push_to_a_branch(smoke_dir, mirrors, standin, hf_env, tmp_path, monkeypatch):
+    monkeypatch.setenv("HF_ENDPOINT", standin.url)
+    v1 = push_dataset(smoke_dir, REPO)
+    dev = push_dataset(_variant(smoke_dir, tmp_path / "dev", "dev"), REPO, version="2.0.0",
+                       branch="dev")
+    repo = mirrors / "datasets" / REPO
+    assert hubservers.git(repo, "rev-parse", "main") == v1.commit
+    assert hubservers.git(repo, "rev-parse", "dev") == dev.commit == _tags(repo)["v2.0.0"]
