@@ -3,6 +3,7 @@ the loopback servers of `hubservers.py` (olah mirror, push stand-in)."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -50,20 +51,32 @@ def hf_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     return home
 
 
-@pytest.fixture()
-def mirrors(tmp_path: Path) -> Path:
-    d = tmp_path / "mirrors"
-    d.mkdir()
-    return d
+@pytest.fixture(scope="session")
+def mirrors(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The served repositories, shared by the session (each test uses its own repo ids)."""
+    return tmp_path_factory.mktemp("mirrors")
 
 
-@pytest.fixture()
-def olah(mirrors: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, hf_env: Path):
-    """The real olah, offline, serving `mirrors`; HF_ENDPOINT points at it."""
+@pytest.fixture(scope="session")
+def olah_server(mirrors: Path, tmp_path_factory: pytest.TempPathFactory):
+    """One real olah for the session, offline, serving `mirrors` (started on first use)."""
     require_olah()
-    with hubservers.OlahServer(mirrors, tmp_path / "olah") as server:
-        monkeypatch.setenv("HF_ENDPOINT", server.url)
+    with hubservers.OlahServer(mirrors, tmp_path_factory.mktemp("olah")) as server:
         yield server
+
+
+@pytest.fixture()
+def olah(olah_server, monkeypatch: pytest.MonkeyPatch, hf_env: Path):
+    """The session's olah with HF_ENDPOINT pointing at it."""
+    monkeypatch.setenv("HF_ENDPOINT", olah_server.url)
+    return olah_server
+
+
+@pytest.fixture()
+def repo_id(request: pytest.FixtureRequest) -> str:
+    """A repo id of this test's own (the mirrors are shared)."""
+    name = re.sub(r"[^A-Za-z0-9]+", "-", request.node.name).strip("-")[:80]
+    return f"navdata/{name}"
 
 
 @pytest.fixture()

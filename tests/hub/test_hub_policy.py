@@ -14,7 +14,6 @@ from navdata.eval.mlp import random_mlp_weights, save_mlp
 from navdata.eval.submission import load_submission
 from navdata.hub import HubError, card_header, pull_policy, push_policy
 
-REPO = "navdata/mlp-smoke"
 CFG = {"architecture": "mlp", "layers": [40, 16, 2]}
 
 
@@ -31,15 +30,18 @@ def _eval(capsys, policy: str, out: Path | None = None) -> dict:
 
 
 def test_push_policy_with_results_then_eval_from_hub(mirrors, standin, hf_env, tmp_path,
-                                                     monkeypatch, capsys):
+                                                     monkeypatch, capsys, request, repo_id):
     require_olah()
     ckpt = _ckpt(tmp_path / "ckpt")
     local = _eval(capsys, str(ckpt / "actor.safetensors"), tmp_path / "result")
     monkeypatch.setenv("HF_ENDPOINT", standin.url)
-    assert main(["push-policy", str(ckpt), REPO, "--results", str(tmp_path / "result"),
+    with pytest.raises(HubError, match="results are for policy hash"):  # not this policy's
+        push_policy(_ckpt(tmp_path / "other", seed=1), repo_id, results=tmp_path / "result")
+    assert standin.commits == []
+    assert main(["push-policy", str(ckpt), repo_id, "--results", str(tmp_path / "result"),
                  "--version", "1.0.0"]) == 0
     assert "tagged v1.0.0" in capsys.readouterr().out
-    repo = mirrors / "models" / REPO
+    repo = mirrors / "models" / repo_id
     files = hubservers.git(repo, "ls-tree", "-r", "--name-only", "main").split()
     assert sorted(files) == [".gitattributes", "README.md", "actor.json", "actor.safetensors",
                              "eval/summary.json"]  # weights only: no optimizer, no code
@@ -53,24 +55,14 @@ def test_push_policy_with_results_then_eval_from_hub(mirrors, standin, hf_env, t
     assert entry["results"][0]["dataset"]["revision"] == local["suite_hash"]
     assert FAKE_TOKEN not in card
 
-    with hubservers.OlahServer(mirrors, tmp_path / "olah") as olah:
-        monkeypatch.setenv("HF_ENDPOINT", olah.url)
-        remote = _eval(capsys, f"hf://{REPO}@v1.0.0")
-    assert remote["policy"] == f"{REPO}@v1.0.0" and remote["policy_kind"] == "weights"
+    request.getfixturevalue("olah")  # HF_ENDPOINT -> the session's olah
+    remote = _eval(capsys, f"hf://{repo_id}@v1.0.0")
+    assert remote["policy"] == f"{repo_id}@v1.0.0" and remote["policy_kind"] == "weights"
     assert remote["policy_hash"] == local["policy_hash"]
     assert remote["overall"] == local["overall"]  # the same weights, the same numbers
 
 
-def test_results_of_another_policy_are_refused(standin, hf_env, tmp_path, monkeypatch, capsys):
-    other = _ckpt(tmp_path / "other", seed=1)
-    _eval(capsys, str(other / "actor.safetensors"), tmp_path / "result")
-    monkeypatch.setenv("HF_ENDPOINT", standin.url)
-    with pytest.raises(HubError, match="results are for policy hash"):
-        push_policy(_ckpt(tmp_path / "ckpt"), REPO, results=tmp_path / "result")
-    assert standin.commits == []
-
-
-def test_tampered_or_foreign_policies_are_refused(mirrors, olah, hf_env, tmp_path):
+def test_tampered_or_foreign_policies_are_refused(mirrors, olah, hf_env, tmp_path, repo_id):
     ckpt = _ckpt(tmp_path / "ckpt")
     # a repo holding code and no navdata card: refused, and its code is never downloaded
     foreign = tmp_path / "foreign"
@@ -78,9 +70,9 @@ def test_tampered_or_foreign_policies_are_refused(mirrors, olah, hf_env, tmp_pat
     (foreign / "policy.py").write_text("raise SystemExit('must never run')\n")
     for name in ("actor.safetensors", "actor.json"):
         (foreign / name).write_bytes((ckpt / name).read_bytes())
-    hubservers.serve_folder(mirrors, "navdata/foreign", foreign, [], repo_type="models")
+    hubservers.serve_folder(mirrors, repo_id + "-foreign", foreign, [], repo_type="models")
     with pytest.raises(HubError, match="not a navdata weights-only policy"):
-        load_submission("hf://navdata/foreign")
+        load_submission(f"hf://{repo_id}-foreign")
     assert not list(hf_env.rglob("policy.py"))
 
     # a navdata card whose weights were swapped afterwards: sha256 mismatch, refused
@@ -92,10 +84,10 @@ def test_tampered_or_foreign_policies_are_refused(mirrors, olah, hf_env, tmp_pat
     good = tmp_path / "good"
     good.mkdir()
     (good / "README.md").write_text(render_model_card(
-        "navdata/swapped", h, check_config(CFG), {k: _sha256_bytes(v) for k, v in blobs.items()},
+        repo_id + "-swapped", h, check_config(CFG), {k: _sha256_bytes(v) for k, v in blobs.items()},
         None))
     _ckpt(good, seed=7)
-    hubservers.serve_folder(mirrors, "navdata/swapped", good, ["v1.0.0"], repo_type="models")
+    hubservers.serve_folder(mirrors, repo_id + "-swapped", good, ["v1.0.0"], repo_type="models")
     with pytest.raises(HubError, match="actor.safetensors is missing or does not match"):
-        pull_policy("hf://navdata/swapped@v1.0.0")
-    assert not list(hf_env.glob("hub/models--navdata--swapped/snapshots/*"))
+        pull_policy(f"hf://{repo_id}-swapped@v1.0.0")
+    assert not list(hf_env.glob("hub/models--navdata--*-swapped/snapshots/*"))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -16,8 +17,6 @@ from navdata.cli import main
 from navdata.dataset import format as fmt
 from navdata.dataset import validate
 from navdata.hub import HubError, card_header, check_dataset_card, pull_dataset, push_dataset
-
-REPO = "navdata/smoke"
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -51,12 +50,13 @@ def _variant(src: Path, dst: Path, note: str) -> Path:
 
 
 def test_push_then_serve_then_pull_is_byte_identical(smoke_dir, mirrors, standin, hf_env,
-                                                     tmp_path, monkeypatch, capsys, caplog):
+                                                     tmp_path, monkeypatch, capsys, caplog,
+                                                     request, repo_id):
     monkeypatch.setenv("HF_ENDPOINT", standin.url)
-    assert main(["push", str(smoke_dir), REPO]) == 0
+    assert main(["push", str(smoke_dir), repo_id]) == 0
     out = capsys.readouterr()
     assert "tagged v1.0.0, v3.0" in out.out
-    repo = mirrors / "datasets" / REPO
+    repo = mirrors / "datasets" / repo_id
     tags = _tags(repo)
     head = hubservers.git(repo, "rev-parse", "main")
     assert tags == {"v1.0.0": head, "v3.0": head}
@@ -65,7 +65,7 @@ def test_push_then_serve_then_pull_is_byte_identical(smoke_dir, mirrors, standin
     assert commit["summary"] == "navdata smoke-v1 v1.0.0"
     [created] = standin.created
     assert (created["organization"], created["name"], created["type"]) == (
-        "navdata", "smoke", "dataset")
+        *repo_id.split("/"), "dataset")
     assert created.get("visibility") in (None, "public")
     card = hubservers.git(repo, "show", "main:README.md")
     check_dataset_card(card + "\n")
@@ -79,38 +79,38 @@ def test_push_then_serve_then_pull_is_byte_identical(smoke_dir, mirrors, standin
 
     # the same version again: identical content, nothing uploaded
     n = len(standin.commits)
-    assert main(["push", str(smoke_dir), REPO, "--version", "1.0.0"]) == 0
+    assert main(["push", str(smoke_dir), repo_id, "--version", "1.0.0"]) == 0
     assert "already published" in capsys.readouterr().out and len(standin.commits) == n
 
     # serve what was pushed with the real olah; pull it back: byte-identical and valid
     require_olah()
-    with hubservers.OlahServer(mirrors, tmp_path / "olah") as olah:
-        monkeypatch.setenv("HF_ENDPOINT", olah.url)
-        root = pull_dataset(REPO, version="1.0.0", to=tmp_path / "pulled")
-        assert _files(root) == _files(smoke_dir) and validate(root) == []
-        assert _files(pull_dataset(REPO, revision="v3.0")) == _files(smoke_dir)
+    olah = request.getfixturevalue("olah")  # HF_ENDPOINT -> the session's olah
+    root = pull_dataset(repo_id, version="1.0.0", to=tmp_path / "pulled")
+    assert _files(root) == _files(smoke_dir) and validate(root) == []
+    assert _files(pull_dataset(repo_id, revision="v3.0")) == _files(smoke_dir)
+    assert olah.url in os.environ["HF_ENDPOINT"]
     _no_token_anywhere(tmp_path, texts=(caplog.text,))
 
 
 def test_version_tags_are_never_overwritten(smoke_dir, mirrors, standin, hf_env, tmp_path,
-                                            monkeypatch):
+                                            monkeypatch, repo_id):
     monkeypatch.setenv("HF_ENDPOINT", standin.url)
-    v1 = push_dataset(smoke_dir, REPO)
+    v1 = push_dataset(smoke_dir, repo_id)
     other = _variant(smoke_dir, tmp_path / "other", "second release")
     n = len(standin.commits)
     with pytest.raises(HubError, match="tag v1.0.0 already exists with different content"):
-        push_dataset(other, REPO, version="1.0.0")
+        push_dataset(other, repo_id, version="1.0.0")
     assert len(standin.commits) == n
-    repo = mirrors / "datasets" / REPO
+    repo = mirrors / "datasets" / repo_id
     assert _tags(repo)["v1.0.0"] == v1.commit
 
-    v11 = push_dataset(other, REPO, version="1.1.0")
+    v11 = push_dataset(other, repo_id, version="1.1.0")
     assert v11.moved_codebase_tag and _tags(repo) == {"v1.0.0": v1.commit, "v1.1.0": v11.commit,
                                                       "v3.0": v11.commit}
-    private = push_dataset(smoke_dir, "navdata/private-smoke", private=True)
+    private = push_dataset(smoke_dir, repo_id + "-private", private=True)
     assert private.tag == "v1.0.0" and standin.created[-1]["visibility"] == "private"
     # a patch of the older line does not pull lerobot's v3.0 back to it
-    patch = push_dataset(_variant(smoke_dir, tmp_path / "patch", "patch"), REPO, version="1.0.1")
+    patch = push_dataset(_variant(smoke_dir, tmp_path / "patch", "patch"), repo_id, version="1.0.1")
     assert not patch.moved_codebase_tag and _tags(repo)["v3.0"] == v11.commit
     assert _tags(repo)["v1.0.0"] == v1.commit  # still the old content, and still there
     assert hubservers.git(repo, "show", f"{v1.commit}:meta/navdata.json") == (
@@ -118,15 +118,15 @@ def test_version_tags_are_never_overwritten(smoke_dir, mirrors, standin, hf_env,
 
 
 def test_stale_card_is_rerendered_and_manifest_kept_valid(smoke_copy, mirrors, standin, hf_env,
-                                                          monkeypatch):
+                                                          monkeypatch, repo_id):
     monkeypatch.setenv("HF_ENDPOINT", standin.url)
     (smoke_copy / "README.md").write_text("old card\n")
     meta = json.loads((smoke_copy / fmt.NAVDATA_PATH).read_text())
     meta["files"]["README.md"]["sha256"] = fmt.sha256_file(smoke_copy / "README.md")
     (smoke_copy / fmt.NAVDATA_PATH).write_text(fmt.canonical_json(meta))
     assert validate(smoke_copy) == []
-    push_dataset(smoke_copy, REPO)
-    repo = mirrors / "datasets" / REPO
+    push_dataset(smoke_copy, repo_id)
+    repo = mirrors / "datasets" / repo_id
     check_dataset_card(hubservers.git(repo, "show", "main:README.md") + "\n")
     pushed = json.loads(hubservers.git(repo, "show", "main:meta/navdata.json"))
     readme = hubservers.git(repo, "show", "main:README.md") + "\n"
@@ -141,9 +141,9 @@ def test_stale_card_is_rerendered_and_manifest_kept_valid(smoke_copy, mirrors, s
     ("bad-id", "invalid repo id"),
     ("bad-version", "not semver"),
 ])
-def test_push_bad_input(case, message, smoke_copy, standin, hf_env, monkeypatch, capsys):
+def test_push_bad_input(case, message, smoke_copy, standin, hf_env, monkeypatch, capsys, repo_id):
     monkeypatch.setenv("HF_ENDPOINT", standin.url)
-    argv = ["push", str(smoke_copy), REPO]
+    argv = ["push", str(smoke_copy), repo_id]
     if case == "invalid":
         (smoke_copy / "data" / "chunk-000" / "file-000.parquet").write_bytes(b"truncated")
     elif case == "no-token":
@@ -164,17 +164,17 @@ def test_push_bad_input(case, message, smoke_copy, standin, hf_env, monkeypatch,
     assert standin.commits == []
 
 
-def test_push_to_unreachable_server(smoke_dir, hf_env, monkeypatch):
+def test_push_to_unreachable_server(smoke_dir, hf_env, monkeypatch, repo_id):
     monkeypatch.setenv("HF_ENDPOINT", f"http://127.0.0.1:{hubservers.free_port()}")
     with pytest.raises(HubError, match="cannot reach http://127.0.0.1"):
-        push_dataset(smoke_dir, REPO)
+        push_dataset(smoke_dir, repo_id)
 
 
-def test_push_to_a_branch(smoke_dir, mirrors, standin, hf_env, tmp_path, monkeypatch):
+def test_push_to_a_branch(smoke_dir, mirrors, standin, hf_env, tmp_path, monkeypatch, repo_id):
     monkeypatch.setenv("HF_ENDPOINT", standin.url)
-    v1 = push_dataset(smoke_dir, REPO)
-    dev = push_dataset(_variant(smoke_dir, tmp_path / "dev", "dev"), REPO, version="2.0.0",
+    v1 = push_dataset(smoke_dir, repo_id)
+    dev = push_dataset(_variant(smoke_dir, tmp_path / "dev", "dev"), repo_id, version="2.0.0",
                        branch="dev")
-    repo = mirrors / "datasets" / REPO
+    repo = mirrors / "datasets" / repo_id
     assert hubservers.git(repo, "rev-parse", "main") == v1.commit
     assert hubservers.git(repo, "rev-parse", "dev") == dev.commit == _tags(repo)["v2.0.0"]
