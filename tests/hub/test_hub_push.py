@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import shutil
 from pathlib import Path
@@ -53,7 +54,8 @@ def test_push_then_serve_then_pull_is_byte_identical(smoke_dir, mirrors, standin
                                                      tmp_path, monkeypatch, capsys, caplog,
                                                      request, repo_id):
     monkeypatch.setenv("HF_ENDPOINT", standin.url)
-    assert main(["push", str(smoke_dir), repo_id]) == 0
+    caplog.set_level(logging.DEBUG)  # every log line of navdata and huggingface_hub
+    assert main(["-v", "push", str(smoke_dir), repo_id]) == 0
     out = capsys.readouterr()
     assert "tagged v1.0.0, v3.0" in out.out
     repo = mirrors / "datasets" / repo_id
