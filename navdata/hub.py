@@ -366,7 +366,9 @@ def push_dataset(root: str | Path, repo_id: str, *, version: str | None = None,
         raise HubError(f"{root} is not a valid dataset ({len(problems)} problem(s)), first: "
                        f"{problems[0]}")
     meta = fmt.read_json(root / fmt.NAVDATA_PATH, fmt.NAVDATA_PATH)
-    version = parse_version(version if version is not None else meta.get("dataset_version", ""))
+    if version is None and not meta.get("dataset_version"):
+        raise HubError(f"{root}: the dataset records no version; pass --version X.Y.Z")
+    version = parse_version(version if version is not None else meta["dataset_version"])
     if version != meta.get("dataset_version"):
         log.warning("publishing as version %s; the dataset itself says %s", version,
                     meta.get("dataset_version"))

@@ -180,3 +180,8 @@ def test_push_to_a_branch(smoke_dir, mirrors, standin, hf_env, tmp_path, monkeyp
     repo = mirrors / "datasets" / repo_id
     assert hubservers.git(repo, "rev-parse", "main") == v1.commit
     assert hubservers.git(repo, "rev-parse", "dev") == dev.commit == _tags(repo)["v2.0.0"]
+    # unchanged content under a new version (e.g. a retry after the tag step failed):
+    # no new commit, the tag lands on the commit main already has
+    n = len(standin.commits)
+    again = push_dataset(smoke_dir, repo_id, version="1.0.5")
+    assert again.commit == v1.commit == _tags(repo)["v1.0.5"] and len(standin.commits) == n
