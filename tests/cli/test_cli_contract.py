@@ -27,7 +27,7 @@ def _one_line(capsys: pytest.CaptureFixture, argv: list[str], needle: str) -> st
      "generate: argument --episodes: invalid int value: 'x'"),
     (["demo", "--episodes", "x"], "demo: argument --episodes: invalid int value: 'x'"),
     (["demo", "--workers", "2.5"], "argument --workers: invalid int value"),
-    (["eval", "--policy", "random", "--seed", "x"], "eval: argument --seed"),
+    (["eval", "--policy", "random", "--seed", "x"], "--seed must be an integer"),
     (["generate", "--episodes", "3"], "the following arguments are required: --preset"),
     (["world", "show", "w.json", "--out", "w.png", "--bogus"], "unrecognized arguments: --bogus"),
     (["world", "explode"], "world: argument ACTION: invalid choice: 'explode'"),
