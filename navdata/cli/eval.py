@@ -19,16 +19,6 @@ DEFAULT_SUITE = "navdata-v1-val"
 MAX_SEED = 2**32 - 1
 
 
-class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
-    """Shows an option's default in --help unless it has none or the text names it."""
-
-    def _get_help_string(self, action: argparse.Action) -> str:
-        text = action.help or ""
-        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
-            return text
-        return super()._get_help_string(action) or text
-
-
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("suite", help="build, check, show or seal benchmark suites")
     sub = p.add_subparsers(dest="suite_command", metavar="SUITE_COMMAND")
@@ -59,8 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
     e = subparsers.add_parser(
-        "eval", help="evaluate a policy on a suite (default: the val suite)",
-        formatter_class=_Defaults)
+        "eval", help="evaluate a policy on a suite (default: the val suite)")
     e.add_argument("--policy", required=True,
                    help="expert | random | goal-seeker | code submission (DIR with policy.py, "
                    "FILE.py[:factory], module:factory) | weights (FILE.safetensors, or DIR "
@@ -106,8 +95,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="episodes in the --record recording [count], in [1, 1000]")
     e.set_defaults(func=_eval)
 
-    lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files",
-                               formatter_class=_Defaults)
+    lb = subparsers.add_parser("leaderboard", help="regenerate LEADERBOARD.md from result files")
     lb.add_argument("--results", type=Path, default=Path("results"),
                     help="directory searched for */summary.json")
     lb.add_argument("--out", type=Path, default=Path("LEADERBOARD.md"),
