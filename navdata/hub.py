@@ -594,4 +594,21 @@ def pull_policy(uri: str) -> tuple[Path, Path, str]:
             _evict(snap, [name])
             raise HubError(f"{what}: {name} is missing or does not match its sha256 in the "
                            "model card; refusing it (nothing kept)")
-    return snap / WEIGHTS_FILE, snap / CONFIG_FILE, f"{repo_id}@{rev}"
+    return (*_private_copy(snap, want, what), f"{repo_id}@{rev}")
+
+
+def _private_copy(snap: Path, want: dict[str, str], what: str) -> tuple[Path, Path]:
+    """The verified files copied out of the cache (whose entries are symlinks into its blob
+    store, which the harness refuses to follow) into a private temporary directory, removed
+    at exit; each copy is checked against its sha256 again."""
+    import atexit
+    import shutil
+    import tempfile
+
+    tmp = Path(tempfile.mkdtemp(prefix="navdata-hf-policy-"))
+    atexit.register(shutil.rmtree, tmp, True)
+    for name, sha in want.items():
+        shutil.copyfile(snap / name, tmp / name)
+        if fmt.sha256_file(tmp / name) != sha:
+            raise HubError(f"{what}: {name} changed while it was copied out of the cache")
+    return tmp / WEIGHTS_FILE, tmp / CONFIG_FILE

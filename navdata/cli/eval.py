@@ -65,7 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--name", default=None,
                    help="row name in results and the leaderboard (default: the --out "
                    "directory's name, else derived from --policy; a reference policy keeps "
-                   "its name); 1-64 of [A-Za-z0-9._+-]; expert/random/goal-seeker are "
+                   "its name); 1-96 of [A-Za-z0-9._+-/@]; expert/random/goal-seeker are "
                    "reserved")
     e.add_argument("--sim-config", type=Path, default=None,
                    help="SimConfig JSON (e.g. lidar noise) instead of the defaults; "

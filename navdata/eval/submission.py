@@ -41,15 +41,16 @@ from navdata.eval.sandbox import (
 from navdata.sim.config import SimConfig
 
 BUILTINS = ("expert", "random", "goal-seeker")
-NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}")
-"""Policy names in results and the leaderboard: letters, digits, ``._+-``, at most 64."""
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+@/-]{0,95}")
+"""Policy names in results and the leaderboard: letters, digits, ``._+-`` and the ``/@``
+of a Hub id (``ORG/NAME@v1.0.0``), at most 96."""
 
 
 def check_policy_name(name: str, kind: str) -> str:
     """`name` if it is a valid, unreserved row name for a `kind` submission (one line)."""
     if not NAME_RE.fullmatch(name):
-        raise SubmissionError(f"policy name {name[:80]!r} is not allowed: use 1-64 letters, "
-                              "digits and ._+- (give --name)")
+        raise SubmissionError(f"policy name {name[:80]!r} is not allowed: use 1-96 letters, "
+                              "digits and ._+-/@ (give --name)")
     if name in BUILTINS and kind != "builtin":
         raise SubmissionError(f"policy name {name!r} is reserved for the reference policy "
                               "(give another --name)")

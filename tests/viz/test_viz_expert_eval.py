@@ -125,7 +125,7 @@ def test_eval_record_failed_first(tmp_path, read_rrd, capsys):
 def test_eval_record_bad_input(tmp_path, capsys):
     assert main(["eval", "--policy", "random", "--limit", "1", "--record",
                  str(tmp_path / "a.rrd"), "--record-episodes", "0"]) == 2
-    assert "--record-episodes must be an integer from 1 to 1000" in capsys.readouterr().err
+    assert "--record-episodes must be in [1, 1000]" in capsys.readouterr().err
 
 
 POLICY = """
