@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -394,3 +395,103 @@ def table_from_arrays(
         raise DatasetFormatError(f"missing columns {missing[:3]}")
     schema = pa.schema([pa.field(k, t, nullable=False) for k, t in types.items()])
     return pa.Table.from_arrays([to_arrow(columns[k], t) for k, t in types.items()], schema=schema)
+
+
+# --- file manifest and the self-hash of meta/navdata.json -----------------------------------
+
+MANIFEST_IGNORED = (".cache/huggingface/", ".gitattributes")
+"""Paths a copy may add that are not part of the dataset: huggingface_hub's download
+metadata and the Hub repository's default attributes file (prefixes, posix)."""
+SELF_HASH_KEY = "self_sha256"
+"""Key of meta/navdata.json holding the sha256 of its own canonical JSON without the key."""
+
+
+def _ignored(rel: str) -> bool:
+    return any(rel == p or (p.endswith("/") and rel.startswith(p)) for p in MANIFEST_IGNORED)
+
+
+def walk_dataset(root: Path) -> tuple[list[str], list[str]]:
+    """(regular files, refused entries) under root, as sorted posix paths, never following
+    a link: a symlink (to a file or a directory) or any other non-regular file is refused
+    and not descended into. `MANIFEST_IGNORED` paths are left out of both lists."""
+    files: list[str] = []
+    refused: list[str] = []
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
+        base = Path(dirpath)
+        for name in list(dirnames):
+            p = base / name
+            rel = p.relative_to(root).as_posix()
+            if p.is_symlink():
+                dirnames.remove(name)
+                if not _ignored(rel + "/"):
+                    refused.append(rel)
+            elif _ignored(rel + "/"):
+                dirnames.remove(name)
+        for name in filenames:
+            p = base / name
+            rel = p.relative_to(root).as_posix()
+            if _ignored(rel):
+                continue
+            st = p.lstat()
+            (files if stat.S_ISREG(st.st_mode) else refused).append(rel)
+    return sorted(files), sorted(refused)
+
+
+def file_manifest(root: Path) -> dict[str, dict[str, Any]]:
+    """sha256 and size of every file under root except meta/navdata.json itself.
+
+    Raises DatasetFormatError if root holds a symlink or another non-regular file."""
+    files, refused = walk_dataset(root)
+    if refused:
+        raise DatasetFormatError(f"{refused[0]}: symlink or special file in the dataset")
+    return {rel: {"sha256": sha256_file(root / rel), "bytes": (root / rel).stat().st_size}
+            for rel in files if rel != NAVDATA_PATH}
+
+
+def manifest_path(root: Path, rel: Any) -> Path:
+    """The file of manifest entry `rel` inside root, checked without following links.
+
+    Raises DatasetFormatError unless `rel` is a relative posix path of plain names that
+    stays inside root and names a regular file reached through no symlink."""
+    if not isinstance(rel, str) or not rel or "\\" in rel or "\0" in rel or rel.startswith("/"):
+        raise DatasetFormatError(f"{NAVDATA_PATH}: manifest path {rel!r} is not a relative "
+                                 "posix path inside the dataset (refused)")
+    parts = rel.split("/")
+    if any(p in ("", ".", "..") for p in parts) or ":" in parts[0]:
+        raise DatasetFormatError(f"{NAVDATA_PATH}: manifest path {rel!r} leaves the dataset "
+                                 "or is not normalised (refused)")
+    p = root
+    for i, part in enumerate(parts):
+        p = p / part
+        if p.is_symlink():
+            raise DatasetFormatError(f"{rel}: symlink in the dataset (refused, not followed)")
+        if i < len(parts) - 1 and p.exists() and not p.is_dir():
+            raise DatasetFormatError(f"{rel}: missing file")
+    if not p.exists():
+        raise DatasetFormatError(f"{rel}: missing file")
+    if not stat.S_ISREG(p.lstat().st_mode):
+        raise DatasetFormatError(f"{rel}: not a regular file (refused)")
+    return p
+
+
+def meta_self_hash(meta: Mapping[str, Any]) -> str:
+    """sha256 of the canonical JSON of `meta` without its `SELF_HASH_KEY`."""
+    body = {k: v for k, v in meta.items() if k != SELF_HASH_KEY}
+    return hashlib.sha256(canonical_json(body).encode()).hexdigest()
+
+
+def seal_meta(meta: Mapping[str, Any]) -> dict[str, Any]:
+    """`meta` with its self-hash added (what writers store as meta/navdata.json)."""
+    out = {k: v for k, v in meta.items() if k != SELF_HASH_KEY}
+    out[SELF_HASH_KEY] = meta_self_hash(out)
+    return out
+
+
+def check_meta_seal(meta: Mapping[str, Any]) -> str | None:
+    """None if meta/navdata.json's self-hash matches its content, else the problem."""
+    got = meta.get(SELF_HASH_KEY)
+    if got is None:
+        return f"{NAVDATA_PATH}: no self-hash ({SELF_HASH_KEY!r}); the file is unprotected"
+    if got != meta_self_hash(meta):
+        return f"{NAVDATA_PATH}: self-hash mismatch (file modified or corrupt)"
+    return None

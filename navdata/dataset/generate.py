@@ -4,12 +4,14 @@
 
 Episodes are cut into fixed shards by index (`shard_size`, independent of the
 worker count). Each shard runs as one batch (`rollout.run_episodes`) in a worker —
-in-process (workers = 1), a spawned `ProcessPoolExecutor`, or a task on a Dask
-cluster — and writes two part files into ``OUT.partial/shards/`` atomically (temp +
-rename; the episodes part is written last and marks the shard done). A rerun of the
-same job skips finished shards, so a run killed at any moment (even SIGKILL)
-resumes. Finalisation writes the dataset into ``OUT.partial/final`` and renames it
-to OUT in one step: a reader never sees a half-written dataset. The bytes depend
+in-process (workers = 1), a spawned `ProcessPoolExecutor` whose workers die with the
+parent, or a task on a Dask cluster (`navdata.dataset.parallel`) — and writes two
+part files into ``OUT.partial/shards/`` atomically (temp + rename; the episodes part
+is written last and marks the shard done). A rerun of the same job skips finished
+shards whose part files are intact and regenerates damaged ones (truncated or
+unreadable Parquet), so a run killed at any moment (even SIGKILL) resumes.
+Finalisation writes the dataset into ``OUT.partial/final`` and renames it to OUT in
+one step: a reader never sees a half-written dataset. The bytes depend
 only on (preset, episodes, shard_size), not on executor or workers.
 """
 
@@ -18,7 +20,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import logging
-import os
 import shutil
 import time
 from collections.abc import Callable, Iterator
@@ -29,11 +30,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from navdata.dataset import format as fmt
+from navdata.dataset.parallel import check_executor, map_tasks
 from navdata.dataset.presets import Preset, get_preset
 
 log = logging.getLogger(__name__)
 
-EXECUTORS = ("local", "dask")
 _JOB = "job.json"
 
 
@@ -51,22 +52,13 @@ def _shard_paths(partial: Path, shard: int) -> tuple[Path, Path]:
     return base.with_suffix(".frames.parquet"), base.with_suffix(".episodes.parquet")
 
 
-def run_shard(
-    preset_dict: dict[str, Any], shard: int, start: int, stop: int, partial: str,
-    threads: int | None = None,
-) -> int:
+def run_shard(preset_dict: dict[str, Any], shard: int, start: int, stop: int,
+              partial: str) -> int:
     """Worker task: simulate episodes [start, stop) and write the shard's part files.
 
-    `threads` caps numba's threads in this worker (so K workers do not oversubscribe
-    the cores); results do not depend on it. Returns the number of frames.
-    Top-level so spawn/Dask workers can import it.
+    Returns the number of frames. Top-level so spawn/Dask workers can import it.
     """
     from navdata.dataset.rollout import run_episodes
-
-    if threads is not None:
-        import numba
-
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
 
     preset = preset_from_dict(preset_dict)
     frames, episodes = run_episodes(preset, range(start, stop))
@@ -74,6 +66,41 @@ def run_shard(
     fmt.write_parquet(fpath, frames)
     fmt.write_parquet(epath, episodes)  # last: its presence marks the shard done
     return frames.num_rows
+
+
+def shard_problem(partial: Path, shard: tuple[int, int, int]) -> str | None:
+    """Why a finished-looking shard cannot be used (None if it can): both part files
+    must be readable Parquet (footer intact) holding the shard's episodes and frames."""
+    s, a, b = shard
+    fpath, epath = _shard_paths(partial, s)
+    try:
+        if not fpath.is_file():
+            return "frames part missing"
+        lengths = pq.read_table(epath, columns=["episode_index", "length"])
+        n_frames = pq.read_metadata(fpath).num_rows
+    except (pa.ArrowException, OSError) as e:
+        return f"unreadable ({str(e).splitlines()[0] if str(e) else type(e).__name__})"
+    if lengths.column("episode_index").to_pylist() != list(range(a, b)):
+        return f"holds other episodes than [{a}, {b})"
+    if sum(lengths.column("length").to_pylist()) != n_frames:
+        return "frames part does not hold the episodes' frames"
+    return None
+
+
+def _todo(partial: Path, shards: list[tuple[int, int, int]]) -> list[tuple[int, int, int]]:
+    """Shards to (re)run: not done, or done but damaged (those part files are removed)."""
+    todo = []
+    for sh in shards:
+        fpath, epath = _shard_paths(partial, sh[0])
+        if epath.exists():
+            why = shard_problem(partial, sh)
+            if why is None:
+                continue
+            log.warning("shard %d in %s is damaged (%s): regenerating it", sh[0], partial, why)
+            epath.unlink()
+            fpath.unlink(missing_ok=True)
+        todo.append(sh)
+    return todo
 
 
 def _job(preset: Preset, episodes: int) -> dict[str, Any]:
@@ -125,8 +152,13 @@ def generate(
     scheduler: str | None = None,
     shard_size: int | None = None,
     progress: bool = True,
+    dask_log_level: str = "warning",
 ) -> Path:
-    """Generate (or finish generating) a dataset into `out`; returns the path."""
+    """Generate (or finish generating) a dataset into `out`; returns the path.
+
+    `dask_log_level` is the level of Dask's own logging with ``executor="dask"``
+    ("warning" hides its INFO lines; "info" or "debug" shows them).
+    """
     p = get_preset(preset) if isinstance(preset, str) else preset
     if shard_size is not None:
         if shard_size < 1:
@@ -134,12 +166,7 @@ def generate(
         p = dataclasses.replace(p, shard_size=int(shard_size))
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
-    if workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {workers}")
-    if executor not in EXECUTORS:
-        raise ValueError(f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
-    if scheduler is not None and executor != "dask":
-        raise ValueError("--scheduler needs --executor dask")
+    check_executor(executor, workers, scheduler)
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
     job = _job(p, int(episodes))
@@ -149,12 +176,16 @@ def generate(
     _prepare_partial(partial, job)
     shards = [(s, a, min(a + p.shard_size, episodes))
               for s, a in enumerate(range(0, episodes, p.shard_size))]
-    todo = [sh for sh in shards if not _shard_paths(partial, sh[0])[1].exists()]
+    todo = _todo(partial, shards)
     log.info("%s: %d shards, %d to run (%s, %d workers)", p.name, len(shards), len(todo),
              executor, workers)
     if todo:
-        run = _run_dask if executor == "dask" else _run_local
-        run(p, todo, partial, workers, scheduler, _progress(episodes, shards, todo, progress))
+        pd, where = p.to_dict(), str(partial.resolve())
+        tag = hashlib.sha256(where.encode()).hexdigest()[:12]  # distinct jobs, distinct keys
+        update = _progress(episodes, shards, todo, progress)
+        map_tasks(run_shard, [(pd, s, a, b, where) for s, a, b in todo],
+                  lambda i, n: update(todo[i], n), executor=executor, workers=workers,
+                  scheduler=scheduler, key=f"navdata-shard-{tag}", dask_log_level=dask_log_level)
     final = partial / "final"
     _finalize(p, int(episodes), shards, partial, final, job)
     final.rename(out)
@@ -181,57 +212,6 @@ def _progress(
             bar.close()
 
     return update
-
-
-def _run_local(
-    p: Preset, todo: list, partial: Path, workers: int, _sched: Any, done: Callable
-) -> None:
-    pd = p.to_dict()
-    if workers == 1:
-        for sh in todo:
-            done(sh, run_shard(pd, sh[0], sh[1], sh[2], str(partial)))
-        return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        th = _threads_per_worker(workers)
-        futs = {pool.submit(run_shard, pd, sh[0], sh[1], sh[2], str(partial), th): sh
-                for sh in todo}
-        for f in as_completed(futs):
-            done(futs[f], f.result())
-
-
-def _run_dask(p: Preset, todo: list, partial: Path, workers: int, scheduler: str | None,
-              done: Callable) -> None:
-    from navdata.dataset._optional import require
-
-    require("distributed", "--executor dask", extra="dist")
-    from distributed import Client, LocalCluster, as_completed
-
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
-    client = Client(cluster if cluster is not None else scheduler)
-    try:
-        pd = p.to_dict()
-        th = _threads_per_worker(len(client.scheduler_info().get("workers", {})) or workers)
-        where = str(partial.resolve())
-        tag = hashlib.sha256(where.encode()).hexdigest()[:12]  # distinct jobs, distinct keys
-        futs = [client.submit(run_shard, pd, sh[0], sh[1], sh[2], where, th,
-                              key=f"navdata-shard-{tag}-{sh[0]}", pure=False) for sh in todo]
-        index = {f.key: sh for f, sh in zip(futs, todo, strict=True)}
-        for f in as_completed(futs):
-            done(index[f.key], f.result())
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-
-def _threads_per_worker(workers: int) -> int:
-    return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
 def _parts(

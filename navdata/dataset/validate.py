@@ -1,11 +1,24 @@
-"""Integrity check of a dataset directory: `validate(root)` -> list of one-line problems.
+"""Check a dataset directory: `validate(root)` -> list of one-line problems ([] = valid).
 
-Checks, in order: info.json against the format; navdata.json; every file of the
-sha256 manifest present (and no stray data files); the episodes table (numbering,
-contiguous index ranges, totals); then each data file: readable Parquet, the exact
-Arrow schema, index / episode / frame continuity, no NaN/Inf, actions in [-1, 1]²,
-``next.done == terminated | truncated`` and true exactly at each episode's last
-frame; finally each file's sha256. Each problem is "<relative path>: <what>".
+Stages, each run only if the previous ones found nothing (a later stage's findings
+mean little on a dataset whose bytes are already damaged):
+
+1. structure: info.json against the format; meta/navdata.json, its self-hash (it holds
+   the simulator config that replay trusts) and its sha256 manifest, whose every entry
+   must be a relative path inside the dataset reached through no symlink; every file of
+   the manifest present, every file present in the manifest (unknown files, symlinks and
+   special files are reported and never followed or read);
+2. the episodes table (numbering, contiguous index ranges, totals) and its data files
+   (each used and listed, none listed but unused);
+3. bytes: each data file readable Parquet with the exact Arrow schema, index / episode /
+   frame continuity, no NaN/Inf, actions in [-1, 1]², ``next.done == terminated |
+   truncated`` and true exactly at each episode's last frame; each file's size and sha256;
+4. meaning (`navdata.dataset.checks`): the cheap semantic checks of the frames, the
+   episodes table and the metadata, stats.json recomputed;
+5. with ``replay=True`` (`navdata.dataset.replay`): every episode re-simulated from its
+   world spec, start, goal and actions and compared bit for bit.
+
+Each problem is "<relative path>: <what>" (frame problems name episode, frame, field).
 """
 
 from __future__ import annotations
@@ -17,11 +30,36 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from navdata.dataset import checks
 from navdata.dataset import format as fmt
+from navdata.dataset.parallel import check_executor
+
+LAYOUT = (fmt.README_PATH, fmt.INFO_PATH, fmt.STATS_PATH, fmt.TASKS_PATH)
+"""Fixed files of the layout; besides these only data and episodes files are expected."""
 
 
-def validate(root: str | Path) -> list[str]:
-    """All problems found (empty list: the dataset is valid)."""
+def validate(
+    root: str | Path,
+    *,
+    replay: bool = False,
+    workers: int = 1,
+    executor: str = "local",
+    scheduler: str | None = None,
+    progress: bool = False,
+    dask_log_level: str = "warning",
+) -> list[str]:
+    """All problems found (empty list: the dataset is valid).
+
+    Args:
+        root: dataset directory.
+        replay: also re-simulate every episode and compare it bit for bit (stage 5).
+        workers, executor, scheduler, dask_log_level: where replay runs, as for
+            `navdata.dataset.generate` (local processes or Dask).
+        progress: a tqdm bar on stderr during replay.
+
+    Raises ValueError only for bad arguments (never for a bad dataset).
+    """
+    check_executor(executor, workers, scheduler)
     root = Path(root)
     if not root.is_dir():
         return [f"{root}: not a directory"]
@@ -30,16 +68,11 @@ def validate(root: str | Path) -> list[str]:
         meta = fmt.read_json(root / fmt.NAVDATA_PATH, fmt.NAVDATA_PATH)
     except fmt.DatasetFormatError as e:
         return [str(e)]
-    if not isinstance(meta, dict) or meta.get("format") != fmt.NAVDATA_FORMAT_VERSION:
-        return [f"{fmt.NAVDATA_PATH}: not navdata metadata of format {fmt.NAVDATA_FORMAT_VERSION}"]
-    manifest: dict[str, Any] = meta.get("files") or {}
-    if not isinstance(manifest, dict) or not manifest:
-        return [f"{fmt.NAVDATA_PATH}: no sha256 file manifest ('files')"]
-    problems = [f"{rel}: missing file" for rel in manifest if not (root / rel).is_file()]
-    for p in sorted(root.glob("data/*/*.parquet")):
-        rel = p.relative_to(root).as_posix()
-        if rel not in manifest:
-            problems.append(f"{rel}: unexpected file (not in the {fmt.NAVDATA_PATH} manifest)")
+    problems = _check_meta(meta)
+    if problems:
+        return problems
+    manifest: dict[str, Any] = meta["files"]
+    problems = _check_tree(root, manifest)
     if problems:
         return problems
     try:
@@ -48,26 +81,64 @@ def validate(root: str | Path) -> list[str]:
         eps = read_episodes(root)
     except fmt.DatasetFormatError as e:
         return [str(e)]
-    problems += _check_episodes(eps, info)
+    problems = _check_episodes(eps, info) or _check_used(eps, manifest)
     if problems:
         return problems
-    features = info.features
-    schema = fmt.frame_schema(features)
-    ep_file = list(zip(fmt.to_numpy(eps.column("data/chunk_index")).tolist(),
-                       fmt.to_numpy(eps.column("data/file_index")).tolist(), strict=True))
-    bad_files: set[str] = set()
-    for c, f in dict.fromkeys(ep_file):
-        rel = fmt.DATA_PATH.format(chunk_index=c, file_index=f)
-        sel = np.array([x == (c, f) for x in ep_file])
-        msg = _check_data_file(root / rel, schema, eps.filter(pa.array(sel)))
-        if msg:
-            problems.append(f"{rel}: {msg}")
-            bad_files.add(rel)
+    problems, stats = _check_data_files(root, info, meta, eps, manifest)
+    if problems:
+        return problems
+    problems = checks.check_metadata(root, info, meta, eps, stats)
+    if problems or not replay:
+        return problems
+    from navdata.dataset.replay import verify
+
+    return verify(root, workers=workers, executor=executor, scheduler=scheduler,
+                  progress=progress, dask_log_level=dask_log_level)
+
+
+def _check_meta(meta: Any) -> list[str]:
+    if not isinstance(meta, dict) or meta.get("format") != fmt.NAVDATA_FORMAT_VERSION:
+        return [f"{fmt.NAVDATA_PATH}: not navdata metadata of format {fmt.NAVDATA_FORMAT_VERSION}"]
+    manifest = meta.get("files")
+    if not isinstance(manifest, dict) or not manifest:
+        return [f"{fmt.NAVDATA_PATH}: no sha256 file manifest ('files')"]
     for rel, entry in manifest.items():
-        if rel in bad_files:
-            continue
-        if fmt.sha256_file(root / rel) != entry.get("sha256"):
-            problems.append(f"{rel}: sha256 mismatch (file modified or corrupt)")
+        if not (isinstance(entry, dict) and isinstance(entry.get("sha256"), str)
+                and isinstance(entry.get("bytes"), int) and not isinstance(entry["bytes"], bool)):
+            return [f"{fmt.NAVDATA_PATH}: manifest entry {rel!r} is not "
+                    '{"sha256": <hex>, "bytes": <int>}']
+    msg = fmt.check_meta_seal(meta)
+    return [msg] if msg else []
+
+
+def _check_tree(root: Path, manifest: dict[str, Any]) -> list[str]:
+    """Manifest paths inside the dataset and present; no unknown, linked or special file."""
+    problems = []
+    for rel in manifest:
+        try:
+            fmt.manifest_path(root, rel)
+        except fmt.DatasetFormatError as e:
+            problems.append(str(e))
+    files, refused = fmt.walk_dataset(root)
+    problems += [f"{rel}: symlink or special file in the dataset (refused, not followed)"
+                 for rel in refused if rel not in manifest]
+    problems += [f"{rel}: unexpected file (not in the {fmt.NAVDATA_PATH} manifest)"
+                 for rel in files if rel not in manifest and rel != fmt.NAVDATA_PATH]
+    return problems
+
+
+def _check_used(eps: pa.Table, manifest: dict[str, Any]) -> list[str]:
+    """Every data file the episodes use is listed; every listed file is used."""
+    used = {fmt.DATA_PATH.format(chunk_index=c, file_index=f) for c, f in zip(
+        fmt.to_numpy(eps.column("data/chunk_index")).tolist(),
+        fmt.to_numpy(eps.column("data/file_index")).tolist(), strict=True)}
+    problems = [f"{rel}: used by the episodes table but not in the {fmt.NAVDATA_PATH} manifest"
+                for rel in sorted(used - set(manifest))]
+    for rel in manifest:
+        if rel.startswith("data/") and rel not in used:
+            problems.append(f"{rel}: listed in the manifest but used by no episode")
+        elif not (rel in LAYOUT or rel.startswith(("data/", "meta/episodes/"))):
+            problems.append(f"{rel}: listed in the manifest but not part of the dataset format")
     return problems
 
 
@@ -95,29 +166,99 @@ def _check_episodes(eps: pa.Table, info: fmt.Info) -> list[str]:
     return []
 
 
-def _check_data_file(path: Path, schema: pa.Schema, eps: pa.Table) -> str | None:
-    """First problem of one data file, or None."""
+def _check_data_files(root: Path, info: fmt.Info, meta: dict[str, Any], eps: pa.Table,
+                      manifest: dict[str, Any]) -> tuple[list[str], dict[str, Any]]:
+    """Stages 3 and 4 in one pass over the data files (one file in memory at a time);
+    returns stage 3's problems if there are any, else stage 4's, and the recomputed stats."""
+    from navdata.dataset.writer import _Moments
+
+    ctx = _semantic_context(root, meta)
+    schema = fmt.frame_schema(info.features)
+    ep_file = list(zip(fmt.to_numpy(eps.column("data/chunk_index")).tolist(),
+                       fmt.to_numpy(eps.column("data/file_index")).tolist(), strict=True))
+    ep_cols = checks.episode_columns(eps)
+    moments = {k: _Moments() for k in info.features}
+    damaged: list[str] = []
+    meaning: list[str] = [ctx] if isinstance(ctx, str) else []
+    for c, f in dict.fromkeys(ep_file):
+        rel = fmt.DATA_PATH.format(chunk_index=c, file_index=f)
+        sel = np.array([x == (c, f) for x in ep_file])
+        cols, msg = _check_data_file(root / rel, schema, eps.filter(pa.array(sel)))
+        msg = msg or _hash_problem(root, rel, manifest[rel])
+        if msg:
+            damaged.append(f"{rel}: {msg}")
+            continue
+        if damaged or isinstance(ctx, str):
+            continue
+        sim, tasks, families = ctx
+        sub = {k: (v[sel] if isinstance(v, np.ndarray) else
+                   [x for x, s in zip(v, sel, strict=True) if s]) for k, v in ep_cols.items()}
+        msg = (checks.check_frames(cols, sub, sim, len(tasks))
+               or checks.check_episode_outcomes(cols, sub, tasks, families))
+        if msg:
+            meaning.append(f"{rel}: {msg}")
+        for k in info.features:
+            moments[k].add(cols[k])
+    for rel, entry in manifest.items():
+        if not rel.startswith("data/"):
+            msg = _hash_problem(root, rel, entry)
+            if msg:
+                damaged.append(f"{rel}: {msg}")
+    return (damaged or meaning), {k: m.to_dict() for k, m in moments.items()}
+
+
+def _hash_problem(root: Path, rel: str, entry: dict[str, Any]) -> str | None:
+    path = root / rel
+    if path.stat().st_size != entry["bytes"] or fmt.sha256_file(path) != entry["sha256"]:
+        return "sha256 mismatch (file modified or corrupt)"
+    return None
+
+
+def _semantic_context(root: Path, meta: dict[str, Any]) -> tuple[Any, list[str], Any] | str:
+    """(SimConfig, task strings, preset families or None), or the problem."""
+    from navdata.sim.config import SimConfig
+
+    try:
+        sim = SimConfig.from_dict(meta["sim"])
+    except (KeyError, TypeError, ValueError) as e:
+        return f"{fmt.NAVDATA_PATH}: no valid simulator config 'sim' ({e})"
+    tasks = checks.read_tasks(root)
+    if isinstance(tasks, str):
+        return tasks
+    return sim, tasks, _families(meta)
+
+
+def _families(meta: dict[str, Any]) -> list[str] | None:
+    fams = (meta.get("preset") or {}).get("families") if isinstance(meta.get("preset"),
+                                                                     dict) else None
+    return [str(f) for f in fams] if isinstance(fams, list) else None
+
+
+def _check_data_file(
+    path: Path, schema: pa.Schema, eps: pa.Table
+) -> tuple[dict[str, np.ndarray], str | None]:
+    """(columns, first byte-level problem of one data file or None)."""
     try:
         t = pq.read_table(path)
     except (pa.ArrowException, OSError) as e:
-        return f"not a readable parquet file (truncated or corrupt: {str(e).splitlines()[0]})"
+        return {}, f"not a readable parquet file (truncated or corrupt: {str(e).splitlines()[0]})"
     for field in schema:
         if field.name not in t.column_names:
-            return f"schema change: missing column {field.name!r}"
+            return {}, f"schema change: missing column {field.name!r}"
         got = t.schema.field(field.name).type
         if got != field.type:
-            return f"schema change: column {field.name!r} has type {got}, expected {field.type}"
+            return {}, f"schema change: column {field.name!r} has type {got}, expected {field.type}"
     extra = [n for n in t.column_names if n not in schema.names]
     if extra:
-        return f"schema change: unexpected column {extra[0]!r}"
+        return {}, f"schema change: unexpected column {extra[0]!r}"
     cols = {k: fmt.to_numpy(t.column(k)) for k in schema.names}
     for k, v in cols.items():
         if v.dtype.kind == "f" and not np.isfinite(v).all():
             row = int(np.flatnonzero(~np.isfinite(v).reshape(len(v), -1).all(axis=1))[0])
-            return f"column {k!r} has NaN/Inf at index {int(cols['index'][row])}"
+            return cols, f"column {k!r} has NaN/Inf at index {int(cols['index'][row])}"
     if (np.abs(cols["action"]) > 1.0).any():
-        return "column 'action' has values outside [-1, 1]"
-    return _check_continuity(cols, eps)
+        return cols, "column 'action' has values outside [-1, 1]"
+    return cols, _check_continuity(cols, eps)
 
 
 def _check_continuity(cols: dict[str, np.ndarray], eps: pa.Table) -> str | None:

@@ -214,8 +214,8 @@ def _write_meta(
     meta = dict(navdata_meta)
     meta["summary"] = summary
     meta["worlds"] = world_specs(episodes_all)
-    meta["files"] = file_manifest(root)
-    fmt.write_json(root / fmt.NAVDATA_PATH, meta)
+    meta["files"] = fmt.file_manifest(root)
+    fmt.write_json(root / fmt.NAVDATA_PATH, fmt.seal_meta(meta))
     return info
 
 
@@ -298,13 +298,3 @@ def world_specs(episodes: pa.Table) -> list[dict[str, Any]]:
                           "content_hash": cols["world_hash"][i], "episodes": []}
         specs[key]["episodes"].append(i)
     return list(specs.values())
-
-
-def file_manifest(root: Path) -> dict[str, dict[str, Any]]:
-    """sha256 and size of every file under root except meta/navdata.json itself."""
-    out: dict[str, dict[str, Any]] = {}
-    for p in sorted(root.rglob("*")):
-        rel = p.relative_to(root).as_posix()
-        if p.is_file() and rel != fmt.NAVDATA_PATH and not p.name.startswith("."):
-            out[rel] = {"sha256": fmt.sha256_file(p), "bytes": p.stat().st_size}
-    return out
