@@ -79,7 +79,7 @@ def check_frames(cols: dict[str, np.ndarray], eps: dict[str, np.ndarray], sim: A
         n_tasks: rows of tasks.parquet.
     """
     for check in (_check_codes, _check_reward_sum, _check_time_and_task, _check_scan_state,
-                  _check_motion, _check_terms, _check_final):
+                  _check_final, _check_motion, _check_terms):
         msg = check(cols, eps, sim, n_tasks)
         if msg:
             return msg
@@ -200,15 +200,21 @@ def _check_motion(cols, eps, sim, n_tasks) -> str | None:
     prev = state[:, sectors + 2:sectors + 4]
     bad = np.zeros(len(pose), bool)
     bad[first] = (prev[first] != 0).any(axis=1)
+    if bad.any():
+        return _at(cols, bad, "observation.state", "previous velocity (prev_v, prev_w) of the "
+                   "first frame is not (0, 0)")
     if sim.robot.acc_lim_v is None and sim.robot.acc_lim_w is None:
+        # without acceleration limits the applied velocity is the command of the action
+        last = np.cumsum(lengths) - 1
+        after = np.empty_like(prev)
+        after[:-1] = prev[1:]
+        after[last] = eps["final/observation.state"][:, sectors + 2:sectors + 4]
         a = cols["action"].astype(np.float64)
         cmd = np.stack([(a[:, 0] + 1.0) * 0.5 * sim.robot.v_max, a[:, 1] * sim.robot.w_max], 1)
-        follows = np.ones(len(pose), bool)
-        follows[first] = False
-        bad[1:] |= follows[1:] & (prev[1:] != cmd[:-1].astype(np.float32)).any(axis=1)
-    if bad.any():
-        return _at(cols, bad, "observation.state", "previous velocity (prev_v, prev_w) is not "
-                   "the command of the previous action")
+        bad = (after != cmd.astype(np.float32)).any(axis=1)
+        if bad.any():
+            return _at(cols, bad, "action", "does not give the velocity (prev_v, prev_w) of the "
+                       "next observation")
     return None
 
 

@@ -1,79 +1,248 @@
-"""Rebuild a dataset's environments from its metadata and re-run its recorded actions.
+"""Verification by replay: re-simulate a dataset's episodes and compare bit for bit.
 
-`replay(ds)` regenerates each episode's world from its stored spec (hash-checked),
-resets a fresh `BatchSim` (config from meta/navdata.json) at the stored start and
-goal, feeds the stored actions and returns what the simulator produced, frame for
-frame in dataset order. For the deterministic simulator this equals the stored
-data exactly; the replay test and the peer checks compare against it.
+Every navdata episode is determined by its world spec (family, seed), its start and
+goal, the simulator config of meta/navdata.json, its recorded actions and, for noisy
+lidars, its noise seed (derived from the preset seed and the episode index, exactly as
+generation seeds it). `verify(root)` regenerates each episode's world (checking the
+content hash), re-derives its spec from the preset (family, seed, slot, start, goal,
+task), resets a `BatchSim` at the stored start and goal, feeds the stored actions and
+compares every stored frame with what the simulator produces: observation.state, scan,
+goal_polar and pose, next.reward and each term, terminated, truncated, done, success,
+cause, timestamp and the indices; then the final observation and the episodes table's
+length, return, success, cause, task and family.
+
+Replay is batched (`ReplayBatch`: up to `BATCH_ENVS` episodes in one BatchSim, slots
+refilled as episodes end) and parallel on the executors of generation (blocks of
+episodes as tasks, `navdata.dataset.parallel`). The report names, per differing
+episode, the first frame and field that differ.
+
+`replay(ds)` is the plain form: the simulated arrays of a set of episodes.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from navdata.dataset import format as fmt
 from navdata.dataset.reader import NavDataset
+from navdata.dataset.replay_compare import BlockData, noise_seeds
+
+BATCH_ENVS = 256
+"""Simultaneous episodes in one replay BatchSim [envs]."""
+BLOCK_EPISODES = 512
+"""Episodes per replay task (one data file's episodes are split into such blocks)."""
+MAX_REPORTED = 10
+"""Differing episodes listed in the report (the rest are counted)."""
+
+
+class ReplayBatch:
+    """Re-simulate episodes from starts, goals and actions, `BATCH_ENVS` at a time.
+
+    Args:
+        sim_config: the dataset's SimConfig.
+        worlds: (E,) World of each episode.
+        starts: (E, 3) start poses; goals: (E, 2) goals [m].
+        seeds: (E,) noise seeds (int), or None.
+        actions: (M, 2) float32 actions of all episodes, episode after episode.
+        lengths: (E,) stored episode lengths [frames].
+    """
+
+    def __init__(self, sim_config: Any, worlds: Sequence[Any], starts: np.ndarray,
+                 goals: np.ndarray, seeds: np.ndarray | None, actions: np.ndarray,
+                 lengths: np.ndarray, batch_envs: int = BATCH_ENVS) -> None:
+        self.cfg, self.worlds = sim_config, list(worlds)
+        self.starts, self.goals, self.seeds = starts, goals, seeds
+        self.actions, self.lengths = actions, np.asarray(lengths, np.int64)
+        self.offsets = np.concatenate([[0], np.cumsum(self.lengths)[:-1]]).astype(np.int64)
+        self.batch_envs = int(max(1, min(batch_envs, len(self.lengths))))
+
+    def run(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """(frames, finals): frames in (episode, frame) order, keys state, scan, pose,
+        action, reward, distance, collision, velocity, arrive, terminated, truncated,
+        cause, ep, frame (each episode for min(stored length, simulated length) frames);
+        finals (E,)-leading: state, scan, pose after the last step, sim_length."""
+        from navdata.sim.core import BatchSim
+
+        e_count, n = len(self.lengths), self.batch_envs
+        sim = BatchSim(n, config=self.cfg)
+        slot_ep = np.full(n, -1, np.int64)
+        active = np.zeros(n, bool)
+        queue = list(range(e_count - 1, -1, -1))
+        log: dict[str, list[np.ndarray]] = {}
+        fin_arr: dict[str, np.ndarray] = {}
+        sim_len = np.zeros(e_count, np.int64)
+
+        def start(slots: np.ndarray) -> None:
+            eps = np.array([queue.pop() for _ in slots], np.int64)
+            seeds = None if self.seeds is None else self.seeds[eps]
+            sim.reset(slots, [self.worlds[e] for e in eps], self.starts[eps], self.goals[eps],
+                      seeds=seeds)
+            slot_ep[slots] = eps
+            active[slots] = True
+
+        if e_count:
+            start(np.arange(n))
+        obs = sim.observe()
+        while active.any():
+            ids = np.flatnonzero(active)
+            eps, t = slot_ep[ids], sim.steps[ids].copy()
+            act = np.zeros((n, 2), np.float32)
+            act[ids] = self.actions[self.offsets[eps] + t]
+            pose = sim.pose[ids].copy()
+            out = sim.step(act, active=active)
+            rec = {"ep": eps, "frame": t, "state": obs["state"][ids], "scan": obs["scan"][ids],
+                   "pose": pose, "action": act[ids], "reward": out.reward[ids],
+                   **{k: out.reward_terms[f"r_{k}"][ids] for k in fmt.REWARD_TERMS},
+                   "terminated": out.terminated[ids], "truncated": out.truncated[ids],
+                   "cause": out.cause[ids]}
+            for k, v in rec.items():
+                log.setdefault(k, []).append(v)
+            stop = (out.terminated | out.truncated)[ids] | (t + 1 >= self.lengths[eps])
+            ended = ids[stop]
+            if ended.size:
+                e = slot_ep[ended]
+                sim_len[e] = sim.steps[ended]
+                for k, src in (("state", out.obs["state"]), ("scan", out.obs["scan"]),
+                               ("pose", out.pose)):
+                    if k not in fin_arr:
+                        fin_arr[k] = np.zeros((e_count, *src.shape[1:]), src.dtype)
+                    fin_arr[k][e] = src[ended]
+                active[ended] = False
+                refill = ended[: len(queue)]
+                if refill.size:
+                    start(refill)
+            obs = sim.observe()
+        cols = {k: np.concatenate(v) for k, v in log.items()}
+        order = np.lexsort((cols["frame"], cols["ep"])) if cols else np.zeros(0, np.int64)
+        frames = {k: v[order] for k, v in cols.items()}
+        fin_arr["sim_length"] = sim_len
+        return frames, fin_arr
 
 
 def replay(ds: NavDataset, episodes: Sequence[int] | None = None) -> dict[str, np.ndarray]:
-    """Simulate `episodes` (default all) with their recorded actions, all in one batch.
+    """Simulate `episodes` (default all) with their recorded actions.
 
     Returns (M,)-leading arrays over the episodes' frames in order: state, scan, pose,
     action, reward, distance, collision, velocity, arrive, terminated, truncated, done,
     cause, episode_index, frame_index, task_index, next_state (obs after the step).
     Raises ValueError if the simulator ends an episode at another step than stored.
     """
-    from navdata.dataset.generate import preset_from_dict
-    from navdata.dataset.presets import episode_key
-    from navdata.sim.core import BatchSim
-
     eps = np.arange(len(ds)) if episodes is None else np.asarray(sorted(episodes), np.int64)
     et = ds.episodes_table
     lo = fmt.to_numpy(et.column("dataset_from_index"))[eps]
     length = fmt.to_numpy(et.column("length"))[eps]
     frames = ds.read_frames(["action", "task_index"])
-    actions = fmt.to_numpy(frames.column("action"))
-    task_index = fmt.to_numpy(frames.column("task_index"))
-    starts = fmt.to_numpy(et.column("navdata/start"))[eps]
-    goals = fmt.to_numpy(et.column("navdata/goal"))[eps]
-    worlds = [ds.world(int(i)) for i in eps]
-    preset = preset_from_dict(ds.meta["preset"])
-    n = len(eps)
-    sim = BatchSim(n, config=ds.sim_config())
-    seeds = (episode_key(preset, eps) >> np.uint64(1)).astype(np.int64)
-    obs = sim.reset(np.arange(n), worlds, starts, goals, seeds=seeds)
-    rec: dict[str, list[np.ndarray]] = {}
-    for t in range(int(length.max()) if n else 0):
-        active = t < length
-        ids = np.flatnonzero(active)
-        act = np.zeros((n, 2), np.float32)
-        act[ids] = actions[lo[ids] + t]
-        pose = sim.pose.copy()
-        out = sim.step(act, active=active)
-        done = out.terminated | out.truncated
-        early = active & done & (t + 1 < length)
-        late = active & ~done & (t + 1 == length)
-        if early.any() or late.any():
-            i = int(np.flatnonzero(early | late)[0])
-            raise ValueError(
-                f"episode {int(eps[i])}: the simulator {'ended' if early[i] else 'did not end'} "
-                f"at step {t + 1}, the dataset says length {int(length[i])}"
-            )
-        row = {
-            "state": obs["state"], "scan": obs["scan"], "pose": pose, "action": act,
-            "reward": out.reward, "terminated": out.terminated, "truncated": out.truncated,
-            "done": done, "cause": out.cause, "next_state": out.obs["state"],
-            "episode_index": eps, "frame_index": np.full(n, t, np.int64),
-            **{term: out.reward_terms[f"r_{term}"] for term in fmt.REWARD_TERMS},
-        }
-        for k, v in row.items():
-            rec.setdefault(k, []).append(np.asarray(v)[ids])
-        obs = out.obs
-    cols = {k: np.concatenate(v) for k, v in rec.items()}
-    order = np.lexsort((cols["frame_index"], cols["episode_index"]))
-    res = {k: v[order] for k, v in cols.items()}
-    res["task_index"] = task_index[np.concatenate([np.arange(a, a + m) for a, m in zip(lo, length,
-                                                                                       strict=True)])]
-    return res
+    rows = np.concatenate([np.arange(a, a + m) for a, m in zip(lo, length, strict=True)]
+                          ) if len(eps) else np.zeros(0, np.int64)
+    actions = fmt.to_numpy(frames.column("action"))[rows]
+    batch = ReplayBatch(ds.sim_config(), [ds.world(int(i)) for i in eps],
+                        fmt.to_numpy(et.column("navdata/start"))[eps],
+                        fmt.to_numpy(et.column("navdata/goal"))[eps],
+                        noise_seeds(ds.meta, eps), actions, length)
+    f, fin = batch.run()
+    early = np.flatnonzero(fin["sim_length"] < length)
+    if early.size:
+        i = int(early[0])
+        raise ValueError(f"episode {int(eps[i])}: the simulator ended at step "
+                         f"{int(fin['sim_length'][i])}, the dataset says length {int(length[i])}")
+    ends = np.cumsum(length) - 1
+    late = np.flatnonzero(~(f["terminated"][ends] | f["truncated"][ends]))
+    if late.size:
+        i = int(late[0])
+        raise ValueError(f"episode {int(eps[i])}: the simulator did not end at step "
+                         f"{int(length[i])}, the dataset says length {int(length[i])}")
+    nxt = np.empty_like(f["state"])
+    nxt[:-1] = f["state"][1:]
+    nxt[ends] = fin["state"]
+    out = {k: f[k] for k in ("state", "scan", "pose", "action", "reward", *fmt.REWARD_TERMS,
+                             "terminated", "truncated", "cause")}
+    out.update(done=f["terminated"] | f["truncated"], episode_index=eps[f["ep"]],
+               frame_index=f["frame"], next_state=nxt,
+               task_index=fmt.to_numpy(frames.column("task_index"))[rows])
+    return out
+
+
+# --- verification ----------------------------------------------------------------------------
+
+
+def verify(root: str | Path, *, workers: int = 1, executor: str = "local",
+           scheduler: str | None = None, progress: bool = False,
+           dask_log_level: str = "warning", block_episodes: int = BLOCK_EPISODES,
+           stats: dict[str, float] | None = None) -> list[str]:
+    """Replay-verify every episode of the dataset at `root`; one line per differing
+    episode (at most `MAX_REPORTED`, then a count), [] if all agree.
+
+    The dataset must have passed `validate`'s other stages (this trusts its structure).
+    `stats`, if given, receives ``frames`` and ``seconds`` (for throughput reports).
+    """
+    from tqdm import tqdm
+
+    from navdata.dataset.parallel import map_tasks
+
+    root = Path(root).resolve()
+    ds = NavDataset(root)
+    blocks = replay_blocks(ds, block_episodes)
+    found: list[tuple[int, str]] = []
+    bar = tqdm(total=len(ds), unit="ep", desc="replay", disable=not progress or None,
+               dynamic_ncols=True)
+    frames = [0]
+
+    def done(i: int, result: tuple[list[tuple[int, str]], int]) -> None:
+        found.extend(result[0])
+        frames[0] += result[1]
+        bar.update(blocks[i][1] - blocks[i][0])
+
+    t0 = time.perf_counter()
+    try:
+        map_tasks(verify_block, [(str(root), a, b) for a, b in blocks], done,
+                  executor=executor, workers=workers, scheduler=scheduler,
+                  key=f"navdata-replay-{abs(hash(str(root))):x}", dask_log_level=dask_log_level)
+    finally:
+        bar.close()
+    if stats is not None:
+        stats.update(frames=frames[0], seconds=time.perf_counter() - t0)
+    found.sort()
+    lines = [f"replay: {msg}" for _, msg in found[:MAX_REPORTED]]
+    if len(found) > MAX_REPORTED:
+        lines.append(f"replay: {len(found) - MAX_REPORTED} more episodes differ")
+    return lines
+
+
+def replay_blocks(ds: NavDataset, block_episodes: int) -> list[tuple[int, int]]:
+    """[a, b) episode ranges, each within one data file and at most block_episodes long."""
+    et = ds.episodes_table
+    key = (fmt.to_numpy(et.column("data/chunk_index")) * fmt.CHUNKS_SIZE
+           + fmt.to_numpy(et.column("data/file_index")))
+    cuts = np.flatnonzero(np.diff(key)) + 1
+    out = []
+    for a, b in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(key)]]),
+                    strict=True):
+        out += [(int(s), int(min(s + block_episodes, b))) for s in range(a, b, block_episodes)]
+    return out
+
+
+def verify_block(root: str, a: int, b: int) -> tuple[list[tuple[int, str]], int]:
+    """Worker task: replay episodes [a, b) of the dataset at root and compare them.
+
+    Returns ([(episode, "episode E, frame T: field ...")...] for differing episodes,
+    frames simulated). Top-level so spawn/Dask workers can import it."""
+    ds = NavDataset(root)
+    ctx = BlockData.load(ds, a, b)
+    problems = ctx.check_specs()
+    ok = np.array([e not in problems for e in range(a, b)], bool)
+    if ok.any():
+        sel = np.flatnonzero(ok)
+        batch = ReplayBatch(ctx.sim_config, [ctx.worlds[i] for i in sel], ctx.starts[sel],
+                            ctx.goals[sel], None if ctx.seeds is None else ctx.seeds[sel],
+                            ctx.actions_of(sel), ctx.lengths[sel])
+        frames, finals = batch.run()
+        problems.update(ctx.compare(sel, frames, finals))
+        n = len(frames.get("ep", ()))
+    else:
+        n = 0
+    return sorted(problems.items()), n
