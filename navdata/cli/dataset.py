@@ -29,15 +29,44 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--shard-size", type=int, default=None,
                    help="episodes per shard (default: the preset's)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _dask_log_option(g)
     g.set_defaults(func=_generate)
 
-    v = subparsers.add_parser("validate", help="check a dataset's integrity (exit 1 on problems)")
+    v = subparsers.add_parser(
+        "validate", help="check a dataset's integrity and meaning (exit 1 on problems)",
+        description="Check a dataset: manifest and checksums of every file, the format, and "
+        "that the data agrees with itself (rewards, causes, scans, states, poses, stats). "
+        "With --replay, also re-simulate every episode from its world, start, goal and "
+        "actions and compare every frame bit for bit. Prints one line per problem and exits "
+        "1 if there is any.",
+    )
     v.add_argument("dir", type=Path, help="dataset directory")
+    v.add_argument("--replay", action="store_true",
+                   help="verify by replay: re-simulate every episode (default: off)")
+    v.add_argument("--workers", type=int, default=1, help="parallel replay workers (default 1)")
+    v.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="where replay runs: local processes (default) or a Dask cluster")
+    v.add_argument("--scheduler", default=None,
+                   help="Dask scheduler address (default: start a LocalCluster on 127.0.0.1)")
+    v.add_argument("--no-progress", action="store_true", help="no replay progress bar")
+    _dask_log_option(v)
     v.set_defaults(func=_validate)
 
     i = subparsers.add_parser("info", help="summarise a dataset")
     i.add_argument("dir", type=Path, help="dataset directory")
     i.set_defaults(func=_info)
+
+
+def _dask_log_option(p: argparse.ArgumentParser) -> None:
+    from navdata.dataset.parallel import DASK_LOG_LEVELS
+
+    p.add_argument("--dask-log-level", choices=DASK_LOG_LEVELS, default=None,
+                   help="level of Dask's own log lines with --executor dask (default: warning, "
+                   "or info with -v)")
+
+
+def _dask_level(args: argparse.Namespace) -> str:
+    return args.dask_log_level or ("info" if args.verbose else "warning")
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -46,6 +75,7 @@ def _generate(args: argparse.Namespace) -> int:
     out = generate(
         args.preset, args.episodes, args.out, workers=args.workers, executor=args.executor,
         scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.no_progress,
+        dask_log_level=_dask_level(args),
     )
     print(out)
     return 0
@@ -54,12 +84,14 @@ def _generate(args: argparse.Namespace) -> int:
 def _validate(args: argparse.Namespace) -> int:
     from navdata.dataset.validate import validate
 
-    problems = validate(args.dir)
+    problems = validate(args.dir, replay=args.replay, workers=args.workers,
+                        executor=args.executor, scheduler=args.scheduler,
+                        progress=not args.no_progress, dask_log_level=_dask_level(args))
     for p in problems:
         print(f"navdata: invalid: {p}", file=sys.stderr)
     if problems:
         return 1
-    print(f"{args.dir}: valid")
+    print(f"{args.dir}: valid" + (" (every episode verified by replay)" if args.replay else ""))
     return 0
 
 

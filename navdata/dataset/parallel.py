@@ -181,6 +181,7 @@ def _map_dask(fn: Callable[..., Any], tasks: Sequence[Sequence[Any]],
                     n_workers=workers, threads_per_worker=1, processes=True,
                     host="127.0.0.1", dashboard_address=None, silence_logs=getattr(
                         logging, level.upper())))
+                stack.callback(_close_workers, cluster)
                 client = stack.enter_context(Client(cluster))
             else:
                 client = stack.enter_context(Client(scheduler))
@@ -194,3 +195,20 @@ def _map_dask(fn: Callable[..., Any], tasks: Sequence[Sequence[Any]],
                     on_done(index[f.key], f.result())
             finally:
                 client.cancel([f for f in futs if not f.done()])
+
+
+_WORKER_CLOSE_S = 60.0
+"""Time a LocalCluster worker process gets to exit on its own at shutdown [s] (Dask's
+default, 4 s, is less than a loaded machine needs to tear down numba and pyarrow, and
+ends in a "still alive ... killing" warning)."""
+
+
+def _close_workers(cluster: Any) -> None:
+    """Close a LocalCluster's nannies with a generous timeout before the cluster closes."""
+    import asyncio
+
+    async def close_all(nannies: list[Any]) -> None:
+        await asyncio.gather(*(n.close(timeout=_WORKER_CLOSE_S) for n in nannies))
+
+    with contextlib.suppress(Exception):
+        cluster.sync(close_all, list(cluster.workers.values()))
