@@ -79,7 +79,7 @@ def check_frames(cols: dict[str, np.ndarray], eps: dict[str, np.ndarray], sim: A
         n_tasks: rows of tasks.parquet.
     """
     for check in (_check_codes, _check_reward_sum, _check_time_and_task, _check_scan_state,
-                  _check_final, _check_motion, _check_terms):
+                  _check_motion, _check_final, _check_terms):
         msg = check(cols, eps, sim, n_tasks)
         if msg:
             return msg
@@ -183,11 +183,7 @@ def _check_motion(cols, eps, sim, n_tasks) -> str | None:
     if bad0.any():
         return _at(cols, bad0, "observation.pose", "of the first frame is not the episode's "
                    "navdata/start")
-    goal = np.array(eps["navdata/goal"], np.float64).reshape(-1, 2)
     ep_row = np.repeat(np.arange(len(lengths)), lengths)
-    msg = _check_goal(cols, pose, goal[ep_row], state, "observation.state")
-    if msg:
-        return msg
     step = np.hypot(*(pose[1:, :2] - pose[:-1, :2]).T)
     reach = sim.robot.v_max * sim.dt * (1 + 1e-9) + 1e-12
     bad = np.zeros(len(pose), bool)
@@ -196,6 +192,10 @@ def _check_motion(cols, eps, sim, n_tasks) -> str | None:
         r = int(np.flatnonzero(bad)[0])
         return _at(cols, bad, "observation.pose", f"moved {step[r - 1]:.3f} m in one step "
                    f"(at most v_max·dt = {sim.robot.v_max * sim.dt:.3f} m)")
+    goal = np.array(eps["navdata/goal"], np.float64).reshape(-1, 2)
+    msg = _check_goal(cols, pose, goal[ep_row], state, "observation.state")
+    if msg:
+        return msg
     sectors = state.shape[1] - 4
     prev = state[:, sectors + 2:sectors + 4]
     bad = np.zeros(len(pose), bool)
@@ -343,8 +343,6 @@ def check_metadata(root: Path, info: fmt.Info, meta: dict[str, Any], eps: pa.Tab
     tasks = read_tasks(root)
     if isinstance(tasks, str):
         problems.append(tasks)
-    elif meta.get("tasks") is not None and tasks != list(meta["tasks"]):
-        problems.append(f"{fmt.TASKS_PATH}: tasks differ from {fmt.NAVDATA_PATH}'s task list")
     elif len(tasks) != info.total_tasks:
         problems.append(f"{fmt.INFO_PATH}: total_tasks {info.total_tasks}, {fmt.TASKS_PATH} has "
                         f"{len(tasks)}")

@@ -225,6 +225,8 @@ def _semantic_context(root: Path, meta: dict[str, Any]) -> tuple[Any, list[str],
     tasks = checks.read_tasks(root)
     if isinstance(tasks, str):
         return tasks
+    if meta.get("tasks") is not None and tasks != meta["tasks"]:
+        return f"{fmt.TASKS_PATH}: tasks differ from {fmt.NAVDATA_PATH}'s task list"
     return sim, tasks, _families(meta)
 
 
