@@ -192,3 +192,139 @@ def test_manifest_removed(smoke_copy):
     del d["files"]
     p.write_text(json.dumps(d))
     assert validate(smoke_copy) == [f"{fmt.NAVDATA_PATH}: no sha256 file manifest ('files')"]
+
+
+# --- the manifest covers every file; nothing outside the dataset is read ---------------------
+
+
+def _reseal(root) -> None:
+    meta = json.loads((root / fmt.NAVDATA_PATH).read_text())
+    meta["files"] = fmt.file_manifest(root)
+    fmt.write_json(root / fmt.NAVDATA_PATH, fmt.seal_meta(meta))
+
+
+def _edit_manifest(root, fn) -> None:
+    """Edit the manifest and reseal meta/navdata.json (as an attacker who recomputes)."""
+    p = root / fmt.NAVDATA_PATH
+    meta = json.loads(p.read_text())
+    fn(meta["files"])
+    fmt.write_json(p, fmt.seal_meta(meta))
+
+
+@pytest.fixture()
+def hashed_paths(monkeypatch):
+    """Every path validate hashes."""
+    seen: list = []
+    real = fmt.sha256_file
+
+    def spy(path):
+        seen.append(path)
+        return real(path)
+
+    monkeypatch.setattr(fmt, "sha256_file", spy)
+    return seen
+
+
+def test_navdata_json_edit_is_caught_by_its_self_hash(smoke_copy, capsys):
+    p = smoke_copy / fmt.NAVDATA_PATH
+    meta = json.loads(p.read_text())
+    meta["sim"]["max_steps"] = 41
+    p.write_text(json.dumps(meta))
+    rc, err = _cli(capsys, smoke_copy)
+    assert rc == 1 and err == [f"navdata: invalid: {fmt.NAVDATA_PATH}: self-hash mismatch "
+                               "(file modified or corrupt)"]
+    del meta["self_sha256"]
+    p.write_text(json.dumps(meta))
+    assert validate(smoke_copy) == [
+        f"{fmt.NAVDATA_PATH}: no self-hash ('self_sha256'); the file is unprotected"]
+
+
+def test_unknown_file_anywhere_is_reported(smoke_copy):
+    (smoke_copy / "meta" / "notes.txt").write_text("hi")
+    (smoke_copy / ".hidden").write_text("x")
+    assert validate(smoke_copy) == [
+        ".hidden: unexpected file (not in the meta/navdata.json manifest)",
+        "meta/notes.txt: unexpected file (not in the meta/navdata.json manifest)"]
+
+
+def test_hub_download_metadata_is_not_an_unknown_file(smoke_copy):
+    (smoke_copy / ".cache" / "huggingface" / "download").mkdir(parents=True)
+    (smoke_copy / ".cache" / "huggingface" / "download" / "README.md.lock").write_text("")
+    (smoke_copy / ".gitattributes").write_text("*.parquet filter=lfs\n")
+    assert validate(smoke_copy) == []
+
+
+def test_listed_but_unused_and_unknown_kind_are_reported(smoke_copy):
+    import shutil
+
+    shutil.copy(smoke_copy / DATA0, smoke_copy / "data/chunk-000/file-001.parquet")
+    (smoke_copy / "extra.bin").write_bytes(b"\0")
+    _reseal(smoke_copy)
+    assert validate(smoke_copy) == [
+        "data/chunk-000/file-001.parquet: listed in the manifest but used by no episode",
+        "extra.bin: listed in the manifest but not part of the dataset format"]
+
+
+@pytest.mark.parametrize("entry", ["../../../../etc/passwd", "/etc/passwd", "data/../../x",
+                                   "./README.md", "data\\chunk-000"])
+def test_manifest_path_leaving_the_dataset_is_refused_unread(smoke_copy, hashed_paths, entry):
+    _edit_manifest(smoke_copy, lambda files: files.__setitem__(
+        entry, {"sha256": "0" * 64, "bytes": 1}))
+    (msg,) = validate(smoke_copy)
+    assert msg.startswith(f"{fmt.NAVDATA_PATH}: manifest path {entry!r}") and "refused" in msg
+    assert hashed_paths == []
+
+
+def test_symlinks_are_refused_without_being_followed(smoke_copy, tmp_path, hashed_paths):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "secret.txt").write_text("do not read")
+    (smoke_copy / "README.md").unlink()
+    (smoke_copy / "README.md").symlink_to(outside / "secret.txt")
+    (smoke_copy / "data" / "chunk-001").symlink_to(outside, target_is_directory=True)
+    problems = validate(smoke_copy)
+    assert problems == [
+        "README.md: symlink in the dataset (refused, not followed)",
+        "data/chunk-001: symlink or special file in the dataset (refused, not followed)"]
+    assert all(smoke_copy in p.parents for p in hashed_paths)
+    with pytest.raises(fmt.DatasetFormatError, match="symlink"):
+        fmt.file_manifest(smoke_copy)
+
+
+def test_symlinked_directory_on_a_manifest_path_is_refused(smoke_copy, tmp_path, hashed_paths):
+    import shutil
+
+    shutil.move(smoke_copy / "data", tmp_path / "data")
+    (smoke_copy / "data").symlink_to(tmp_path / "data", target_is_directory=True)
+    problems = validate(smoke_copy)
+    assert f"{DATA0}: symlink in the dataset (refused, not followed)" in problems
+    assert hashed_paths == []
+
+
+@pytest.mark.parametrize("entry", ["deadbeef", None, {"sha256": 1, "bytes": 2},
+                                   {"sha256": "0" * 64}, ["x"]])
+def test_malformed_manifest_entry_is_one_line(smoke_copy, capsys, entry):
+    _edit_manifest(smoke_copy, lambda files: files.__setitem__(fmt.STATS_PATH, entry))
+    rc, err = _cli(capsys, smoke_copy)
+    assert rc == 1 and err == [
+        f"navdata: invalid: {fmt.NAVDATA_PATH}: manifest entry {fmt.STATS_PATH!r} is not "
+        '{"sha256": <hex>, "bytes": <int>}']
+
+
+def test_size_mismatch_is_a_checksum_problem(smoke_copy):
+    _edit_manifest(smoke_copy, lambda files: files[fmt.STATS_PATH].__setitem__("bytes", 1))
+    assert validate(smoke_copy) == [f"{fmt.STATS_PATH}: sha256 mismatch (file modified or "
+                                    "corrupt)"]
+
+
+# --- replay from the command line ------------------------------------------------------------
+
+
+def test_cli_replay_valid_and_bad_arguments(smoke_dir, capsys):
+    assert main(["validate", "--replay", "--no-progress", str(smoke_dir)]) == 0
+    assert "valid (every episode verified by replay)" in capsys.readouterr().out
+    assert main(["validate", "--replay", "--workers", "0", str(smoke_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["navdata: error: --workers must be >= 1, got 0"]
+    assert main(["validate", "--scheduler", "tcp://127.0.0.1:1", str(smoke_dir)]) == 2
+    assert capsys.readouterr().err.strip() == "navdata: error: --scheduler needs --executor dask"
