@@ -177,10 +177,13 @@ def _map_dask(fn: Callable[..., Any], tasks: Sequence[Sequence[Any]],
 
         with contextlib.ExitStack() as stack:
             if scheduler is None:
+                # no dashboard; the scheduler's HTTP routes on a free port (the default,
+                # 8787, warns when another cluster holds it)
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
-                    host="127.0.0.1", dashboard_address=None, silence_logs=getattr(
-                        logging, level.upper())))
+                    host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                    scheduler_kwargs={"dashboard": False},
+                    silence_logs=getattr(logging, level.upper())))
                 stack.callback(_close_workers, cluster)
                 client = stack.enter_context(Client(cluster))
             else:

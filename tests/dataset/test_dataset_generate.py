@@ -17,7 +17,7 @@ import pytest
 from navdata.dataset import format as fmt
 from navdata.dataset import generate, get_preset, load, validate
 from navdata.dataset.presets import WorldCache, episode_key, perturb_actions
-from navdata.dataset.replay import replay
+from navdata.dataset.replay import replay, verify
 
 from .conftest import SMOKE_EPISODES
 
@@ -39,6 +39,8 @@ def test_same_bytes_for_1_worker_2_workers_and_dask(smoke_dir, tmp_path):
         dk = tmp_path / "dask"
         generate("smoke-v1", SMOKE_EPISODES, dk, executor="dask",
                  scheduler=cluster.scheduler_address, progress=False)
+        assert validate(dk, replay=True, executor="dask",
+                        scheduler=cluster.scheduler_address) == []
     assert _tree_bytes(dk) == ref
     assert not (tmp_path / "two.partial").exists() and not (tmp_path / "dask.partial").exists()
 
@@ -187,3 +189,109 @@ def test_noisy_presets_perturb_and_mix_random_actions():
 def test_generated_metadata_json_is_independent_of_executor(smoke_dir):
     meta = json.loads((smoke_dir / fmt.NAVDATA_PATH).read_text())
     assert "workers" not in json.dumps(meta["job"]) and "executor" not in json.dumps(meta)
+
+
+def _alive(procs) -> list:
+    import psutil
+
+    out = []
+    for p in procs:
+        try:
+            if p.status() != psutil.STATUS_ZOMBIE:
+                out.append(p)
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
+def test_kill_9_of_the_parent_leaves_no_worker_behind(tmp_path):
+    """SIGKILL only the parent of a 2-worker generation: its workers exit with it and write
+    no further shard."""
+    psutil = pytest.importorskip("psutil")
+    out = tmp_path / "orphans"
+    cmd = [sys.executable, "-m", "navdata", "generate", "--preset", "smoke-v1", "--episodes",
+           "400", "--out", str(out), "--shard-size", "2", "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    shards = out.with_name("orphans.partial") / "shards"
+    deadline = time.monotonic() + 120
+    try:
+        while not list(shards.glob("*.episodes.parquet")):
+            assert proc.poll() is None, "generation ended before it could be killed"
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        kids = psutil.Process(proc.pid).children(recursive=True)
+        assert len(kids) >= 2  # the two pool workers (and multiprocessing's resource tracker)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        psutil.wait_procs(kids, timeout=30)
+        assert _alive(kids) == []
+        done = len(list(shards.glob("*.episodes.parquet")))
+        time.sleep(1.0)
+        assert len(list(shards.glob("*.episodes.parquet"))) == done < 200
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for p in _alive(psutil.Process().children(recursive=True)):
+            p.kill()
+
+
+def test_truncated_partial_shard_is_regenerated_and_the_result_identical(
+    smoke_dir, tmp_path, monkeypatch, caplog
+):
+    import importlib
+
+    gen = importlib.import_module("navdata.dataset.generate")  # the package exports generate()
+    out = tmp_path / "ds"
+
+    def crash(*args, **kwargs):
+        raise RuntimeError("simulated crash before finalisation")
+
+    monkeypatch.setattr(gen, "_finalize", crash)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        generate("smoke-v1", SMOKE_EPISODES, out, progress=False)
+    monkeypatch.undo()
+    shards = out.with_name("ds.partial") / "shards"
+    frames1 = shards / "shard-000001.frames.parquet"
+    frames1.write_bytes(frames1.read_bytes()[: frames1.stat().st_size // 2])
+    eps2 = shards / "shard-000002.episodes.parquet"
+    eps2.write_bytes(eps2.read_bytes()[:-9])
+    with caplog.at_level("WARNING", logger="navdata.dataset.generate"):
+        generate("smoke-v1", SMOKE_EPISODES, out, progress=False)
+    damaged = [r.getMessage() for r in caplog.records if "damaged" in r.getMessage()]
+    assert len(damaged) == 2 and "shard 1" in damaged[0] and "shard 2" in damaged[1]
+    assert _tree_bytes(out) == _tree_bytes(smoke_dir)
+
+
+def test_dask_generation_is_quiet_and_shuts_down_cleanly(smoke_dir, tmp_path):
+    """No `INFO distributed.*` lines, no CommClosedError, no kill warning; the same bytes."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "dask"
+    run = subprocess.run([sys.executable, "-m", "navdata", "generate", "--preset", "smoke-v1",
+                          "--episodes", str(SMOKE_EPISODES), "--out", str(out), "--executor",
+                          "dask", "--workers", "2", "--no-progress"], capture_output=True,
+                         text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    noise = [ln for ln in run.stderr.splitlines() if not ln.startswith("INFO navdata.")]
+    assert noise == []
+    assert _tree_bytes(out) == _tree_bytes(smoke_dir)
+
+
+def test_noisy_lidar_dataset_replays_bit_for_bit(tmp_path):
+    """Lidar noise and dropout streams are derived from the preset seed and the episode
+    index, so a noisy dataset replays exactly; a tampered range is found."""
+    from navdata.sim.config import LidarConfig, SimConfig
+
+    from .test_dataset_mutations import edit_frames, reseal
+
+    p = dataclasses.replace(get_preset("smoke-v1"), name="smoke-noisy-lidar", sim=SimConfig(
+        max_steps=40, lidar=LidarConfig(noise_std=0.02, dropout=0.05)))
+    out = generate(p, 6, tmp_path / "noisy", progress=False)
+    assert validate(out, replay=True) == []
+
+    def nudge(c, row):
+        c["observation.scan"][row(4, 3), 100] += np.float32(0.001)
+
+    edit_frames(out, nudge)
+    reseal(out, stats=True)
+    (msg,) = verify(out)
+    assert msg.startswith("replay: episode 4, frame 3: observation.scan differs ([100] "), msg
