@@ -35,7 +35,10 @@ from navdata.dataset.replay_compare import BlockData, noise_seeds
 BATCH_ENVS = 256
 """Simultaneous episodes in one replay BatchSim [envs]."""
 BLOCK_EPISODES = 512
-"""Episodes per replay task (one data file's episodes are split into such blocks)."""
+"""Most episodes per replay task (one data file's episodes are split into such blocks;
+fewer when that gives every worker at least two blocks)."""
+MIN_BLOCK_EPISODES = 32
+"""Fewest episodes per replay task (below this the per-task overhead dominates)."""
 MAX_REPORTED = 10
 """Differing episodes listed in the report (the rest are counted)."""
 
@@ -74,8 +77,10 @@ class ReplayBatch:
         active = np.zeros(n, bool)
         queue = list(range(e_count - 1, -1, -1))
         log: dict[str, list[np.ndarray]] = {}
-        fin_arr: dict[str, np.ndarray] = {}
-        sim_len = np.zeros(e_count, np.int64)
+        shape = {k: v.shape[1] for k, v in sim.observe().items()}
+        fin = {"state": np.zeros((e_count, shape["state"]), np.float32),
+               "scan": np.zeros((e_count, shape["scan"]), np.float32),
+               "pose": np.zeros((e_count, 3)), "sim_length": np.zeros(e_count, np.int64)}
 
         def start(slots: np.ndarray) -> None:
             eps = np.array([queue.pop() for _ in slots], np.int64)
@@ -102,26 +107,20 @@ class ReplayBatch:
                    "cause": out.cause[ids]}
             for k, v in rec.items():
                 log.setdefault(k, []).append(v)
-            stop = (out.terminated | out.truncated)[ids] | (t + 1 >= self.lengths[eps])
-            ended = ids[stop]
+            # an episode stops where the simulator ends it or where the dataset does
+            ended = ids[(out.terminated | out.truncated)[ids] | (t + 1 >= self.lengths[eps])]
             if ended.size:
                 e = slot_ep[ended]
-                sim_len[e] = sim.steps[ended]
-                for k, src in (("state", out.obs["state"]), ("scan", out.obs["scan"]),
-                               ("pose", out.pose)):
-                    if k not in fin_arr:
-                        fin_arr[k] = np.zeros((e_count, *src.shape[1:]), src.dtype)
-                    fin_arr[k][e] = src[ended]
+                fin["sim_length"][e] = sim.steps[ended]
+                fin["state"][e], fin["scan"][e] = out.obs["state"][ended], out.obs["scan"][ended]
+                fin["pose"][e] = out.pose[ended]
                 active[ended] = False
-                refill = ended[: len(queue)]
-                if refill.size:
-                    start(refill)
+                if queue:
+                    start(ended[: len(queue)])
             obs = sim.observe()
         cols = {k: np.concatenate(v) for k, v in log.items()}
         order = np.lexsort((cols["frame"], cols["ep"])) if cols else np.zeros(0, np.int64)
-        frames = {k: v[order] for k, v in cols.items()}
-        fin_arr["sim_length"] = sim_len
-        return frames, fin_arr
+        return {k: v[order] for k, v in cols.items()}, fin
 
 
 def replay(ds: NavDataset, episodes: Sequence[int] | None = None) -> dict[str, np.ndarray]:
@@ -186,7 +185,8 @@ def verify(root: str | Path, *, workers: int = 1, executor: str = "local",
 
     root = Path(root).resolve()
     ds = NavDataset(root)
-    blocks = replay_blocks(ds, block_episodes)
+    per_task = -(-len(ds) // (2 * workers)) if workers > 1 else block_episodes
+    blocks = replay_blocks(ds, max(MIN_BLOCK_EPISODES, min(block_episodes, per_task)))
     found: list[tuple[int, str]] = []
     bar = tqdm(total=len(ds), unit="ep", desc="replay", disable=not progress or None,
                dynamic_ncols=True)
