@@ -112,8 +112,8 @@ def _check_reward_sum(cols, eps, sim, n_tasks) -> str | None:
     bad = total != cols["next.reward"]
     if bad.any():
         r = int(np.flatnonzero(bad)[0])
-        return _at(cols, bad, "next.reward", f"{cols['next.reward'][r]!r} is not the sum of its "
-                   f"terms ({total[r]!r})")
+        return _at(cols, bad, "next.reward", f"{float(cols['next.reward'][r])!r} is not the sum "
+                   f"of its terms ({float(total[r])!r})")
     return None
 
 
@@ -311,8 +311,8 @@ def check_episode_outcomes(cols: dict[str, np.ndarray], eps: dict[str, np.ndarra
     bad = ret != eps["navdata/return"]
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        return _ep_at(eps, bad, "navdata/return", f"{eps['navdata/return'][i]!r} is not the sum "
-                      f"of its rewards ({ret[i]!r})")
+        return _ep_at(eps, bad, "navdata/return", f"{float(eps['navdata/return'][i])!r} is not the "
+                      f"sum of its rewards ({float(ret[i])!r})")
     cause = cols["next.cause"][last]
     bad = eps["navdata/cause"] != cause
     if bad.any():

@@ -185,7 +185,8 @@ def generate(
         update = _progress(episodes, shards, todo, progress)
         map_tasks(run_shard, [(pd, s, a, b, where) for s, a, b in todo],
                   lambda i, n: update(todo[i], n), executor=executor, workers=workers,
-                  scheduler=scheduler, key=f"navdata-shard-{tag}", dask_log_level=dask_log_level)
+                  scheduler=scheduler, keys=[f"navdata-shard-{tag}-{s}" for s, _, _ in todo],
+                  dask_log_level=dask_log_level)
     final = partial / "final"
     _finalize(p, int(episodes), shards, partial, final, job)
     final.rename(out)

@@ -94,20 +94,25 @@ def map_tasks(
     executor: str = "local",
     workers: int = 1,
     scheduler: str | None = None,
-    key: str = "navdata",
+    keys: Sequence[str] | None = None,
     dask_log_level: str = "warning",
 ) -> None:
     """Run ``fn(*tasks[i])`` for every i; call ``on_done(i, result)`` as each finishes.
 
-    `fn` must be a top-level function (workers import it). `key` prefixes the Dask task
-    keys (distinct jobs on one scheduler must use distinct keys). A task's exception
-    is raised here (the remaining tasks are cancelled).
+    `fn` must be a top-level function (workers import it). `keys` are the Dask task
+    keys, one per task (distinct jobs on one scheduler must use distinct keys; default
+    ``navdata-<fn>-<i>``). A task's exception is raised here (the remaining tasks are
+    cancelled).
     """
     check_executor(executor, workers, scheduler)
     if not tasks:
         return
     if executor == "dask":
-        _map_dask(fn, tasks, on_done, workers, scheduler, key, dask_log_level)
+        keys = list(keys) if keys is not None else [
+            f"navdata-{fn.__name__}-{i}" for i in range(len(tasks))]
+        if len(keys) != len(tasks):
+            raise ValueError(f"{len(keys)} keys for {len(tasks)} tasks")
+        _map_dask(fn, tasks, on_done, workers, scheduler, keys, dask_log_level)
     elif workers == 1:
         for i, t in enumerate(tasks):
             on_done(i, fn(*t))
@@ -168,7 +173,7 @@ def quiet_dask(level: str = "warning") -> Iterator[None]:
 
 def _map_dask(fn: Callable[..., Any], tasks: Sequence[Sequence[Any]],
               on_done: Callable[[int, Any], None], workers: int, scheduler: str | None,
-              key: str, level: str) -> None:
+              keys: list[str], level: str) -> None:
     from navdata.dataset._optional import require
 
     require("distributed", "--executor dask", extra="dist")
@@ -190,8 +195,8 @@ def _map_dask(fn: Callable[..., Any], tasks: Sequence[Sequence[Any]],
                 client = stack.enter_context(Client(scheduler))
             n = len(client.scheduler_info().get("workers", {})) or workers
             th = threads_per_worker(n)
-            futs = [client.submit(_call, fn, tuple(t), th, key=f"{key}-{i}", pure=False)
-                    for i, t in enumerate(tasks)]
+            futs = [client.submit(_call, fn, tuple(t), th, key=k, pure=False)
+                    for k, t in zip(keys, tasks, strict=True)]
             index = {f.key: i for i, f in enumerate(futs)}
             try:
                 for f in as_completed(futs):

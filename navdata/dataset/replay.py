@@ -22,6 +22,7 @@ episode, the first frame and field that differ.
 from __future__ import annotations
 
 import time
+import uuid
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -197,11 +198,13 @@ def verify(root: str | Path, *, workers: int = 1, executor: str = "local",
         frames[0] += result[1]
         bar.update(blocks[i][1] - blocks[i][0])
 
+    tag = uuid.uuid4().hex[:12]  # every verification its own keys on a shared scheduler
     t0 = time.perf_counter()
     try:
         map_tasks(verify_block, [(str(root), a, b) for a, b in blocks], done,
                   executor=executor, workers=workers, scheduler=scheduler,
-                  key=f"navdata-replay-{abs(hash(str(root))):x}", dask_log_level=dask_log_level)
+                  keys=[f"navdata-replay-{tag}-{a}" for a, _ in blocks],
+                  dask_log_level=dask_log_level)
     finally:
         bar.close()
     if stats is not None:
