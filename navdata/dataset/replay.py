@@ -186,6 +186,9 @@ def verify(root: str | Path, *, workers: int = 1, executor: str = "local",
 
     root = Path(root).resolve()
     ds = NavDataset(root)
+    sealed = fmt.check_meta_seal(ds.meta)  # the simulator config replay trusts
+    if sealed:
+        return [sealed]
     per_task = -(-len(ds) // (2 * workers)) if workers > 1 else block_episodes
     blocks = replay_blocks(ds, max(MIN_BLOCK_EPISODES, min(block_episodes, per_task)))
     found: list[tuple[int, str]] = []

@@ -214,6 +214,7 @@ def test_kill_9_of_the_parent_leaves_no_worker_behind(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     shards = out.with_name("orphans.partial") / "shards"
     deadline = time.monotonic() + 120
+    kids: list = []
     try:
         while not list(shards.glob("*.episodes.parquet")):
             assert proc.poll() is None, "generation ended before it could be killed"
@@ -231,7 +232,7 @@ def test_kill_9_of_the_parent_leaves_no_worker_behind(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-        for p in _alive(psutil.Process().children(recursive=True)):
+        for p in _alive(kids):  # only if the test failed: leave nothing running
             p.kill()
 
 
