@@ -30,6 +30,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from navdata.dataset import format as fmt
+from navdata.sim.core import CAUSE_COLLISION as COLLISION
+from navdata.sim.core import CAUSE_RUNNING as RUNNING
+from navdata.sim.core import CAUSE_SUCCESS as SUCCESS
+from navdata.sim.core import CAUSE_TIMEOUT as TIMEOUT
 
 _ATOL = 1e-5
 """Tolerance of the checks that recompute a transcendental function [m, rad]; replay
@@ -93,11 +97,12 @@ def _check_codes(cols, eps, sim, n_tasks) -> str | None:
         return _at(cols, bad, "next.cause", f"code {int(cause[bad][0])} is not one of "
                    f"{sorted(fmt.CAUSES)}")
     done = cols["next.done"]
-    if ((cause != 0) != done).any():
-        return _at(cols, (cause != 0) != done, "next.cause",
+    if ((cause != RUNNING) != done).any():
+        return _at(cols, (cause != RUNNING) != done, "next.cause",
                    "is 'running' on a final frame, or not 'running' before it")
-    want = {"next.success": cause == 1, "next.terminated": (cause == 1) | (cause == 2),
-            "next.truncated": cause == 3}
+    want = {"next.success": cause == SUCCESS,
+            "next.terminated": (cause == SUCCESS) | (cause == COLLISION),
+            "next.truncated": cause == TIMEOUT}
     for name, expect in want.items():
         bad = cols[name] != expect
         if bad.any():
@@ -223,7 +228,7 @@ def _check_terms(cols, eps, sim, n_tasks) -> str | None:
     rc, cause = sim.reward, cols["next.cause"]
     lengths = eps["length"]
     last = np.cumsum(lengths) - 1
-    arrive = np.where(cause == 1, rc.r_success, np.where(cause == 2, rc.r_fail, 0.0))
+    arrive = np.where(cause == SUCCESS, rc.r_success, np.where(cause == COLLISION, rc.r_fail, 0.0))
     bad = cols["next.reward.arrive"] != arrive
     if bad.any():
         return _at(cols, bad, "next.reward.arrive", "disagrees with next.cause")
@@ -317,7 +322,7 @@ def check_episode_outcomes(cols: dict[str, np.ndarray], eps: dict[str, np.ndarra
     bad = eps["navdata/cause"] != cause
     if bad.any():
         return _ep_at(eps, bad, "navdata/cause", "differs from the last frame's next.cause")
-    bad = eps["navdata/success"] != (cause == 1)
+    bad = eps["navdata/success"] != (cause == SUCCESS)
     if bad.any():
         return _ep_at(eps, bad, "navdata/success", "disagrees with the episode's cause")
     task = cols["task_index"][last]

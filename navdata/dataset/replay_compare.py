@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 
 from navdata.dataset import format as fmt
 from navdata.dataset.reader import NavDataset
+from navdata.sim.core import CAUSE_SUCCESS
 
 FRAME_FIELDS = (
     "observation.state", "observation.scan", "observation.goal_polar", "observation.pose",
@@ -181,8 +182,8 @@ class BlockData:
             "observation.pose": f["pose"], "action": f["action"], "next.reward": f["reward"],
             **{f"next.reward.{t}": f[t] for t in fmt.REWARD_TERMS},
             "next.terminated": f["terminated"], "next.truncated": f["truncated"],
-            "next.done": f["terminated"] | f["truncated"], "next.success": f["cause"] == 1,
-            "next.cause": f["cause"],
+            "next.done": f["terminated"] | f["truncated"],
+            "next.success": f["cause"] == CAUSE_SUCCESS, "next.cause": f["cause"],
             "timestamp": f["frame"].astype(np.float32) / np.float32(fmt.FPS),
             "frame_index": f["frame"], "episode_index": self.a + sel[f["ep"]],
         }
@@ -240,7 +241,7 @@ class BlockData:
         cause = int(f["cause"][mine][-1])
         outcome = {"navdata/return": np.bincount(np.zeros(n, np.int64),
                                                  weights=f["reward"][mine])[0],
-                   "navdata/cause": cause, "navdata/success": cause == 1}
+                   "navdata/cause": cause, "navdata/success": cause == CAUSE_SUCCESS}
         for k, v in outcome.items():
             stored = np.asarray(self.eps[k][i])
             if differs(stored[None], np.asarray(v)[None])[0]:
