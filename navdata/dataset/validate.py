@@ -3,11 +3,11 @@
 Stages, each run only if the previous ones found nothing (a later stage's findings
 mean little on a dataset whose bytes are already damaged):
 
-1. structure: info.json against the format; meta/navdata.json, its self-hash (it holds
+1. structure: no symlink or special file anywhere (reported before anything is read,
+   never followed); info.json against the format; meta/navdata.json, its self-hash (it holds
    the simulator config that replay trusts) and its sha256 manifest, whose every entry
    must be a relative path inside the dataset reached through no symlink; every file of
-   the manifest present, every file present in the manifest (unknown files, symlinks and
-   special files are reported and never followed or read);
+   the manifest present, every file present in the manifest (unknown files are reported);
 2. the episodes table (numbering, contiguous index ranges, totals) and its data files
    (each used and listed, none listed but unused);
 3. bytes: each data file readable Parquet with the exact Arrow schema, index / episode /
@@ -63,6 +63,10 @@ def validate(
     root = Path(root)
     if not root.is_dir():
         return [f"{root}: not a directory"]
+    files, refused = fmt.walk_dataset(root)
+    if refused:  # before anything is read: a link is never followed
+        return [f"{rel}: symlink or special file in the dataset (refused, not followed)"
+                for rel in refused]
     try:
         info = fmt.Info.load(root)
         meta = fmt.read_json(root / fmt.NAVDATA_PATH, fmt.NAVDATA_PATH)
@@ -72,7 +76,7 @@ def validate(
     if problems:
         return problems
     manifest: dict[str, Any] = meta["files"]
-    problems = _check_tree(root, manifest)
+    problems = _check_tree(root, manifest, files)
     if problems:
         return problems
     try:
@@ -111,17 +115,14 @@ def _check_meta(meta: Any) -> list[str]:
     return [msg] if msg else []
 
 
-def _check_tree(root: Path, manifest: dict[str, Any]) -> list[str]:
-    """Manifest paths inside the dataset and present; no unknown, linked or special file."""
+def _check_tree(root: Path, manifest: dict[str, Any], files: list[str]) -> list[str]:
+    """Manifest paths inside the dataset and present; no unknown file."""
     problems = []
     for rel in manifest:
         try:
             fmt.manifest_path(root, rel)
         except fmt.DatasetFormatError as e:
             problems.append(str(e))
-    files, refused = fmt.walk_dataset(root)
-    problems += [f"{rel}: symlink or special file in the dataset (refused, not followed)"
-                 for rel in refused if rel not in manifest]
     problems += [f"{rel}: unexpected file (not in the {fmt.NAVDATA_PATH} manifest)"
                  for rel in files if rel not in manifest and rel != fmt.NAVDATA_PATH]
     return problems

@@ -284,7 +284,7 @@ def test_symlinks_are_refused_without_being_followed(smoke_copy, tmp_path, hashe
     (smoke_copy / "data" / "chunk-001").symlink_to(outside, target_is_directory=True)
     problems = validate(smoke_copy)
     assert problems == [
-        "README.md: symlink in the dataset (refused, not followed)",
+        "README.md: symlink or special file in the dataset (refused, not followed)",
         "data/chunk-001: symlink or special file in the dataset (refused, not followed)"]
     assert all(smoke_copy in p.parents for p in hashed_paths)
     with pytest.raises(fmt.DatasetFormatError, match="symlink"):
@@ -296,9 +296,21 @@ def test_symlinked_directory_on_a_manifest_path_is_refused(smoke_copy, tmp_path,
 
     shutil.move(smoke_copy / "data", tmp_path / "data")
     (smoke_copy / "data").symlink_to(tmp_path / "data", target_is_directory=True)
-    problems = validate(smoke_copy)
-    assert f"{DATA0}: symlink in the dataset (refused, not followed)" in problems
+    assert validate(smoke_copy) == [
+        "data: symlink or special file in the dataset (refused, not followed)"]
     assert hashed_paths == []
+    with pytest.raises(fmt.DatasetFormatError, match="symlink in the dataset"):
+        fmt.manifest_path(smoke_copy, DATA0)
+
+
+def test_symlinked_metadata_is_not_read(smoke_copy, tmp_path, monkeypatch):
+    target = tmp_path / "elsewhere.json"
+    target.write_text((smoke_copy / fmt.INFO_PATH).read_text())
+    (smoke_copy / fmt.INFO_PATH).unlink()
+    (smoke_copy / fmt.INFO_PATH).symlink_to(target)
+    monkeypatch.setattr(fmt, "read_json", lambda *a: pytest.fail("read through a symlink"))
+    assert validate(smoke_copy) == [
+        f"{fmt.INFO_PATH}: symlink or special file in the dataset (refused, not followed)"]
 
 
 @pytest.mark.parametrize("entry", ["deadbeef", None, {"sha256": 1, "bytes": 2},
