@@ -189,6 +189,11 @@ def verify(root: str | Path, *, workers: int = 1, executor: str = "local",
     sealed = fmt.check_meta_seal(ds.meta)  # the simulator config replay trusts
     if sealed:
         return [sealed]
+    try:
+        ds.sim_config()
+        noise_seeds(ds.meta, np.zeros(1, np.int64))  # the preset, if recorded, rebuilds
+    except (KeyError, TypeError, ValueError) as e:
+        return [f"{fmt.NAVDATA_PATH}: cannot rebuild the simulator config or preset ({e})"]
     per_task = -(-len(ds) // (2 * workers)) if workers > 1 else block_episodes
     blocks = replay_blocks(ds, max(MIN_BLOCK_EPISODES, min(block_episodes, per_task)))
     found: list[tuple[int, str]] = []

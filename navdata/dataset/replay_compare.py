@@ -135,10 +135,16 @@ class BlockData:
             if msg:
                 out[e] = msg
                 continue
-            if spec is not None and world_of(self.preset, spec.world_index) == (fam, seed):
-                world = cache.world(spec.world_index)
-            else:
-                world = own.setdefault((fam, seed), generate(fam, seed))
+            try:
+                if spec is not None and world_of(self.preset, spec.world_index) == (fam, seed):
+                    world = cache.world(spec.world_index)
+                elif (fam, seed) not in own:
+                    world = own[fam, seed] = generate(fam, seed)
+                else:
+                    world = own[fam, seed]
+            except (ValueError, TypeError, OverflowError) as err:
+                out[e] = f"episode {e}: its world ({fam}, seed {seed}) cannot be generated ({err})"
+                continue
             if self.eps["navdata/world_generator_version"][i] != str(GENERATOR_VERSIONS[fam]):
                 out[e] = (f"episode {e}: navdata/world_generator_version "
                           f"{self.eps['navdata/world_generator_version'][i]!r} is not this "

@@ -296,3 +296,26 @@ def test_simulator_config_edited_and_resealed(smoke_copy):
     reseal(smoke_copy)
     (msg,) = validate(smoke_copy)
     assert "episode 0, frame 0: next.reward.distance" in msg
+
+
+def _edit_meta(root: Path, fn) -> None:
+    p = root / fmt.NAVDATA_PATH
+    meta = json.loads(p.read_text())
+    fn(meta)
+    fmt.write_json(p, meta)
+    reseal(root)
+
+
+def test_replay_without_a_recorded_preset_still_checks_worlds_and_frames(smoke_copy):
+    _edit_meta(smoke_copy, lambda m: m.pop("preset"))
+    assert validate(smoke_copy, replay=True) == []
+    edit_frames(smoke_copy, FRAME_MUTATIONS["action_flipped"][0])
+    reseal(smoke_copy, stats=True)
+    (msg,) = verify(smoke_copy)
+    assert msg.startswith(f"replay: episode {E}, frame {T}: next.reward"), msg
+
+
+def test_unreadable_preset_is_one_line(smoke_copy):
+    _edit_meta(smoke_copy, lambda m: m["preset"].__setitem__("from_the_future", 1))
+    (msg,) = validate(smoke_copy, replay=True)
+    assert msg.startswith(f"{fmt.NAVDATA_PATH}: cannot rebuild the simulator config or preset")
