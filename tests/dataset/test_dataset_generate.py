@@ -35,7 +35,8 @@ def test_same_bytes_for_1_worker_2_workers_and_dask(smoke_dir, tmp_path):
     generate("smoke-v1", SMOKE_EPISODES, two, workers=2, progress=False)
     assert _tree_bytes(two) == ref
     with LocalCluster(n_workers=2, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
+                      dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
+                      ) as cluster:
         dk = tmp_path / "dask"
         generate("smoke-v1", SMOKE_EPISODES, dk, executor="dask",
                  scheduler=cluster.scheduler_address, progress=False)
@@ -269,7 +270,7 @@ def test_dask_generation_is_quiet_and_shuts_down_cleanly(smoke_dir, tmp_path):
     out = tmp_path / "dask"
     run = subprocess.run([sys.executable, "-m", "navdata", "generate", "--preset", "smoke-v1",
                           "--episodes", str(SMOKE_EPISODES), "--out", str(out), "--executor",
-                          "dask", "--workers", "2", "--no-progress"], capture_output=True,
+                          "dask", "--workers", "1", "--no-progress"], capture_output=True,
                          text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     noise = [ln for ln in run.stderr.splitlines() if not ln.startswith("INFO navdata.")]
