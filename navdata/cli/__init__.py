@@ -33,6 +33,7 @@ _VERB_MODULES = (
     "navdata.cli.dataset",
     "navdata.cli.eval",
     "navdata.cli.view",
+    "navdata.cli.hub",
     "navdata.cli.demo",
 )
 
