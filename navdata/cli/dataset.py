@@ -51,7 +51,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("dir", type=Path, help="dataset directory")
     v.add_argument("--replay", action="store_true",
                    help="verify by replay: re-simulate every episode (default: off)")
-    v.add_argument("--workers", type=int, default=1, help="parallel replay workers (default 1)")
+    v.add_argument("--workers", type=int, default=1,
+                   help=f"parallel replay workers, 1 to {MAX_WORKERS} (default: 1)")
     v.add_argument("--executor", choices=("local", "dask"), default="local",
                    help="where replay runs: local processes (default) or a Dask cluster")
     v.add_argument("--scheduler", default=None,
@@ -96,6 +97,8 @@ def _generate(args: argparse.Namespace) -> int:
 def _validate(args: argparse.Namespace) -> int:
     from navdata.dataset.validate import validate
 
+    if args.workers > MAX_WORKERS:
+        raise CLIError(f"--workers must be at most {MAX_WORKERS}, got {args.workers}")
     problems = validate(args.dir, replay=args.replay, workers=args.workers,
                         executor=args.executor, scheduler=args.scheduler,
                         progress=not args.no_progress, dask_log_level=_dask_level(args))

@@ -410,10 +410,23 @@ def _ignored(rel: str) -> bool:
     return any(rel == p or (p.endswith("/") and rel.startswith(p)) for p in MANIFEST_IGNORED)
 
 
-def walk_dataset(root: Path) -> tuple[list[str], list[str]]:
+def _allowed_link(p: Path, links_within: Path | None) -> bool:
+    """A symlink to a regular file inside `links_within` (a Hub cache repo's blobs)."""
+    if links_within is None:
+        return False
+    target = Path(os.path.realpath(p))
+    return (target.is_relative_to(Path(os.path.realpath(links_within)))
+            and target.is_file() and stat.S_ISREG(target.stat().st_mode))
+
+
+def walk_dataset(root: Path, links_within: Path | None = None) -> tuple[list[str], list[str]]:
     """(regular files, refused entries) under root, as sorted posix paths, never following
     a link: a symlink (to a file or a directory) or any other non-regular file is refused
-    and not descended into. `MANIFEST_IGNORED` paths are left out of both lists."""
+    and not descended into. `MANIFEST_IGNORED` paths are left out of both lists.
+
+    `links_within`: a directory that file symlinks may point into (the Hugging Face cache
+    folder of a pulled repo, whose snapshot files link to its blobs); such links count as
+    files. Directory links are always refused."""
     files: list[str] = []
     refused: list[str] = []
     for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
@@ -433,7 +446,9 @@ def walk_dataset(root: Path) -> tuple[list[str], list[str]]:
             if _ignored(rel):
                 continue
             st = p.lstat()
-            (files if stat.S_ISREG(st.st_mode) else refused).append(rel)
+            ok = stat.S_ISREG(st.st_mode) or (stat.S_ISLNK(st.st_mode)
+                                              and _allowed_link(p, links_within))
+            (files if ok else refused).append(rel)
     return sorted(files), sorted(refused)
 
 
@@ -448,11 +463,12 @@ def file_manifest(root: Path) -> dict[str, dict[str, Any]]:
             for rel in files if rel != NAVDATA_PATH}
 
 
-def manifest_path(root: Path, rel: Any) -> Path:
+def manifest_path(root: Path, rel: Any, links_within: Path | None = None) -> Path:
     """The file of manifest entry `rel` inside root, checked without following links.
 
     Raises DatasetFormatError unless `rel` is a relative posix path of plain names that
-    stays inside root and names a regular file reached through no symlink."""
+    stays inside root and names a regular file reached through no symlink (but for a
+    last component linking into `links_within`, see `walk_dataset`)."""
     if not isinstance(rel, str) or not rel or "\\" in rel or "\0" in rel or rel.startswith("/"):
         raise DatasetFormatError(f"{NAVDATA_PATH}: manifest path {rel!r} is not a relative "
                                  "posix path inside the dataset (refused)")
@@ -463,13 +479,13 @@ def manifest_path(root: Path, rel: Any) -> Path:
     p = root
     for i, part in enumerate(parts):
         p = p / part
-        if p.is_symlink():
+        if p.is_symlink() and not (i == len(parts) - 1 and _allowed_link(p, links_within)):
             raise DatasetFormatError(f"{rel}: symlink in the dataset (refused, not followed)")
         if i < len(parts) - 1 and p.exists() and not p.is_dir():
             raise DatasetFormatError(f"{rel}: missing file")
     if not p.exists():
         raise DatasetFormatError(f"{rel}: missing file")
-    if not stat.S_ISREG(p.lstat().st_mode):
+    if not stat.S_ISREG(p.stat().st_mode):  # p is no link here, or an allowed one
         raise DatasetFormatError(f"{rel}: not a regular file (refused)")
     return p
 

@@ -47,6 +47,7 @@ def validate(
     scheduler: str | None = None,
     progress: bool = False,
     dask_log_level: str = "warning",
+    links_within: str | Path | None = None,
 ) -> list[str]:
     """All problems found (empty list: the dataset is valid).
 
@@ -56,6 +57,9 @@ def validate(
         workers, executor, scheduler, dask_log_level: where replay runs, as for
             `navdata.dataset.generate` (local processes or Dask).
         progress: a tqdm bar on stderr during replay.
+        links_within: a directory that file symlinks of the dataset may point into (the
+            Hugging Face cache folder of a pulled snapshot, whose files link to its
+            blobs); every other symlink is refused. Default: no symlink accepted.
 
     Raises ValueError only for bad arguments (never for a bad dataset).
     """
@@ -63,7 +67,8 @@ def validate(
     root = Path(root)
     if not root.is_dir():
         return [f"{root}: not a directory"]
-    files, refused = fmt.walk_dataset(root)
+    within = Path(links_within) if links_within is not None else None
+    files, refused = fmt.walk_dataset(root, within)
     if refused:  # before anything is read: a link is never followed
         return [f"{rel}: symlink or special file in the dataset (refused, not followed)"
                 for rel in refused]
@@ -76,7 +81,7 @@ def validate(
     if problems:
         return problems
     manifest: dict[str, Any] = meta["files"]
-    problems = _check_tree(root, manifest, files)
+    problems = _check_tree(root, manifest, files, within)
     if problems:
         return problems
     try:
@@ -115,12 +120,13 @@ def _check_meta(meta: Any) -> list[str]:
     return [msg] if msg else []
 
 
-def _check_tree(root: Path, manifest: dict[str, Any], files: list[str]) -> list[str]:
+def _check_tree(root: Path, manifest: dict[str, Any], files: list[str],
+                within: Path | None) -> list[str]:
     """Manifest paths inside the dataset and present; no unknown file."""
     problems = []
     for rel in manifest:
         try:
-            fmt.manifest_path(root, rel)
+            fmt.manifest_path(root, rel, within)
         except fmt.DatasetFormatError as e:
             problems.append(str(e))
     problems += [f"{rel}: unexpected file (not in the {fmt.NAVDATA_PATH} manifest)"

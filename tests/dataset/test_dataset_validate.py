@@ -340,3 +340,21 @@ def test_cli_replay_valid_and_bad_arguments(smoke_dir, capsys):
     assert err == ["navdata: error: --workers must be >= 1, got 0"]
     assert main(["validate", "--scheduler", "tcp://127.0.0.1:1", str(smoke_dir)]) == 2
     assert capsys.readouterr().err.strip() == "navdata: error: --scheduler needs --executor dask"
+
+
+def test_links_into_an_allowed_folder_only(smoke_copy, tmp_path):
+    """A Hub cache snapshot links its files to the repo's blobs: `links_within` accepts
+    exactly those links (to regular files inside that folder), nothing else."""
+    import shutil
+
+    blobs = tmp_path / "repo" / "blobs"
+    blobs.mkdir(parents=True)
+    shutil.move(smoke_copy / fmt.STATS_PATH, blobs / "abc")
+    (smoke_copy / fmt.STATS_PATH).symlink_to(blobs / "abc")
+    refused = [f"{fmt.STATS_PATH}: symlink or special file in the dataset (refused, not followed)"]
+    assert validate(smoke_copy) == refused
+    assert validate(smoke_copy, links_within=tmp_path / "repo") == []
+    assert validate(smoke_copy, links_within=tmp_path / "elsewhere") == refused
+    (smoke_copy / "meta" / "x").symlink_to(tmp_path / "repo" / "blobs" / "missing")
+    assert validate(smoke_copy, links_within=tmp_path / "repo") == [
+        "meta/x: symlink or special file in the dataset (refused, not followed)"]
