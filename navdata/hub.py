@@ -340,7 +340,7 @@ def _stage_dataset(root: Path, tmp: Path) -> Path:
     meta["files"][fmt.README_PATH] = {"sha256": fmt.sha256_file(stage / fmt.README_PATH),
                                       "bytes": len(card.encode())}
     (stage / fmt.NAVDATA_PATH).unlink()
-    fmt.write_json(stage / fmt.NAVDATA_PATH, meta)
+    fmt.write_json(stage / fmt.NAVDATA_PATH, fmt.seal_meta(meta))  # its self-hash renewed
     return stage
 
 
@@ -396,12 +396,16 @@ def verify_dataset(root: str | Path) -> tuple[list[str], list[str]]:
     except (fmt.DatasetFormatError, KeyError, TypeError) as e:
         what = str(e) if isinstance(e, fmt.DatasetFormatError) else "no sha256 manifest"
         return [f"unverifiable: {what}"], [fmt.NAVDATA_PATH]
+    # a cache snapshot's files link to the repo's blobs (snapshots/<sha>/ -> ../../blobs/)
+    within = root.parent.parent if root.parent.name == "snapshots" else None
     bad, problems = [], []
     for rel, entry in manifest.items():
-        p = root / rel
-        if not p.is_file():
-            problems.append(f"{rel}: missing file")
-        elif fmt.sha256_file(p) != entry.get("sha256"):
+        try:
+            p = fmt.manifest_path(root, rel, within)  # never a path outside the dataset
+        except fmt.DatasetFormatError as e:
+            problems.append(str(e))
+            continue
+        if not isinstance(entry, dict) or fmt.sha256_file(p) != entry.get("sha256"):
             problems.append(f"{rel}: sha256 mismatch (corrupt or tampered)")
             bad.append(rel)
     extra = sorted(p.relative_to(root).as_posix() for p in root.rglob("*")
@@ -409,7 +413,7 @@ def verify_dataset(root: str | Path) -> tuple[list[str], list[str]]:
     problems += [f"{rel}: not in the manifest" for rel in extra
                  if rel not in manifest and rel != fmt.NAVDATA_PATH]
     if not problems:
-        problems = validate(root)
+        problems = validate(root, links_within=within)
     return problems, bad
 
 

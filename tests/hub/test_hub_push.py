@@ -45,7 +45,7 @@ def _variant(src: Path, dst: Path, note: str) -> Path:
     shutil.copytree(src, dst)
     meta = json.loads((dst / fmt.NAVDATA_PATH).read_text())
     meta["note"] = note
-    (dst / fmt.NAVDATA_PATH).write_text(fmt.canonical_json(meta))
+    (dst / fmt.NAVDATA_PATH).write_text(fmt.canonical_json(fmt.seal_meta(meta)))
     assert validate(dst) == []
     return dst
 
@@ -124,8 +124,9 @@ def test_stale_card_is_rerendered_and_manifest_kept_valid(smoke_copy, mirrors, s
     monkeypatch.setenv("HF_ENDPOINT", standin.url)
     (smoke_copy / "README.md").write_text("old card\n")
     meta = json.loads((smoke_copy / fmt.NAVDATA_PATH).read_text())
-    meta["files"]["README.md"]["sha256"] = fmt.sha256_file(smoke_copy / "README.md")
-    (smoke_copy / fmt.NAVDATA_PATH).write_text(fmt.canonical_json(meta))
+    meta["files"]["README.md"] = {"sha256": fmt.sha256_file(smoke_copy / "README.md"),
+                                  "bytes": (smoke_copy / "README.md").stat().st_size}
+    (smoke_copy / fmt.NAVDATA_PATH).write_text(fmt.canonical_json(fmt.seal_meta(meta)))
     assert validate(smoke_copy) == []
     push_dataset(smoke_copy, repo_id)
     repo = mirrors / "datasets" / repo_id
