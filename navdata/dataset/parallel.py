@@ -176,6 +176,7 @@ def _map_dask(fn: Callable[..., Any], tasks: Sequence[Sequence[Any]],
               keys: list[str], level: str) -> None:
     from navdata.dataset._optional import require
 
+    require("dask", "--executor dask", extra="dist")
     require("distributed", "--executor dask", extra="dist")
     with quiet_dask(level):
         from distributed import Client, LocalCluster, as_completed
