@@ -383,10 +383,11 @@ def push_dataset(root: str | Path, repo_id: str, *, version: str | None = None,
     return result
 
 
-def verify_dataset(root: str | Path) -> tuple[list[str], list[str]]:
+def verify_dataset(root: str | Path, *, replay: bool = False) -> tuple[list[str], list[str]]:
     """(problems, bad files): every manifest file present with its sha256, nothing
-    unlisted beside it, then the full `navdata.dataset.validate`. Bad files are the
-    relative paths whose bytes are wrong (evicted from the cache on a failed pull)."""
+    unlisted beside it, then the full `navdata.dataset.validate` (with `replay`, also every
+    episode re-simulated and compared bit for bit). Bad files are the relative paths
+    whose bytes are wrong (evicted from the cache on a failed pull)."""
     from navdata.dataset import validate
 
     root = Path(root)
@@ -413,7 +414,7 @@ def verify_dataset(root: str | Path) -> tuple[list[str], list[str]]:
     problems += [f"{rel}: not in the manifest" for rel in extra
                  if rel not in manifest and rel != fmt.NAVDATA_PATH]
     if not problems:
-        problems = validate(root, links_within=within)
+        problems = validate(root, links_within=within, replay=replay)
     return problems, bad
 
 
@@ -441,11 +442,12 @@ def _drop_partial_snapshot(repo_id: str, rev: str) -> None:
 
 
 def pull_dataset(repo_id: str, *, version: str | None = None, revision: str | None = None,
-                 to: str | Path | None = None) -> Path:
+                 to: str | Path | None = None, replay: bool = False) -> Path:
     """Download dataset repo `repo_id` at ``v<version>`` / `revision` (default main) into the
     Hugging Face cache, verify every file (`verify_dataset`) and return its folder, or with
     `to` a complete copy there (written beside it, then renamed: never half-written).
-    Works offline from the cache once pulled; an interrupted download resumes on retry."""
+    Works offline from the cache once pulled; an interrupted download resumes on retry.
+    `replay`: also verify the download by replay (`navdata validate --replay`)."""
     repo_id = parse_repo_id(repo_id)
     rev = _revision(version, revision)
     what = f"{repo_id}@{rev}"
@@ -454,7 +456,7 @@ def pull_dataset(repo_id: str, *, version: str | None = None, revision: str | No
     except HubError:
         _drop_partial_snapshot(repo_id, rev)
         raise
-    problems, bad = verify_dataset(snap)
+    problems, bad = verify_dataset(snap, replay=replay)
     if problems:
         _evict(snap, bad)
         raise HubError(f"{what}: download failed verification, nothing kept "

@@ -35,6 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     which.add_argument("--revision", default=None, help="branch, tag or commit (default main)")
     q.add_argument("--to", type=Path, default=None,
                    help="also place a verified copy here (a new or empty folder)")
+    q.add_argument("--replay", action="store_true",
+                   help="also verify by replay: re-simulate every episode (navdata validate "
+                   "--replay)")
     q.set_defaults(func=_pull)
 
     r = subparsers.add_parser(
@@ -77,9 +80,11 @@ def _pull(args: argparse.Namespace) -> int:
     from navdata.dataset import load
     from navdata.hub import pull_dataset
 
-    root = pull_dataset(args.repo_id, version=args.version, revision=args.revision, to=args.to)
+    root = pull_dataset(args.repo_id, version=args.version, revision=args.revision, to=args.to,
+                        replay=args.replay)
     ds = load(root)
-    print(f"{root}  ({len(ds)} episodes, {ds.total_frames} frames, verified)")
+    how = "verified by replay" if args.replay else "verified"
+    print(f"{root}  ({len(ds)} episodes, {ds.total_frames} frames, {how})")
     return 0
 
 

@@ -43,13 +43,14 @@ def test_pull_verifies_loads_and_works_offline(smoke_dir, mirrors, hf_env, tmp_p
         root = pull_dataset(repo_id, version="1.0.0")
         assert root.is_relative_to(hf_env)
         assert verify_dataset(root) == ([], [])
+        assert verify_dataset(root, replay=True) == ([], [])  # the cache's links to blobs
         assert _files(root) == _files(smoke_dir)
         ds = load(f"hf://{repo_id}@v1.0.0")
         assert len(ds) == 6 and ds.total_frames == load(smoke_dir).total_frames
 
         copy = tmp_path / "copy"
-        assert main(["pull", repo_id, "--version", "1.0.0", "--to", str(copy)]) == 0
-        assert "6 episodes" in capsys.readouterr().out
+        assert main(["pull", repo_id, "--version", "1.0.0", "--to", str(copy), "--replay"]) == 0
+        assert "6 episodes" in (out := capsys.readouterr().out) and "verified by replay" in out
         assert _files(copy) == _files(smoke_dir)
         assert not list(tmp_path.glob(".copy*"))
 
