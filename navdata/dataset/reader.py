@@ -4,7 +4,8 @@
     >>> ds.episode(0)                       # Episode(index=0, length=87, state=(87, 40), ...)
     >>> t = ds.transitions(backend="torch")  # s, a, r, s_next, terminated, truncated
 
-`load` validates ``meta/info.json`` against the format on open (cheap); the full
+`load` validates ``meta/info.json`` against the format and the self-hash of
+``meta/navdata.json`` on open (cheap); the full
 integrity check (checksums, NaN, continuity) is `navdata.dataset.validate`.
 """
 
@@ -96,6 +97,9 @@ class NavDataset:
                 f"{fmt.NAVDATA_PATH}: format {self.meta.get('format')!r}, expected "
                 f"{fmt.NAVDATA_FORMAT_VERSION!r}"
             )
+        sealed = fmt.check_meta_seal(self.meta)  # it holds the configs the data depends on
+        if sealed:
+            raise fmt.DatasetFormatError(sealed)
         self.episodes_table = read_episodes(self.root)
         if self.episodes_table.num_rows != self.info.total_episodes:
             raise fmt.DatasetFormatError(

@@ -358,3 +358,14 @@ def test_links_into_an_allowed_folder_only(smoke_copy, tmp_path):
     (smoke_copy / "meta" / "x").symlink_to(tmp_path / "repo" / "blobs" / "missing")
     assert validate(smoke_copy, links_within=tmp_path / "repo") == [
         "meta/x: symlink or special file in the dataset (refused, not followed)"]
+
+
+def test_load_checks_the_self_hash_of_navdata_json(smoke_copy):
+    from navdata.dataset import DatasetFormatError, load
+
+    p = smoke_copy / fmt.NAVDATA_PATH
+    meta = json.loads(p.read_text())
+    meta["sim"]["reward"]["r_success"] = 1000.0
+    p.write_text(json.dumps(meta))
+    with pytest.raises(DatasetFormatError, match="self-hash mismatch"):
+        load(smoke_copy)
