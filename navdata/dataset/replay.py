@@ -177,7 +177,8 @@ def verify(root: str | Path, *, workers: int = 1, executor: str = "local",
     """Replay-verify every episode of the dataset at `root`; one line per differing
     episode (at most `MAX_REPORTED`, then a count), [] if all agree.
 
-    The dataset must have passed `validate`'s other stages (this trusts its structure).
+    The dataset must have passed `validate`'s other stages (this trusts its structure);
+    on a Dask cluster, the workers must see it at the same path (as for generation).
     `stats`, if given, receives ``frames`` and ``seconds`` (for throughput reports).
     """
     from tqdm import tqdm
@@ -185,10 +186,10 @@ def verify(root: str | Path, *, workers: int = 1, executor: str = "local",
     from navdata.dataset.parallel import map_tasks
 
     root = Path(root).resolve()
-    ds = NavDataset(root)
-    sealed = fmt.check_meta_seal(ds.meta)  # the simulator config replay trusts
-    if sealed:
-        return [sealed]
+    try:
+        ds = NavDataset(root)  # checks the self-hash of the config replay trusts
+    except fmt.DatasetFormatError as e:
+        return [str(e)]
     try:
         ds.sim_config()
         noise_seeds(ds.meta, np.zeros(1, np.int64))  # the preset, if recorded, rebuilds
