@@ -28,16 +28,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"number of episodes, 1 to {MAX_EPISODES:,}")
     g.add_argument("--out", type=Path, required=True,
                    help="output dataset directory (created, with its parents)")
-    g.add_argument("--workers", type=int, default=1,
-                   help=f"parallel workers, 1 to {MAX_WORKERS}")
-    g.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="local processes (default) or a Dask distributed cluster")
-    g.add_argument("--scheduler", default=None,
-                   help="Dask scheduler address (default: start a LocalCluster on 127.0.0.1)")
     g.add_argument("--shard-size", type=int, default=None,
                    help="episodes per shard (default: the preset's)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
-    _dask_log_option(g)
+    _executor_options(g, "workers")
     g.set_defaults(func=_generate)
 
     v = subparsers.add_parser(
@@ -51,14 +45,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("dir", type=Path, help="dataset directory")
     v.add_argument("--replay", action="store_true",
                    help="verify by replay: re-simulate every episode (default: off)")
-    v.add_argument("--workers", type=int, default=1,
-                   help=f"parallel replay workers, 1 to {MAX_WORKERS} (default: 1)")
-    v.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="where replay runs: local processes (default) or a Dask cluster")
-    v.add_argument("--scheduler", default=None,
-                   help="Dask scheduler address (default: start a LocalCluster on 127.0.0.1)")
     v.add_argument("--no-progress", action="store_true", help="no replay progress bar")
-    _dask_log_option(v)
+    _executor_options(v, "replay workers")
     v.set_defaults(func=_validate)
 
     i = subparsers.add_parser("info", help="summarise a dataset")
@@ -66,9 +54,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     i.set_defaults(func=_info)
 
 
-def _dask_log_option(p: argparse.ArgumentParser) -> None:
+def _executor_options(p: argparse.ArgumentParser, what: str) -> None:
+    """--workers, --executor, --scheduler, --dask-log-level (generation and replay)."""
     from navdata.dataset.parallel import DASK_LOG_LEVELS
 
+    p.add_argument("--workers", type=int, default=1,
+                   help=f"parallel {what}, 1 to {MAX_WORKERS} (default: 1)")
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local processes (default) or a Dask distributed cluster")
+    p.add_argument("--scheduler", default=None,
+                   help="Dask scheduler address (default: start a LocalCluster on 127.0.0.1)")
     p.add_argument("--dask-log-level", choices=DASK_LOG_LEVELS, default=None,
                    help="level of Dask's own log lines with --executor dask (default: warning, "
                    "or info with -v)")
