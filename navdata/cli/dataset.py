@@ -28,24 +28,49 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"number of episodes, 1 to {MAX_EPISODES:,}")
     g.add_argument("--out", type=Path, required=True,
                    help="output dataset directory (created, with its parents)")
-    g.add_argument("--workers", type=int, default=1,
-                   help=f"parallel workers, 1 to {MAX_WORKERS}")
-    g.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="local processes (default) or a Dask distributed cluster")
-    g.add_argument("--scheduler", default=None,
-                   help="Dask scheduler address (default: start a LocalCluster on 127.0.0.1)")
     g.add_argument("--shard-size", type=int, default=None,
                    help="episodes per shard (default: the preset's)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _executor_options(g, "workers")
     g.set_defaults(func=_generate)
 
-    v = subparsers.add_parser("validate", help="check a dataset's integrity (exit 1 on problems)")
+    v = subparsers.add_parser(
+        "validate", help="check a dataset's integrity and meaning (exit 1 on problems)",
+        description="Check a dataset: manifest and checksums of every file, the format, and "
+        "that the data agrees with itself (rewards, causes, scans, states, poses, stats). "
+        "With --replay, also re-simulate every episode from its world, start, goal and "
+        "actions and compare every frame bit for bit. Prints one line per problem and exits "
+        "1 if there is any.",
+    )
     v.add_argument("dir", type=Path, help="dataset directory")
+    v.add_argument("--replay", action="store_true",
+                   help="verify by replay: re-simulate every episode (default: off)")
+    v.add_argument("--no-progress", action="store_true", help="no replay progress bar")
+    _executor_options(v, "replay workers")
     v.set_defaults(func=_validate)
 
     i = subparsers.add_parser("info", help="summarise a dataset")
     i.add_argument("dir", type=Path, help="dataset directory")
     i.set_defaults(func=_info)
+
+
+def _executor_options(p: argparse.ArgumentParser, what: str) -> None:
+    """--workers, --executor, --scheduler, --dask-log-level (generation and replay)."""
+    from navdata.dataset.parallel import DASK_LOG_LEVELS
+
+    p.add_argument("--workers", type=int, default=1,
+                   help=f"parallel {what}, 1 to {MAX_WORKERS} (default: 1)")
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local processes (default) or a Dask distributed cluster")
+    p.add_argument("--scheduler", default=None,
+                   help="Dask scheduler address (default: start a LocalCluster on 127.0.0.1)")
+    p.add_argument("--dask-log-level", choices=DASK_LOG_LEVELS, default=None,
+                   help="level of Dask's own log lines with --executor dask (default: warning, "
+                   "or info with -v)")
+
+
+def _dask_level(args: argparse.Namespace) -> str:
+    return args.dask_log_level or ("info" if args.verbose else "warning")
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -58,6 +83,7 @@ def _generate(args: argparse.Namespace) -> int:
     out = generate(
         args.preset, args.episodes, args.out, workers=args.workers, executor=args.executor,
         scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.no_progress,
+        dask_log_level=_dask_level(args),
     )
     print(out)
     return 0
@@ -66,12 +92,16 @@ def _generate(args: argparse.Namespace) -> int:
 def _validate(args: argparse.Namespace) -> int:
     from navdata.dataset.validate import validate
 
-    problems = validate(args.dir)
+    if args.workers > MAX_WORKERS:
+        raise CLIError(f"--workers must be at most {MAX_WORKERS}, got {args.workers}")
+    problems = validate(args.dir, replay=args.replay, workers=args.workers,
+                        executor=args.executor, scheduler=args.scheduler,
+                        progress=not args.no_progress, dask_log_level=_dask_level(args))
     for p in problems:
         print(f"navdata: invalid: {p}", file=sys.stderr)
     if problems:
         return 1
-    print(f"{args.dir}: valid")
+    print(f"{args.dir}: valid" + (" (every episode verified by replay)" if args.replay else ""))
     return 0
 
 
