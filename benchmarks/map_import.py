@@ -1,0 +1,222 @@
+"""Imported building maps against a generated house, in the same run.
+
+The Willow Garage map is not available offline, so the benchmark synthesises a
+comparable SLAM-style building deterministically from a seed (`synth_building`):
+a 50 m x 60 m floor at 0.05 m (1000 x 1200 px, PGM, map_server trinary values 0 /
+205 / 254) with corridors, rooms off them with doors, furniture blobs with unknown
+shadows behind them, walls whose edge pixels are jittered one pixel in or out and
+speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
+
+* import: wall time of `navdata world import`'s library call and the segment count
+  (the issue's target: a few thousand at most);
+* sim: BatchSim env-steps/s at N = 64 (random actions, 360 beams, resets included)
+  in the imported building and in a generated house (116 segments), same process;
+* shortest path: `shortest_path_length` between two far apart free points, first call
+  (builds the planning grid) and a second pair (grid cached), against the house;
+* suite sample: `sample_suite(world, 50 tasks)` wall time.
+
+Usage: python benchmarks/map_import.py [--seconds 3] [--seed 0] [--resolution 0.05]
+The last printed line is JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+FREE_PX, UNKNOWN_PX, OCC_PX = 254, 205, 0
+
+
+def _wall(img: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> None:
+    img[y0:y1, x0:x1] = OCC_PX
+
+
+def synth_building(seed: int = 0, size: tuple[float, float] = (50.0, 60.0),
+                   resolution: float = 0.05) -> np.ndarray:
+    """uint8 (H, W) trinary map image (first row = top) of a noisy office building."""
+    rng = np.random.default_rng(seed)
+    px = 1.0 / resolution
+    w, h = int(round(size[0] * px)), int(round(size[1] * px))
+    img = np.full((h, w), UNKNOWN_PX, np.uint8)
+    m = int(1.0 * px)  # unknown margin around the building
+    t_out, t_in = max(2, int(0.2 * px)), max(2, int(0.12 * px))
+    img[m:h - m, m:w - m] = FREE_PX
+    for x0, y0, x1, y1 in ((m, m, w - m, m + t_out), (m, h - m - t_out, w - m, h - m),
+                           (m, m, m + t_out, h - m), (w - m - t_out, m, w - m, h - m)):
+        _wall(img, x0, y0, x1, y1)
+    corridor, door = int(2.0 * px), int(0.9 * px)
+    # horizontal corridors every ~14 m; rooms between them on both sides
+    bands = np.arange(m + int(6 * px), h - m - int(4 * px), int(14 * px))
+    edges = [m + t_out]
+    for b in bands:
+        edges += [b, b + corridor]
+    edges.append(h - m - t_out)
+    for k in range(0, len(edges) - 1, 2):
+        lo, hi = edges[k], edges[k + 1]  # a strip of rooms between corridor walls
+        if k > 0:
+            _wall(img, m, lo - t_in, w - m, lo)
+        if k + 1 < len(edges) - 1:
+            _wall(img, m, hi, w - m, hi + t_in)
+        x = m + t_out
+        while x < w - m - int(3 * px):
+            rw = int(rng.uniform(3.0, 6.0) * px)
+            xe = min(x + rw, w - m - t_out)
+            _wall(img, xe, lo, xe + t_in, hi)  # partition
+            for y_wall, up in ((lo - t_in, True), (hi, False)):  # doors to the corridors
+                if (up and k > 0) or (not up and k + 1 < len(edges) - 1):
+                    dx = int(rng.integers(x + int(0.3 * px), max(x + int(0.4 * px), xe - door)))
+                    img[y_wall:y_wall + t_in, dx:dx + door] = FREE_PX
+            _furnish(img, rng, x + t_in, lo, xe, hi, px)
+            x = xe + t_in
+    _slam_noise(img, rng)
+    return img
+
+
+def _furnish(img, rng, x0, y0, x1, y1, px) -> None:
+    for _ in range(int(rng.integers(1, 4))):
+        fw, fh = (rng.uniform(0.4, 1.6, 2) * px).astype(int)
+        fx = int(rng.integers(x0 + int(0.6 * px), max(x0 + int(0.7 * px), x1 - fw - int(0.6 * px))))
+        fy = int(rng.integers(y0 + int(0.6 * px), max(y0 + int(0.7 * px), y1 - fh - int(0.6 * px))))
+        img[fy:fy + fh, fx:fx + fw] = OCC_PX
+        img[fy + 2:fy + fh - 2, fx + 2:fx + fw - 2] = UNKNOWN_PX  # not seen inside
+    for _ in range(int(rng.integers(0, 6))):  # chair / table legs
+        lx, ly = int(rng.integers(x0 + 4, x1 - 4)), int(rng.integers(y0 + 4, y1 - 4))
+        img[ly:ly + 2, lx:lx + 2] = OCC_PX
+
+
+def _slam_noise(img: np.ndarray, rng: np.random.Generator) -> None:
+    occ = img == OCC_PX
+    free = img == FREE_PX
+    edge_occ = occ & (np.roll(free, 1, 0) | np.roll(free, -1, 0) | np.roll(free, 1, 1) |
+                      np.roll(free, -1, 1))
+    edge_free = free & (np.roll(occ, 1, 0) | np.roll(occ, -1, 0) | np.roll(occ, 1, 1) |
+                        np.roll(occ, -1, 1))
+    # wall edges jitter by a pixel, in runs (scan-matching wobble), not pixel by pixel
+    run = np.repeat(rng.random(img.size // 8 + 1) < 0.08, 8)[: img.size].reshape(img.shape)
+    img[edge_occ & run & (rng.random(img.shape) < 0.7)] = FREE_PX
+    img[edge_free & np.roll(run, 3) & (rng.random(img.shape) < 0.7)] = OCC_PX
+    speck = rng.random(img.shape)
+    img[free & (speck < 2e-4)] = OCC_PX  # isolated hits in free space
+    img[free & (speck > 1 - 3e-4)] = UNKNOWN_PX  # unobserved pixels
+
+
+def write_map(out_dir: Path, img: np.ndarray, resolution: float, name: str = "building") -> Path:
+    """Write ``name.pgm`` + ``name.yaml`` (trinary, origin 0) and return the YAML path."""
+    from PIL import Image
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(img).save(out_dir / f"{name}.pgm")
+    y = out_dir / f"{name}.yaml"
+    y.write_text(f"image: {name}.pgm\nresolution: {resolution}\norigin: [-2.0, -3.0, 0.0]\n"
+                 "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return y
+
+
+def _far_pair(world, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    from navdata.worlds import sample_tasks
+
+    t = sample_tasks(world, 64, seed)
+    d = np.hypot(*(t.starts[:, :2] - t.goals).T)
+    i = int(np.argmax(d))
+    return t.starts[i, :2], t.goals[i]
+
+
+def bench_paths(world) -> dict:
+    from navdata.experts.astar import shortest_path_length
+
+    out = {}
+    for k, seed in (("first", 0), ("second", 1)):
+        s, g = _far_pair(world, seed)
+        t0 = time.perf_counter()
+        length = shortest_path_length(world, s, g)
+        out[f"{k}_s"] = round(time.perf_counter() - t0, 3)
+        out[f"{k}_length_m"] = round(float(length), 2)
+        out[f"{k}_straight_m"] = round(float(np.hypot(*(s - g))), 2)
+    return out
+
+
+def _sim_steps(world, n: int, seconds: float) -> float:
+    from navdata.sim.config import SimConfig
+    from navdata.sim.core import BatchSim
+    from navdata.worlds import sample_tasks
+
+    rng = np.random.default_rng(n)
+    pool = sample_tasks(world, 256, 0)
+    sim = BatchSim(n, SimConfig())
+
+    def reset(ids: np.ndarray) -> None:
+        k = rng.integers(len(pool), size=len(ids))
+        sim.reset(ids, world, pool.starts[k], pool.goals[k])
+
+    reset(np.arange(n))
+    actions = rng.uniform(-1, 1, (64, n, 2)).astype(np.float32)
+    sim.step(actions[0])  # warm-up
+    reset(np.arange(n))
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        out = sim.step(actions[steps % 64])
+        steps += 1
+        ended = np.flatnonzero(out.terminated | out.truncated)
+        if ended.size:
+            reset(ended)
+    return n * steps / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--resolution", type=float, default=0.05)
+    ap.add_argument("--envs", type=int, default=64)
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    from navdata.eval.sample import sample_suite
+    from navdata.worlds import generate
+    from navdata.worlds.rosmap import import_map
+
+    house = generate("house", 1_000_000)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        img = synth_building(args.seed, resolution=args.resolution)
+        synth_s = time.perf_counter() - t0
+        yaml_path = write_map(Path(tmp), img, args.resolution)
+        import_map(yaml_path)  # numba compile / cache load, not timed
+        t0 = time.perf_counter()
+        world = import_map(yaml_path)
+        import_s = time.perf_counter() - t0
+    res = {"machine": f"{platform.machine()}, {os.cpu_count()} cores (shared, loaded)",
+           "map": {"pixels": list(img.shape[::-1]), "resolution_m": args.resolution,
+                   "synth_s": round(synth_s, 2)},
+           "import": {"seconds": round(import_s, 2), "segments": len(world.segments)},
+           "house": {"segments": len(house.segments)}}
+    print(f"import: {img.shape[1]}x{img.shape[0]} px in {import_s:.2f} s -> "
+          f"{len(world.segments)} segments (house: {len(house.segments)})", flush=True)
+    for name, w in (("house", house), ("building", world)):
+        sps = _sim_steps(w, args.envs, args.seconds)
+        res.setdefault("sim_steps_per_s", {})[name] = round(sps)
+        print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s", flush=True)
+    res["sim_ratio_building_over_house"] = round(
+        res["sim_steps_per_s"]["building"] / res["sim_steps_per_s"]["house"], 3)
+    for name, w in (("house", house), ("building", world)):
+        res.setdefault("shortest_path", {})[name] = bench_paths(w)
+        print(f"shortest path {name}: {res['shortest_path'][name]}", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        wpath = world.save(Path(tmp) / "building.json")
+        t0 = time.perf_counter()
+        suite = sample_suite(wpath, 50, 0)
+        res["suite_sample"] = {"tasks": len(suite.tasks),
+                               "seconds": round(time.perf_counter() - t0, 2)}
+    print(f"suite sample 50 tasks: {res['suite_sample']['seconds']} s", flush=True)
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()
