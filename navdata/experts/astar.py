@@ -34,7 +34,8 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from navdata.experts.geometry import points_clearance, segments_clearance
+from navdata.experts.spatial import points_clearance_fast as points_clearance
+from navdata.experts.spatial import segments_clearance_capped
 from navdata.worlds.world import World
 
 log = logging.getLogger(__name__)
@@ -294,7 +295,7 @@ def _snap(
     rows, cols, centers, d = rows[near], cols[near], centers[near], d[near]
     # the straight move from xy to the cell must itself be collision-free (not through a wall)
     segs = np.concatenate([np.repeat(xy[None], len(d), 0), centers], axis=1)
-    ok = segments_clearance(world, segs) > grid.robot_radius
+    ok = segments_clearance_capped(world, segs, grid.robot_radius + 1.0) > grid.robot_radius
     if not ok.any():
         return None
     order = np.lexsort((np.arange(len(d)), d))  # nearest first, ties by index: deterministic
@@ -398,8 +399,10 @@ def prune_path(
     m = len(path)
     if m <= 2:
         return path.copy()
-    seg_clear = segments_clearance(world, np.concatenate([path[:-1], path[1:]], axis=1))
     cap = robot_radius + prune_clearance
+    qcap = max(cap, robot_radius + 1e-6)  # the largest `need` below: capped queries suffice
+    seg_clear = segments_clearance_capped(world, np.concatenate([path[:-1], path[1:]], axis=1),
+                                          qcap)
     out = [0]
     i = 0
     while i < m - 1:
@@ -408,7 +411,7 @@ def prune_path(
             need = np.minimum(cap, np.minimum.accumulate(seg_clear[i : m - 1])[1:])
             need = np.maximum(need, robot_radius + 1e-6)
             q = np.concatenate([np.repeat(path[i][None], js.size, 0), path[js]], axis=1)
-            ok = segments_clearance(world, q) >= need
+            ok = segments_clearance_capped(world, q, qcap) >= need
             # Farthest vertex that is visible; the next vertex (i+1) is always acceptable.
             j = int(js[np.nonzero(ok)[0][-1]]) if ok.any() else i + 1
         else:
@@ -444,7 +447,8 @@ def relax_path(
                     np.concatenate([cand, np.repeat(b[None], len(ts), 0)], axis=1),
                 ]
             )
-            clear = segments_clearance(world, segs).reshape(2, len(ts)).min(axis=0)
+            clear = segments_clearance_capped(world, segs, min_clearance).reshape(2, len(ts))
+            clear = clear.min(axis=0)
             ok = np.nonzero(clear >= min_clearance)[0]
             if ok.size:
                 path[i] = cand[ok[0]]
@@ -464,7 +468,8 @@ def smooth_path(
         a, v, b = path[:-2], path[1:-1], path[2:]
         q0 = 0.75 * v + 0.25 * a
         q1 = 0.75 * v + 0.25 * b
-        ok = segments_clearance(world, np.concatenate([q0, q1], axis=1)) >= min_clearance
+        cut = np.concatenate([q0, q1], axis=1)
+        ok = segments_clearance_capped(world, cut, min_clearance) >= min_clearance
         pts = [path[0]]
         for i in range(len(v)):
             pts += [q0[i], q1[i]] if ok[i] else [v[i]]

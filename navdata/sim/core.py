@@ -39,7 +39,7 @@ import numpy as np
 from navdata.policy import check_actions
 from navdata.sim.config import STATE_DIM, SimConfig
 from navdata.sim.geometry import WorldPack, drop_stale_numba_cache, grid_min_distance
-from navdata.sim.lidar import _scan_batch, _scan_batch_serial, beam_table, scan_env
+from navdata.sim.lidar import _scan_batch, _scan_batch_serial, beam_table, scan_env_culled
 from navdata.worlds.world import World
 
 drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
@@ -145,8 +145,9 @@ def _step_env(i, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, 
     s = slot[i]
     cause[i] = _drive_env(seg, cir, cs, items, meta[s], origin[s, 0], origin[s, 1], pose[i],
                           vel[i], goal[i], cmd[i, 0], cmd[i, 1], prm)
-    clear[i] = scan_env(seg, cir, meta[s], pose[i, 0], pose[i, 1], pose[i, 2], dirs, prm[6],
-                        prm[7], scan64[i])
+    clear[i] = scan_env_culled(seg, cir, cs, items, meta[s], origin[s, 0], origin[s, 1],
+                               pose[i, 0], pose[i, 1], pose[i, 2], dirs, prm[6], prm[7],
+                               scan64[i])
     if finish:
         _finish_row(i, scan64, pose, goal, vel, obs[0], obs[1], obs[2])
 

@@ -22,8 +22,13 @@ import numba
 import numpy as np
 
 from navdata.sim.geometry import (
+    GRID_CELL,
+    M_CELL_OFF,
     M_CIR_CNT,
     M_CIR_OFF,
+    M_ITEM_OFF,
+    M_NX,
+    M_NY,
     M_SEG_CNT,
     M_SEG_OFF,
     WorldPack,
@@ -101,10 +106,9 @@ def _segment_run(ax, ay, ex, ey, nt, cosb, sinb, out):
         out[k] = t if ok else out[k]
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _sweep_segment(ax, ay, bx, by, cosb, sinb, out):
-    """Intersect the beams the robot-frame segment a-b subtends with it (min into out)."""
-    beams = out.shape[0]
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _segment_beams(ax, ay, bx, by, beams):
+    """(first beam, count) of the beams the robot-frame segment a-b may subtend."""
     step = 2.0 * math.pi / beams
     a0 = fast_atan2(ay, ax)
     span = fast_atan2(ax * by - ay * bx, ax * bx + ay * by)  # signed angle a -> b
@@ -113,11 +117,30 @@ def _sweep_segment(ax, ay, bx, by, cosb, sinb, out):
         lo += 2.0 * math.pi
     k0 = int(math.ceil((lo - 2.0 * _ATAN_ERR) / step))
     k1 = int(math.floor((lo + abs(span) + 2.0 * _ATAN_ERR) / step))
-    n = min(k1 - k0 + 1, beams)
-    k0 = _wrap_index(k0, beams)
+    return _wrap_index(k0, beams), min(k1 - k0 + 1, beams)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
+    """Intersect the beams the robot-frame segment a-b subtends with it (min into out).
+    With `dist` (the segment's distance from the lidar) >= 0, a segment whose beams all
+    already read less than dist is skipped: it can shorten none of them."""
+    beams = out.shape[0]
+    k0, n = _segment_beams(ax, ay, bx, by, beams)
+    hi = min(k0 + n, beams)
+    if dist >= 0.0:
+        # a hit is never nearer than dist; the margin covers t's rounding, so a skip never
+        # changes a reading
+        below = dist - 1e-9 * (1.0 + dist)
+        hidden = True
+        for k in range(k0, hi):
+            hidden = hidden and out[k] < below
+        for k in range(0, k0 + n - beams):
+            hidden = hidden and out[k] < below
+        if hidden:
+            return
     ex, ey = bx - ax, by - ay
     nt = ax * ey - ay * ex
-    hi = min(k0 + n, beams)
     _segment_run(ax, ay, ex, ey, nt, cosb[k0:hi], sinb[k0:hi], out[k0:hi])
     if k0 + n > beams:
         hi = k0 + n - beams
@@ -169,6 +192,93 @@ def scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out):
         if d >= range_max:
             continue
         _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out)
+    for k in range(out.shape[0]):
+        out[k] = min(max(out[k], range_min), range_max)
+    return clear
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _scan_cell(seg, cir, cs, items, cell, i0, s0, k0, n_seg, bx, by, x, y, c, s, dirs,
+               range_max, out, seen, clear):
+    """Sweep the not yet seen items of one grid cell (lower-left corner bx, by) into out;
+    return the updated clearance."""
+    ex = max(bx - x, 0.0, x - bx - GRID_CELL)
+    ey = max(by - y, 0.0, y - by - GRID_CELL)
+    if ex * ex + ey * ey > range_max * range_max:
+        return clear  # the whole cell is out of range
+    for jj in range(cs[cell], cs[cell + 1]):
+        k = items[i0 + jj]
+        if seen[k]:
+            continue
+        seen[k] = True
+        if k < n_seg:
+            j = s0 + k
+            d = point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2], seg[j, 3])
+            clear = min(clear, d)
+            if d >= range_max:
+                continue
+            dx0, dy0 = seg[j, 0] - x, seg[j, 1] - y
+            dx1, dy1 = seg[j, 2] - x, seg[j, 3] - y
+            _sweep_segment(c * dx0 + s * dy0, -s * dx0 + c * dy0, c * dx1 + s * dy1,
+                           -s * dx1 + c * dy1, dirs[0], dirs[1], out, d)
+        else:
+            j = k0 + k - n_seg
+            dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
+            d = math.sqrt(dx * dx + dy * dy) - r
+            clear = min(clear, d)
+            if d >= range_max:
+                continue
+            _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out)
+    return clear
+
+
+CULL_MIN_ITEMS = 256
+"""Worlds with at least this many items are scanned through the acceleration grid
+(`scan_env_culled`); below it the plain loop over every item is faster."""
+
+
+@numba.njit(cache=True, error_model="numpy")
+def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range_min,
+                    range_max, out):
+    """`scan_env` with the same result, visiting only the items listed in acceleration-grid
+    cells within range_max of the lidar (each once). The clearance is exact: when no item
+    lies within range_max it falls back to every item."""
+    n_seg, n_cir = meta_row[M_SEG_CNT], meta_row[M_CIR_CNT]
+    if n_seg + n_cir < CULL_MIN_ITEMS:
+        return scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out)
+    c, s = math.cos(th), math.sin(th)
+    out[:] = np.inf
+    clear = np.inf
+    seen = np.zeros(n_seg + n_cir, np.bool_)
+    nx, ny = meta_row[M_NX], meta_row[M_NY]
+    ix0 = max(int(math.floor((x - range_max - ox) / GRID_CELL)), 0)
+    ix1 = min(int(math.floor((x + range_max - ox) / GRID_CELL)), nx - 1)
+    iy0 = max(int(math.floor((y - range_max - oy) / GRID_CELL)), 0)
+    iy1 = min(int(math.floor((y + range_max - oy) / GRID_CELL)), ny - 1)
+    c0, i0, s0, k0 = meta_row[M_CELL_OFF], meta_row[M_ITEM_OFF], meta_row[M_SEG_OFF], \
+        meta_row[M_CIR_OFF]
+    # rings of cells around the lidar's cell, nearest first, so near walls fill the beams
+    # before far ones are tried and hidden ones are skipped (`_sweep_segment`'s dist)
+    cx = min(max(int(math.floor((x - ox) / GRID_CELL)), ix0), ix1)
+    cy = min(max(int(math.floor((y - oy) / GRID_CELL)), iy0), iy1)
+    rings = max(cx - ix0, ix1 - cx, cy - iy0, iy1 - cy)
+    for ring in range(rings + 1):
+        for ix in range(max(cx - ring, ix0), min(cx + ring, ix1) + 1):
+            edge = ix == cx - ring or ix == cx + ring
+            step = 1 if edge else 2 * ring
+            iy = cy - ring
+            while iy <= cy + ring:
+                if iy0 <= iy <= iy1:
+                    clear = _scan_cell(seg, cir, cs, items, c0 + ix * ny + iy, i0, s0, k0,
+                                       n_seg, ox + ix * GRID_CELL, oy + iy * GRID_CELL, x, y,
+                                       c, s, dirs, range_max, out, seen, clear)
+                iy += max(step, 1)
+    if clear >= range_max:  # nothing in range: the nearest item may lie outside the cells
+        for j in range(s0, s0 + n_seg):
+            clear = min(clear, point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2],
+                                                      seg[j, 3]))
+        for j in range(k0, k0 + n_cir):
+            clear = min(clear, math.sqrt((cir[j, 0] - x) ** 2 + (cir[j, 1] - y) ** 2) - cir[j, 2])
     for k in range(out.shape[0]):
         out[k] = min(max(out[k], range_min), range_max)
     return clear

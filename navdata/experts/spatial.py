@@ -1,0 +1,154 @@
+"""Exact clearance queries through the simulator's acceleration grid (same values, fewer items).
+
+`navdata.experts.geometry` measures every query against every segment and circle of
+the world, which is fine for a generated house (about a hundred items) and far too
+slow for an imported building (thousands of segments, a million planning cells).
+These kernels give **bit-identical** results: each candidate item's distance is
+computed by the very same function, and the minimum of a set of floats does not
+depend on the order or on repeats, so visiting only the items that can be nearest
+changes nothing but the time.
+
+* `points_clearance_fast`: exact nearest distance by rings of grid cells around the
+  point, stopping once the nearest item found is closer than anything outside the
+  rings can be.
+* `segments_clearance_capped`: exact when below `cap`, otherwise some value >= cap,
+  which is all that comparisons against a threshold <= cap need.
+
+Worlds with few items use the plain kernels (faster there, and the same numbers).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from navdata.experts.geometry import (
+    _point_segment_dist,
+    _seg_seg_dist,
+    points_clearance_kernel,
+    segments_clearance_kernel,
+)
+from navdata.sim.geometry import GRID_CELL, compile_world
+from navdata.worlds.world import World
+
+GRID_MIN_ITEMS = 512
+"""Worlds with fewer segments + circles are measured against every item."""
+
+
+@njit(cache=True, inline="always")
+def _item_dist_point(seg, cir, k, px, py):  # type: ignore[no-untyped-def]
+    n = seg.shape[0]
+    if k < n:
+        return _point_segment_dist(px, py, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3])
+    c = k - n
+    return math.hypot(px - cir[c, 0], py - cir[c, 1]) - cir[c, 2]
+
+
+@njit(cache=True)
+def _points_kernel(points, seg, cir, bounds, cs, items, ox, oy, nx, ny):  # type: ignore[no-untyped-def]
+    out = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        px, py = points[i, 0], points[i, 1]
+        if px < bounds[0] or py < bounds[1] or px > bounds[2] or py > bounds[3]:
+            out[i] = -1.0
+            continue
+        cx = min(max(int(math.floor((px - ox) / GRID_CELL)), 0), nx - 1)
+        cy = min(max(int(math.floor((py - oy) / GRID_CELL)), 0), ny - 1)
+        best = np.inf
+        ring = 0
+        while True:
+            for ix in range(max(cx - ring, 0), min(cx + ring, nx - 1) + 1):
+                edge = ix == cx - ring or ix == cx + ring
+                step = 1 if (edge or ring == 0) else 2 * ring
+                iy = cy - ring
+                while iy <= cy + ring:
+                    if 0 <= iy < ny:
+                        cell = ix * ny + iy
+                        for j in range(cs[cell], cs[cell + 1]):
+                            d = _item_dist_point(seg, cir, items[j], px, py)
+                            if d < best:
+                                best = d
+                    iy += step
+            # anything not yet visited lies outside the block of rings 0..ring
+            lo_x, hi_x = ox + (cx - ring) * GRID_CELL, ox + (cx + ring + 1) * GRID_CELL
+            lo_y, hi_y = oy + (cy - ring) * GRID_CELL, oy + (cy + ring + 1) * GRID_CELL
+            bound = min(px - lo_x, hi_x - px, py - lo_y, hi_y - py)
+            whole = cx - ring <= 0 and cy - ring <= 0 and cx + ring >= nx - 1 and \
+                cy + ring >= ny - 1
+            if best <= bound or whole:
+                break
+            ring += 1
+        out[i] = best
+    return out
+
+
+@njit(cache=True)
+def _segments_kernel(segs, seg, cir, bounds, cs, items, ox, oy, nx, ny, cap):  # type: ignore[no-untyped-def]
+    out = np.empty(segs.shape[0])
+    n_seg = seg.shape[0]
+    reach = cap + GRID_CELL * 0.7071067811865476 + 1e-9
+    for i in range(segs.shape[0]):
+        ax, ay, bx, by = segs[i, 0], segs[i, 1], segs[i, 2], segs[i, 3]
+        if min(ax, bx) < bounds[0] or min(ay, by) < bounds[1] or max(ax, bx) > bounds[2] or \
+                max(ay, by) > bounds[3]:
+            out[i] = -1.0
+            continue
+        ix0 = max(int(math.floor((min(ax, bx) - cap - ox) / GRID_CELL)), 0)
+        ix1 = min(int(math.floor((max(ax, bx) + cap - ox) / GRID_CELL)), nx - 1)
+        iy0 = max(int(math.floor((min(ay, by) - cap - oy) / GRID_CELL)), 0)
+        iy1 = min(int(math.floor((max(ay, by) + cap - oy) / GRID_CELL)), ny - 1)
+        best = np.inf
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                ccx = ox + (ix + 0.5) * GRID_CELL
+                ccy = oy + (iy + 0.5) * GRID_CELL
+                if _point_segment_dist(ccx, ccy, ax, ay, bx, by) > reach:
+                    continue  # no point of this cell is within cap of the query
+                cell = ix * ny + iy
+                for j in range(cs[cell], cs[cell + 1]):
+                    k = items[j]
+                    if k < n_seg:
+                        d = _seg_seg_dist(ax, ay, bx, by, seg[k, 0], seg[k, 1], seg[k, 2],
+                                          seg[k, 3])
+                    else:
+                        c = k - n_seg
+                        d = _point_segment_dist(cir[c, 0], cir[c, 1], ax, ay, bx, by) - cir[c, 2]
+                    if d < best:
+                        best = d
+        out[i] = best
+    return out
+
+
+def _grid_args(world: World) -> tuple:
+    cw = compile_world(world)
+    return (cw.cell_start, cw.items, float(cw.origin[0]), float(cw.origin[1]), cw.shape[0],
+            cw.shape[1])
+
+
+def _few(world: World) -> bool:
+    return len(world.segments) + len(world.circles) < GRID_MIN_ITEMS
+
+
+def points_clearance_fast(world: World, points: np.ndarray) -> np.ndarray:
+    """Exactly `navdata.experts.geometry.points_clearance` (P,) [m] of (P, 2) points [m]
+    (-1 outside the bounds), searching only the grid cells that can hold the nearest item."""
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+    bounds = np.asarray(world.bounds)
+    if _few(world):
+        return points_clearance_kernel(pts, world.segments, world.circles, bounds)
+    return _points_kernel(pts, world.segments, world.circles, bounds, *_grid_args(world))
+
+
+def segments_clearance_capped(world: World, segs: np.ndarray, cap: float) -> np.ndarray:
+    """Clearance (Q,) [m] of (Q, 4) query segments [m] (-1 if one leaves the bounds):
+    equal to `navdata.experts.geometry.segments_clearance` where that is < `cap` [m],
+    otherwise some value >= cap (so ``value >= need`` and ``min(value, cap)`` agree with
+    the exact clearance for any need <= cap)."""
+    s = np.ascontiguousarray(np.asarray(segs, dtype=np.float64).reshape(-1, 4))
+    bounds = np.asarray(world.bounds)
+    if _few(world):
+        return segments_clearance_kernel(s, world.segments, world.circles, bounds)
+    return _segments_kernel(s, world.segments, world.circles, bounds, *_grid_args(world),
+                            float(cap))
