@@ -122,6 +122,11 @@ def compile_world(world: World) -> CompiledWorld:
     seg = np.ascontiguousarray(world.segments, dtype=np.float64)
     cir = np.ascontiguousarray(world.circles, dtype=np.float64)
     xmin, ymin, xmax, ymax = world.bounds
+    if len(seg) or len(cir):  # World keeps geometry inside its bounds; stay safe regardless
+        ext = np.concatenate([seg[:, [0, 2]].ravel(), cir[:, 0] - cir[:, 2], cir[:, 0] + cir[:, 2]])
+        eyt = np.concatenate([seg[:, [1, 3]].ravel(), cir[:, 1] - cir[:, 2], cir[:, 1] + cir[:, 2]])
+        xmin, xmax = min(xmin, float(ext.min())), max(xmax, float(ext.max()))
+        ymin, ymax = min(ymin, float(eyt.min())), max(ymax, float(eyt.max()))
     # One cell of margin so geometry on the bounds is strictly inside the grid.
     origin = np.array([xmin - GRID_CELL, ymin - GRID_CELL])
     nx = int(math.ceil((xmax - xmin) / GRID_CELL)) + 2

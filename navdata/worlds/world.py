@@ -48,7 +48,8 @@ class World:
         seed: generator seed (non-negative int); -1 for hand-made worlds.
         generator_version: version string of the generator that made it.
         params: generator parameters (JSON-able), recorded for provenance.
-        bounds: (xmin, ymin, xmax, ymax) [m]; all geometry lies inside.
+        bounds: (xmin, ymin, xmax, ymax) [m]; all geometry lies inside (checked: a
+            segment end or circle beyond them is a ValueError, see `geometry_bounds`).
         segments: (S, 4) float64, rows (x0, y0, x1, y1) [m]; zero-thickness walls.
         circles: (C, 3) float64, rows (cx, cy, r) [m]; solid discs.
         name: optional human-readable name.
@@ -73,6 +74,7 @@ class World:
         b = tuple(float(x) for x in self.bounds)
         if len(b) != 4 or not all(math.isfinite(x) for x in b) or b[2] <= b[0] or b[3] <= b[1]:
             raise ValueError(f"world bounds must be finite (xmin, ymin, xmax, ymax), got {b}")
+        _check_inside(b, seg, cir)
         seg.setflags(write=False)
         cir.setflags(write=False)
         object.__setattr__(self, "segments", seg)
@@ -201,6 +203,42 @@ class World:
             return cls.from_json(text, verify=verify)
         except WorldFileError as e:
             raise WorldFileError(f"{path}: {e}") from None
+
+
+def geometry_bounds(segments: np.ndarray, circles: np.ndarray,
+                    margin: float = 0.0) -> tuple[float, float, float, float]:
+    """The smallest (xmin, ymin, xmax, ymax) [m] holding every segment (S, 4) and circle
+    (C, 3), grown by `margin` [m] on each side; ValueError if there is no geometry."""
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    cir = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
+    if len(seg) == 0 and len(cir) == 0:
+        raise ValueError("cannot derive world bounds: the world has no geometry")
+    xs = np.concatenate([seg[:, 0], seg[:, 2], cir[:, 0] - cir[:, 2], cir[:, 0] + cir[:, 2]])
+    ys = np.concatenate([seg[:, 1], seg[:, 3], cir[:, 1] - cir[:, 2], cir[:, 1] + cir[:, 2]])
+    m = float(margin)
+    return (float(xs.min()) - m, float(ys.min()) - m, float(xs.max()) + m, float(ys.max()) + m)
+
+
+def _check_inside(b: tuple[float, ...], seg: np.ndarray, cir: np.ndarray) -> None:
+    # The simulator's collision grid covers only the bounds: geometry beyond them would be
+    # seen by the lidar but driven through, so it is refused here.
+    tol = 1e-9 * max(1.0, abs(b[0]), abs(b[1]), abs(b[2]), abs(b[3]))
+    lo = np.array([b[0] - tol, b[1] - tol])
+    hi = np.array([b[2] + tol, b[3] + tol])
+    pts = np.concatenate([seg[:, :2], seg[:, 2:]]) if len(seg) else np.zeros((0, 2))
+    bad = np.flatnonzero(((pts < lo) | (pts > hi)).any(axis=1))
+    if bad.size:
+        i = int(bad[0]) % len(seg)
+        raise ValueError(f"world geometry lies outside its bounds {b}: segment {i} "
+                         f"{seg[i].round(6).tolist()} (enlarge the bounds, or derive them "
+                         "with geometry_bounds)")
+    ext = np.concatenate([cir[:, :2] - cir[:, 2:], cir[:, :2] + cir[:, 2:]], axis=1)
+    bad = np.flatnonzero((ext[:, :2] < lo).any(axis=1) | (ext[:, 2:] > hi).any(axis=1))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"world geometry lies outside its bounds {b}: circle {i} "
+                         f"{cir[i].round(6).tolist()} (enlarge the bounds, or derive them "
+                         "with geometry_bounds)")
 
 
 def _canonical(obj: Any) -> str:
