@@ -50,15 +50,17 @@ def add_world_source(parser: argparse.ArgumentParser) -> None:
     """The `--family F | --world FILE` choice shared by verbs that drive in one world."""
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--family", help="generate the world: corridor, house, office or maze")
-    src.add_argument("--world", help="a world file (.json) instead of --family")
+    src.add_argument("--world", "--world-file", dest="world", metavar="FILE",
+                     help="a world file instead of --family: navdata world (.json), "
+                     "hand-written world (.yaml/.json) or map_server map (.yaml)")
 
 
 def load_world_source(args: argparse.Namespace, seed: int) -> World:
     """The World that `add_world_source`'s options name (generated with `seed`)."""
     from navdata.worlds import generate
-    from navdata.worlds.world import World
+    from navdata.worlds.worldfile import load_world_file
 
-    return World.load(args.world) if args.world else generate(args.family, seed)
+    return load_world_file(args.world) if args.world else generate(args.family, seed)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -33,6 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        "hand-written suite file")
     z.add_argument("path", type=Path)
     z.set_defaults(func=_suite_seal)
+    from navdata.cli.maps import add_suite_sample
+
+    add_suite_sample(sub)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
     e = subparsers.add_parser("eval", help="evaluate a policy on a suite")

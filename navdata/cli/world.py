@@ -32,6 +32,9 @@ def register(subparsers: Any) -> None:
     s.add_argument("--seed", default="0", help="task sampling seed (default 0)")
     s.add_argument("--tasks", default="1", help="number of start/goal pairs to draw (default 1)")
     s.set_defaults(func=_show)
+    from navdata.cli.maps import add_world_import
+
+    add_world_import(sub)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 

@@ -298,9 +298,11 @@ def _world_for(t: SuiteTask, base_dir: Path) -> World:
     if "path" in ref:
         p = Path(ref["path"])
         p = p if p.is_absolute() else base_dir / p
+        from navdata.worlds.worldfile import load_world_file
+
         try:
-            return World.load(p)
-        except WorldFileError as e:
+            return load_world_file(p)
+        except (WorldFileError, ValueError) as e:
             raise SuiteError(f"task {t.id!r}: {e}") from None
     from navdata.worlds import FAMILIES, GENERATOR_VERSIONS, generate
 
