@@ -12,8 +12,9 @@ Reading follows ROS 1 map_server's image loader (``map_server/src/image_loader.c
   of the mean, except in ``trinary`` mode where map_server averages it in);
   ``negate`` flips it (``255 - mean``); ``occ = (255 - mean) / 255``.
 * ``trinary`` / ``scale``: occupied if ``occ > occupied_thresh``, free if
-  ``occ < free_thresh``, else unknown. In ``scale`` mode a fully transparent pixel
-  (alpha 0) is unknown too. (map_server reads the last channel as "alpha" even for
+  ``occ < free_thresh``, else unknown; in ``scale`` mode an in-between pixel is
+  unknown when fully transparent (alpha 0), else a value 1..99 (the thresholds come
+  first, as in map_server). (map_server reads the last channel as "alpha" even for
   RGB images without one; that quirk is not reproduced.) ``scale``'s in-between
   values (1..99) are not free space for a robot, so they count as unknown here.
 * ``raw``: the (negated) mean, truncated to an integer, is the cell value: 0..100
@@ -28,7 +29,9 @@ loops (free space on the left, 4-connected free space, so two free cells that
 touch only at a corner stay apart), and each loop is cut into maximal straight
 segments that stay within ``tolerance`` cells of the traced cell boundary (never
 more than half a cell, so every cell centre keeps its side). Free pockets too
-small to hold the robot's disc are filled first (``fill_pockets``). See
+small to hold the robot's disc are filled first (``fill_pockets``); the inside of
+blocked regions deeper than the robot's radius is covered with discs (`solid_cover`)
+so that task sampling and planning never mistake it for free space. See
 docs/maps.md for why this keeps a building to a few thousand segments.
 """
 
@@ -60,6 +63,8 @@ __all__ = [
     "trace_loops",
     "simplify_loops",
     "cells_to_segments",
+    "cells_to_world",
+    "solid_cover",
     "import_map",
 ]
 
@@ -92,7 +97,8 @@ class ImportConfig:
 
     def __post_init__(self) -> None:
         if self.unknown not in ("obstacle", "free"):
-            raise MapImportError(f"unknown cells must be 'obstacle' or 'free', got {self.unknown!r}")
+            raise MapImportError(
+                f"unknown cells must be 'obstacle' or 'free', got {self.unknown!r}")
         if not (0.0 < float(self.tolerance) <= 0.5):
             raise MapImportError(f"tolerance must be in (0, 0.5] cells, got {self.tolerance!r}")
         if not (math.isfinite(self.robot_radius) and self.robot_radius > 0):
@@ -502,18 +508,27 @@ def geometry_of(blocked: np.ndarray, tolerance: float = 0.5) -> np.ndarray:
     raise AssertionError("traced boundary does not reproduce the grid")  # pragma: no cover
 
 
-def cells_to_segments(seg_cells: np.ndarray, resolution: float,
-                      origin: tuple[float, float, float]) -> np.ndarray:
-    """Cell-unit segments (S, 4) → world segments [m]: scaled by `resolution` and placed at
-    `origin` (x, y, yaw) = the pose of the map's lower-left corner."""
+def cells_to_world(points: np.ndarray, resolution: float,
+                   origin: tuple[float, float, float]) -> np.ndarray:
+    """Cell-unit points (..., 2) (x = column, y = row) → world points [m]: scaled by
+    `resolution` and placed at `origin` (x, y, yaw), the pose of the map's lower-left
+    corner."""
     ox, oy, yaw = origin
     c, s = math.cos(yaw), math.sin(yaw)
-    u = np.asarray(seg_cells, dtype=np.float64).reshape(-1, 2) * resolution
+    p = np.asarray(points, dtype=np.float64)
+    u = p.reshape(-1, 2) * resolution
     if yaw == 0.0:
-        pts = np.stack([ox + u[:, 0], oy + u[:, 1]], axis=1)
+        out = np.stack([ox + u[:, 0], oy + u[:, 1]], axis=1)
     else:
-        pts = np.stack([ox + c * u[:, 0] - s * u[:, 1], oy + s * u[:, 0] + c * u[:, 1]], axis=1)
-    return pts.reshape(-1, 4)
+        out = np.stack([ox + c * u[:, 0] - s * u[:, 1], oy + s * u[:, 0] + c * u[:, 1]], axis=1)
+    return out.reshape(p.shape)
+
+
+def cells_to_segments(seg_cells: np.ndarray, resolution: float,
+                      origin: tuple[float, float, float]) -> np.ndarray:
+    """Cell-unit segments (S, 4) → world segments [m] (see `cells_to_world`)."""
+    seg = np.asarray(seg_cells, dtype=np.float64).reshape(-1, 4)
+    return cells_to_world(seg.reshape(-1, 2), resolution, origin).reshape(-1, 4)
 
 
 def fill_small_pockets(blocked: np.ndarray, min_cells: float) -> tuple[np.ndarray, int]:
@@ -531,6 +546,60 @@ def fill_small_pockets(blocked: np.ndarray, min_cells: float) -> tuple[np.ndarra
     return out, int(small.size)
 
 
+@numba.njit(cache=True)
+def _cover(dist, order, res, inset):
+    """Greedy disc cover of the cells with dist >= radius_min [m], deepest first: each
+    disc is centred on an uncovered cell and stays `inset` [m] inside the blocked cells'
+    edge (so behind walls that moved into the region by less than inset - res/sqrt(2))."""
+    h, w = dist.shape
+    covered = np.zeros((h, w), np.bool_)
+    out = []
+    for idx in order:
+        r0, c0 = idx // w, idx % w
+        if covered[r0, c0]:
+            continue
+        edge = min(c0 + 0.5, w - c0 - 0.5, r0 + 0.5, h - r0 - 0.5) * res  # map border
+        rad = min(dist[r0, c0] - inset, edge)  # the region's edge: >= dist - res/sqrt(2)
+        if rad <= 0.0:
+            continue
+        out.append((c0 + 0.5, r0 + 0.5, rad / res))
+        k = int(rad / res) + 1
+        for r in range(max(r0 - k, 0), min(r0 + k + 1, h)):
+            for c in range(max(c0 - k, 0), min(c0 + k + 1, w)):
+                if (r - r0) ** 2 + (c - c0) ** 2 <= (rad / res) ** 2:
+                    covered[r, c] = True
+    return out
+
+
+def solid_cover(blocked: np.ndarray, resolution: float, robot_radius: float,
+                tolerance: float = 0.5) -> np.ndarray:
+    """Discs (K, 3) (x, y, r) [cells] inside the blocked region covering every blocked cell
+    deeper than `robot_radius` [m] from free space, each more than `tolerance` cells (the
+    walls' largest displacement) inside the blocked cells' edge.
+
+    Zero-thickness walls make the inside of a large blocked region (the unknown outside
+    of a SLAM map) look like free space to `sample_tasks` and the planner; the discs mark
+    it occupied. They lie strictly inside, behind the boundary segments, so no lidar ray
+    or robot reaches them first.
+    """
+    from navdata.worlds.grid import OccupancyGrid, distance_field
+
+    if blocked.all() or not blocked.any():
+        return np.zeros((0, 3))
+    # distance of each blocked cell centre to the nearest free cell centre [m]
+    dist = distance_field(OccupancyGrid(~blocked, (0.0, 0.0), resolution))
+    h, w = blocked.shape
+    rr, cc = np.mgrid[0:h, 0:w]
+    edge = np.minimum(np.minimum(cc + 0.5, w - cc - 0.5), np.minimum(rr + 0.5, h - rr - 0.5))
+    # cells nearer the border than the radius are inflated away by the covered ones
+    deep = np.flatnonzero(((dist >= robot_radius) & (edge * resolution >= robot_radius)
+                           & blocked).ravel())
+    order = deep[np.argsort(-dist.ravel()[deep], kind="stable")]
+    inset = (0.5 * math.sqrt(2.0) + tolerance + 0.05) * resolution
+    discs = _cover(dist, order, float(resolution), inset)
+    return np.array(discs, np.float64).reshape(-1, 3)
+
+
 def _sha256(path: Path) -> str:
     h = hashlib.sha256()
     with path.open("rb") as f:
@@ -540,12 +609,14 @@ def _sha256(path: Path) -> str:
 
 
 def _bounds(world_size: tuple[float, float], origin: tuple[float, float, float],
-            segments: np.ndarray) -> tuple[float, float, float, float]:
+            segments: np.ndarray, circles: np.ndarray) -> tuple[float, float, float, float]:
+    from navdata.worlds.world import geometry_bounds
+
     w, h = world_size
-    corners = cells_to_segments(np.array([[0.0, 0.0, w, 0.0], [w, h, 0.0, h]]), 1.0, origin)
-    pts = np.concatenate([corners.reshape(-1, 2), segments.reshape(-1, 2)])
-    return (float(pts[:, 0].min()), float(pts[:, 1].min()), float(pts[:, 0].max()),
-            float(pts[:, 1].max()))
+    corners = cells_to_world(np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]), 1.0, origin)
+    frame = np.concatenate([corners, np.roll(corners, -1, axis=0)], axis=1)
+    b = geometry_bounds(np.concatenate([frame, segments]), circles)  # rounding-safe
+    return b
 
 
 def import_map(path: str | Path, config: ImportConfig | None = None) -> World:
@@ -571,11 +642,14 @@ def import_map(path: str | Path, config: ImportConfig | None = None) -> World:
                                  f"enough for a robot of radius {cfg.robot_radius} m")
     seg_cells = geometry_of(blocked, cfg.tolerance)
     segments = cells_to_segments(seg_cells, meta.resolution, meta.origin)
+    discs = solid_cover(blocked, meta.resolution, cfg.robot_radius, cfg.tolerance)
+    circles = np.concatenate([cells_to_world(discs[:, :2], meta.resolution, meta.origin),
+                              discs[:, 2:] * meta.resolution], axis=1)
     h, w = blocked.shape
     size = (w * meta.resolution, h * meta.resolution)
     counts = {"width": int(w), "height": int(h), "free": int((values == FREE).sum()),
               "occupied": int((values == OCCUPIED).sum()), "blocked": int(blocked.sum()),
-              "pockets_filled": pockets}
+              "pockets_filled": pockets, "solid_discs": len(circles)}
     params = {
         "source": {"yaml": meta.yaml_path.name, "yaml_sha256": _sha256(meta.yaml_path),
                    "image": meta.image.name, "image_sha256": _sha256(meta.image)},
@@ -587,5 +661,5 @@ def import_map(path: str | Path, config: ImportConfig | None = None) -> World:
     }
     log.info("%s: %dx%d cells -> %d segments", meta.yaml_path.name, w, h, len(segments))
     return World(family="rosmap", seed=-1, generator_version=VERSION,
-                 bounds=_bounds(size, meta.origin, segments), segments=segments,
-                 circles=np.zeros((0, 3)), params=params, name=meta.yaml_path.stem)
+                 bounds=_bounds(size, meta.origin, segments, circles), segments=segments,
+                 circles=circles, params=params, name=meta.yaml_path.stem)
