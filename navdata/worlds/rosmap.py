@@ -548,7 +548,7 @@ def fill_small_pockets(blocked: np.ndarray, min_cells: float) -> tuple[np.ndarra
 
 @numba.njit(cache=True)
 def _cover(dist, order, res, inset):
-    """Greedy disc cover of the cells with dist >= radius_min [m], deepest first: each
+    """Greedy disc cover of the cells in `order` (largest disc first): each
     disc is centred on an uncovered cell and stays `inset` [m] inside the blocked cells'
     edge (so behind walls that moved into the region by less than inset - res/sqrt(2))."""
     h, w = dist.shape
@@ -573,9 +573,9 @@ def _cover(dist, order, res, inset):
 
 def solid_cover(blocked: np.ndarray, resolution: float, robot_radius: float,
                 tolerance: float = 0.5) -> np.ndarray:
-    """Discs (K, 3) (x, y, r) [cells] inside the blocked region covering every blocked cell
-    deeper than `robot_radius` [m] from free space, each more than `tolerance` cells (the
-    walls' largest displacement) inside the blocked cells' edge.
+    """Discs (K, 3) (x, y, r) [cells] inside the blocked region covering its deep core
+    (blocked cells about two robot radii [m] from free space), each more than `tolerance`
+    cells (the walls' largest displacement) inside the blocked cells' edge.
 
     Zero-thickness walls make the inside of a large blocked region (the unknown outside
     of a SLAM map) look like free space to `sample_tasks` and the planner; the discs mark
@@ -591,11 +591,14 @@ def solid_cover(blocked: np.ndarray, resolution: float, robot_radius: float,
     h, w = blocked.shape
     rr, cc = np.mgrid[0:h, 0:w]
     edge = np.minimum(np.minimum(cc + 0.5, w - cc - 0.5), np.minimum(rr + 0.5, h - rr - 0.5))
-    # cells nearer the border than the radius are inflated away by the covered ones
-    deep = np.flatnonzero(((dist >= robot_radius) & (edge * resolution >= robot_radius)
-                           & blocked).ravel())
-    order = deep[np.argsort(-dist.ravel()[deep], kind="stable")]
+    # Task sampling drops cells within robot_radius + res/sqrt(2) of an occupied one, so
+    # cells shallower than `need` (or that near the border) go with the walls or with a
+    # covered deeper neighbour: only the deep core needs discs.
+    need = robot_radius + 0.8 * (robot_radius + 0.5 * math.sqrt(2.0) * resolution)
+    deep = np.flatnonzero(((dist >= need) & (edge * resolution >= need) & blocked).ravel())
     inset = (0.5 * math.sqrt(2.0) + tolerance + 0.05) * resolution
+    reach = np.minimum(dist - inset, edge * resolution).ravel()  # each cell's disc radius
+    order = deep[np.argsort(-reach[deep], kind="stable")]  # largest discs first
     discs = _cover(dist, order, float(resolution), inset)
     return np.array(discs, np.float64).reshape(-1, 3)
 
