@@ -19,7 +19,7 @@ def building(tmp_path_factory, mh):
     """An imported map with several hundred segments (above every culling threshold)."""
     rng = np.random.default_rng(5)
     b = mh.two_rooms(3)
-    b |= (rng.random(b.shape) < 0.01) & ~np.roll(b, 1, 0)  # speckle: many small loops
+    b |= (rng.random(b.shape) < 0.02) & ~np.roll(b, 1, 0)  # speckle: many small loops
     d = tmp_path_factory.mktemp("building")
     return import_map(mh.write_map(d, *mh.encode(b, "trinary"), origin=(0.5, -1.0, 0.1)))
 
