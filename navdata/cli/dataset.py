@@ -29,6 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--shard-size", type=int, default=None,
                    help="episodes per shard (default: the preset's)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.add_argument("--world-file", default=None, metavar="FILE",
+                   help="drive every episode in this world file (navdata world, hand-written "
+                   "world or map_server YAML) instead of the preset's generated worlds")
     g.set_defaults(func=_generate)
 
     v = subparsers.add_parser("validate", help="check a dataset's integrity (exit 1 on problems)")
@@ -42,9 +45,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _generate(args: argparse.Namespace) -> int:
     from navdata.dataset.generate import generate
+    from navdata.dataset.presets import get_preset, with_world_file
 
+    preset = get_preset(args.preset)
+    if args.world_file is not None:
+        preset = with_world_file(preset, args.world_file)
     out = generate(
-        args.preset, args.episodes, args.out, workers=args.workers, executor=args.executor,
+        preset, args.episodes, args.out, workers=args.workers, executor=args.executor,
         scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.no_progress,
     )
     print(out)

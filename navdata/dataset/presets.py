@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -67,6 +68,12 @@ class Preset:
     """Simultaneous environments inside a shard's BatchSim [envs]; slots are refilled as
     episodes end, so shard_size > batch_envs keeps the batch full (measured: 256/64 ran
     about 1.7x faster than 128/128 on universal-expert-v1)."""
+    world_file: str | None = None
+    """A world file (absolute path; any kind `load_world_file` reads) that every episode
+    drives in instead of generated worlds; `families` is then (its family,) and world
+    seeds are -1 (`with_world_file`). None: generated worlds."""
+    world_hash: str | None = None
+    """The content hash `world_file` must have (checked wherever it is loaded)."""
 
     def __post_init__(self) -> None:
         if self.driver not in DRIVERS:
@@ -84,6 +91,8 @@ class Preset:
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["families"] = list(self.families)
+        if self.world_file is None:  # generated worlds: the metadata of before world files
+            del d["world_file"], d["world_hash"]
         return d
 
     def tasks(self) -> list[str]:
@@ -210,9 +219,35 @@ def family_index(preset: Preset, episodes: np.ndarray) -> np.ndarray:
     return np.asarray(episodes, dtype=np.int64) % len(preset.families)
 
 
+def with_world_file(preset: Preset, path: str | Path) -> Preset:
+    """`preset` driving every episode in the world file `path` (hash recorded)."""
+    from navdata.worlds.worldfile import load_world_file
+
+    world = load_world_file(path)
+    return dataclasses.replace(preset, families=(world.family,),
+                               world_file=str(Path(path).resolve()),
+                               world_hash=world.content_hash)
+
+
+def load_preset_world(preset: Preset) -> Any:
+    """The World of a world-file preset, hash-checked (ValueError if it changed)."""
+    from navdata.worlds.worldfile import load_world_file
+
+    assert preset.world_file is not None
+    world = load_world_file(preset.world_file)
+    if preset.world_hash is not None and world.content_hash != preset.world_hash:
+        raise ValueError(f"world file {preset.world_file} has content hash "
+                         f"{world.content_hash[:12]}, the preset expects "
+                         f"{preset.world_hash[:12]} (file changed)")
+    return world
+
+
 def world_of(preset: Preset, world_index: int) -> tuple[str, int]:
-    """(family, world seed) of a world index; train seeds only."""
+    """(family, world seed) of a world index; train seeds only (-1 for a world file)."""
     from navdata.worlds import SEED_SPLITS
+
+    if preset.world_file is not None:
+        return preset.families[0], -1
 
     f = len(preset.families)
     family = preset.families[world_index % f]
@@ -240,6 +275,10 @@ class WorldCache:
         if world_index not in self._worlds:
             from navdata.worlds import generate
 
+            if self.preset.world_file is not None:
+                shared = next(iter(self._worlds.values()), None)
+                self._worlds[world_index] = shared or load_preset_world(self.preset)
+                return self._worlds[world_index]
             family, seed = world_of(self.preset, world_index)
             self._worlds[world_index] = generate(family, seed)
         return self._worlds[world_index]

@@ -166,7 +166,13 @@ class NavDataset:
         from navdata.worlds import generate
 
         row = self.episodes_table.slice(i, 1).to_pydict()
-        w = generate(row["navdata/family"][0], int(row["navdata/world_seed"][0]))
+        world_file = self.meta.get("preset", {}).get("world_file")
+        if world_file:  # a dataset driven in a world file (`navdata generate --world-file`)
+            from navdata.worlds.worldfile import load_world_file
+
+            w = load_world_file(world_file)
+        else:
+            w = generate(row["navdata/family"][0], int(row["navdata/world_seed"][0]))
         if w.content_hash != row["navdata/world_hash"][0]:
             raise fmt.DatasetFormatError(
                 f"episode {i}: regenerated world hash {w.content_hash[:12]} differs from the "

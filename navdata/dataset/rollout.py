@@ -115,8 +115,10 @@ def run_episodes(preset: Preset, episodes: Sequence[int]) -> tuple[pa.Table, pa.
                 keys = episode_key(preset, slot_ep)
         obs = sim.observe()
     hashes = {s.index: cache.world(s.world_index).content_hash for s in specs.values()}
+    versions = {s.index: cache.world(s.world_index).generator_version for s in specs.values()}
     steps = log.stacked()
-    return _frames_table(steps, preset), _episodes_table(final.stacked(), specs, steps, hashes)
+    return _frames_table(steps, preset), _episodes_table(final.stacked(), specs, steps, hashes,
+                                                         versions)
 
 
 def _frames_table(cols: dict[str, np.ndarray], preset: Preset) -> pa.Table:
@@ -152,6 +154,7 @@ def _episodes_table(
     specs: dict[int, EpisodeSpec],
     steps: dict[str, np.ndarray],
     hashes: dict[int, str],
+    versions: dict[int, str],
 ) -> pa.Table:
     srt = np.argsort(fin["ep"], kind="stable")
     f = {k: v[srt] for k, v in fin.items()}
@@ -160,8 +163,6 @@ def _episodes_table(
     returns = np.bincount(np.searchsorted(eps, steps["ep"]), weights=steps["reward"],
                           minlength=len(eps))
     sp = [specs[int(e)] for e in eps]
-    from navdata.worlds import GENERATOR_VERSIONS
-
     state = f["state"]
     cols: dict[str, Any] = {
         "episode_index": eps,
@@ -170,7 +171,7 @@ def _episodes_table(
         "navdata/family": np.array([s.family for s in sp], dtype=object),
         "navdata/world_seed": np.array([s.world_seed for s in sp], np.int64),
         "navdata/world_generator_version": np.array(
-            [str(GENERATOR_VERSIONS[s.family]) for s in sp], dtype=object),
+            [versions[s.index] for s in sp], dtype=object),
         "navdata/world_hash": np.array([hashes[s.index] for s in sp], dtype=object),
         "navdata/task_slot": np.array([s.task_slot for s in sp], np.int64),
         "navdata/start": np.array([s.start for s in sp], np.float64).reshape(-1, 3),

@@ -165,3 +165,26 @@ def test_cli_import_sample_eval_and_world_file_options(tmp_path, capsys, mh):
          "world file not found")
     _err(capsys, ["suite", "sample", str(w), "--tasks", "0", "--out", str(suite)], "--tasks")
     _err(capsys, ["expert", "run", "--world-file", str(tmp_path / "none.yaml")], "not found")
+
+
+def test_generate_dataset_in_a_world_file(tmp_path, capsys, mh):
+    from navdata.dataset.presets import get_preset
+    from navdata.dataset.reader import load
+    from navdata.dataset.validate import validate
+
+    assert "world_file" not in get_preset("smoke-v1").to_dict()  # old presets' metadata as before
+    y = mh.write_map(tmp_path / "map", *mh.encode(mh.two_rooms(2), "trinary"))
+    out = tmp_path / "ds"
+    assert main(["generate", "--preset", "smoke-v1", "--episodes", "4", "--out", str(out),
+                 "--world-file", str(y), "--no-progress"]) == 0
+    assert validate(out) == []
+    ds = load(out)
+    world = import_map(y)
+    assert ds.meta["preset"]["families"] == ["rosmap"]
+    assert ds.meta["preset"]["world_hash"] == world.content_hash
+    assert ds.world(0) == world
+    eps = ds.episodes_table.to_pydict()
+    assert set(eps["navdata/world_generator_version"]) == {"rosmap/1"}
+    capsys.readouterr()
+    _err(capsys, ["generate", "--preset", "smoke-v1", "--episodes", "2", "--out",
+                  str(tmp_path / "x"), "--world-file", str(tmp_path / "nope.json")], "not found")
