@@ -8,9 +8,10 @@ shadows behind them, walls whose edge pixels are jittered one pixel in or out an
 speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
 
 * import: wall time of `navdata world import`'s library call and the segment count
-  (the issue's target: a few thousand at most);
+  (the issue's target: a few thousand at most), against the plain run-merged boundary
+  conversion, for the noisy building and the same building without SLAM noise (clean);
 * sim: BatchSim env-steps/s at N = 64 (random actions, 360 beams, resets included)
-  in the imported building and in a generated house (116 segments), same process;
+  in both imported buildings and in a generated house, same process;
 * shortest path: `shortest_path_length` between two far apart free points, first call
   (builds the planning grid) and a second pair (grid cached), against the house;
 * suite sample: `sample_suite(world, 50 tasks)` wall time.
@@ -40,8 +41,9 @@ def _wall(img: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> None:
 
 
 def synth_building(seed: int = 0, size: tuple[float, float] = (50.0, 60.0),
-                   resolution: float = 0.05) -> np.ndarray:
-    """uint8 (H, W) trinary map image (first row = top) of a noisy office building."""
+                   resolution: float = 0.05, noise: bool = True) -> np.ndarray:
+    """uint8 (H, W) trinary map image (first row = top) of an office building, with SLAM
+    noise unless `noise` is False."""
     rng = np.random.default_rng(seed)
     px = 1.0 / resolution
     w, h = int(round(size[0] * px)), int(round(size[1] * px))
@@ -76,7 +78,8 @@ def synth_building(seed: int = 0, size: tuple[float, float] = (50.0, 60.0),
                     img[y_wall:y_wall + t_in, dx:dx + door] = FREE_PX
             _furnish(img, rng, x + t_in, lo, xe, hi, px)
             x = xe + t_in
-    _slam_noise(img, rng)
+    if noise:
+        _slam_noise(img, rng)
     return img
 
 
@@ -118,6 +121,24 @@ def write_map(out_dir: Path, img: np.ndarray, resolution: float, name: str = "bu
     y.write_text(f"image: {name}.pgm\nresolution: {resolution}\norigin: [-2.0, -3.0, 0.0]\n"
                  "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
     return y
+
+
+def _run_merged(yaml_path: Path) -> int:
+    """Segments of the plain boundary conversion (every straight run of cell edges one
+    segment: the issue's reference method), for comparison."""
+    from navdata.worlds.rosmap import (
+        ImportConfig,
+        blocked_cells,
+        fill_small_pockets,
+        load_occupancy,
+        read_map_yaml,
+        simplify_loops,
+    )
+
+    meta, cfg = read_map_yaml(yaml_path), ImportConfig()
+    b = blocked_cells(load_occupancy(meta), meta, cfg)
+    b, _ = fill_small_pockets(b, np.pi * cfg.robot_radius ** 2 / meta.resolution ** 2)
+    return len(simplify_loops(b, 0.0))
 
 
 def _far_pair(world, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -183,28 +204,32 @@ def main() -> None:
     from navdata.worlds.rosmap import import_map
 
     house = generate("house", 1_000_000)
+    res: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores (shared, loaded)",
+                 "map": {"size_m": [50.0, 60.0], "resolution_m": args.resolution},
+                 "house": {"segments": len(house.segments)}, "import": {}}
+    worlds = {}
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        img = synth_building(args.seed, resolution=args.resolution)
-        synth_s = time.perf_counter() - t0
-        yaml_path = write_map(Path(tmp), img, args.resolution)
-        import_map(yaml_path)  # numba compile / cache load, not timed
-        t0 = time.perf_counter()
-        world = import_map(yaml_path)
-        import_s = time.perf_counter() - t0
-    res = {"machine": f"{platform.machine()}, {os.cpu_count()} cores (shared, loaded)",
-           "map": {"pixels": list(img.shape[::-1]), "resolution_m": args.resolution,
-                   "synth_s": round(synth_s, 2)},
-           "import": {"seconds": round(import_s, 2), "segments": len(world.segments)},
-           "house": {"segments": len(house.segments)}}
-    print(f"import: {img.shape[1]}x{img.shape[0]} px in {import_s:.2f} s -> "
-          f"{len(world.segments)} segments (house: {len(house.segments)})", flush=True)
-    for name, w in (("house", house), ("building", world)):
+        for name, noise in (("building", True), ("clean", False)):
+            img = synth_building(args.seed, resolution=args.resolution, noise=noise)
+            yaml_path = write_map(Path(tmp), img, args.resolution, name)
+            import_map(yaml_path)  # numba compile / cache load, not timed
+            t0 = time.perf_counter()
+            worlds[name] = import_map(yaml_path)
+            res["import"][name] = {"seconds": round(time.perf_counter() - t0, 2),
+                                   "segments": len(worlds[name].segments),
+                                   "run_merged_segments": _run_merged(yaml_path),
+                                   "circles": len(worlds[name].circles),
+                                   "pixels": list(img.shape[::-1])}
+            print(f"import {name}: {img.shape[1]}x{img.shape[0]} px -> {res['import'][name]}",
+                  flush=True)
+    world = worlds["building"]
+    for name, w in (("house", house), ("building", world), ("clean", worlds["clean"])):
         sps = _sim_steps(w, args.envs, args.seconds)
         res.setdefault("sim_steps_per_s", {})[name] = round(sps)
         print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s", flush=True)
-    res["sim_ratio_building_over_house"] = round(
-        res["sim_steps_per_s"]["building"] / res["sim_steps_per_s"]["house"], 3)
+    for name in ("building", "clean"):
+        res.setdefault("sim_ratio_over_house", {})[name] = round(
+            res["sim_steps_per_s"][name] / res["sim_steps_per_s"]["house"], 3)
     for name, w in (("house", house), ("building", world)):
         res.setdefault("shortest_path", {})[name] = bench_paths(w)
         print(f"shortest path {name}: {res['shortest_path'][name]}", flush=True)

@@ -148,8 +148,10 @@ def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _sweep_circle(px, py, r, dirs, out):
-    """Intersect the beams the robot-frame circle subtends with it (min into out)."""
+def _sweep_circle(px, py, r, dirs, out, dist=-1.0):
+    """Intersect the beams the robot-frame circle subtends with it (min into out); with
+    `dist` >= 0 (its surface distance) skipped when all those beams read nearer (as in
+    `_sweep_segment`)."""
     beams = dirs.shape[1]
     dd = px * px + py * py
     if dd <= r * r:  # lidar inside the disc: every beam is blocked at once
@@ -161,6 +163,13 @@ def _sweep_circle(px, py, r, dirs, out):
     phi = fast_atan2(py, px)
     k0 = int(math.ceil((phi - half - _ATAN_ERR) / step)) - 1
     k1 = int(math.floor((phi + half + _ATAN_ERR) / step)) + 1
+    if dist >= 0.0:
+        below = dist - 1e-9 * (1.0 + dist)
+        hidden = True
+        for kk in range(k0, k1 + 1):
+            hidden = hidden and out[_wrap_index(kk, beams)] < below
+        if hidden:
+            return
     for kk in range(k0, k1 + 1):
         k = _wrap_index(kk, beams)
         proj = px * dirs[0, k] + py * dirs[1, k]
@@ -228,7 +237,7 @@ def _scan_cell(seg, cir, cs, items, cell, i0, s0, k0, n_seg, bx, by, x, y, c, s,
             clear = min(clear, d)
             if d >= range_max:
                 continue
-            _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out)
+            _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out, d)
     return clear
 
 
