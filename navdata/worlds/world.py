@@ -193,16 +193,21 @@ class World:
     @classmethod
     def load(cls, path: str | Path, *, verify: bool = True) -> World:
         path = Path(path)
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise WorldFileError(f"world file not found: {path}") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise WorldFileError(f"cannot read world file {path}: {e}") from None
+        text = read_world_text(path)
         try:
             return cls.from_json(text, verify=verify)
         except WorldFileError as e:
             raise WorldFileError(f"{path}: {e}") from None
+
+
+def read_world_text(path: Path) -> str:
+    """The text of a world file, or a one-line WorldFileError (missing, unreadable)."""
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        raise WorldFileError(f"world file not found: {path}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise WorldFileError(f"cannot read world file {path}: {e}") from None
 
 
 def geometry_bounds(segments: np.ndarray, circles: np.ndarray,

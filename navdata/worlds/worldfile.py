@@ -35,7 +35,13 @@ from typing import Any
 
 import numpy as np
 
-from navdata.worlds.world import WORLD_FORMAT_VERSION, World, WorldFileError, geometry_bounds
+from navdata.worlds.world import (
+    WORLD_FORMAT_VERSION,
+    World,
+    WorldFileError,
+    geometry_bounds,
+    read_world_text,
+)
 
 __all__ = ["WORLDFILE_FORMAT", "VERSION", "world_from_spec", "read_world_file",
            "load_world_file"]
@@ -163,12 +169,7 @@ def world_from_spec(spec: Any, *, name: str = "", source: dict[str, Any] | None 
 
 
 def _parse(path: Path) -> Any:
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise WorldFileError(f"world file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise WorldFileError(f"cannot read world file {path}: {e}") from None
+    text = read_world_text(path)
     if path.suffix.lower() == ".json":
         try:
             return json.loads(text)
