@@ -99,7 +99,9 @@ class PlanningGrid:
 
     Attributes:
         free: (H, W) bool, plannable cells.
-        clearance: (H, W) float64, exact clearance of each cell centre [m] (-1 outside).
+        clearance: (H, W) float64, exact clearance of each cell centre [m] (-1 outside);
+            in worlds searched through the acceleration grid (>= 512 items) values of at
+            least inflation_radius + 0.5 m may read as that cap (free mask and cost alike).
         cost: (H, W) float64, cell cost factor >= 1 [-].
         origin: (x, y) of the lower-left corner of cell (0, 0) [m].
         resolution: cell size [m].
@@ -180,7 +182,9 @@ def planning_grid(world: World, robot_radius: float, config: PlannerConfig) -> P
     origin = (float(xmin), float(ymin))
     x = origin[0] + (cols.ravel() + 0.5) * res
     y = origin[1] + (rows.ravel() + 0.5) * res
-    clear = points_clearance(world, np.stack([x, y], axis=1)).reshape(h, w)
+    # beyond `cap` neither the free mask nor the cost changes, so large worlds stop there
+    cap = max(config.inflation_radius, robot_radius + config.safety_margin) + 0.5
+    clear = points_clearance(world, np.stack([x, y], axis=1), cap).reshape(h, w)
     free = clear > robot_radius + config.safety_margin
     cost = cell_costs(clear, robot_radius, config)
     for a in (free, clear, cost):

@@ -10,7 +10,7 @@ changes nothing but the time.
 
 * `points_clearance_fast`: exact nearest distance by rings of grid cells around the
   point, stopping once the nearest item found is closer than anything outside the
-  rings can be.
+  rings can be (or, given a `cap`, once everything unvisited is at least cap away).
 * `segments_clearance_capped`: exact when below `cap`, otherwise some value >= cap,
   which is all that comparisons against a threshold <= cap need.
 
@@ -47,7 +47,7 @@ def _item_dist_point(seg, cir, k, px, py):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _points_kernel(points, seg, cir, bounds, cs, items, ox, oy, nx, ny):  # type: ignore[no-untyped-def]
+def _points_kernel(points, seg, cir, bounds, cs, items, ox, oy, nx, ny, cap):  # type: ignore[no-untyped-def]
     out = np.empty(points.shape[0])
     for i in range(points.shape[0]):
         px, py = points[i, 0], points[i, 1]
@@ -78,6 +78,9 @@ def _points_kernel(points, seg, cir, bounds, cs, items, ox, oy, nx, ny):  # type
             whole = cx - ring <= 0 and cy - ring <= 0 and cx + ring >= nx - 1 and \
                 cy + ring >= ny - 1
             if best <= bound or whole:
+                break
+            if bound >= cap:  # nearest item is >= cap away: that is all the caller needs
+                best = cap
                 break
             ring += 1
         out[i] = best
@@ -131,14 +134,17 @@ def _few(world: World) -> bool:
     return len(world.segments) + len(world.circles) < GRID_MIN_ITEMS
 
 
-def points_clearance_fast(world: World, points: np.ndarray) -> np.ndarray:
+def points_clearance_fast(world: World, points: np.ndarray, cap: float = math.inf
+                          ) -> np.ndarray:
     """Exactly `navdata.experts.geometry.points_clearance` (P,) [m] of (P, 2) points [m]
-    (-1 outside the bounds), searching only the grid cells that can hold the nearest item."""
+    (-1 outside the bounds), searching only the grid cells that can hold the nearest item;
+    on the grid path a clearance >= `cap` [m] may be reported as `cap` itself."""
     pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
     bounds = np.asarray(world.bounds)
     if _few(world):
         return points_clearance_kernel(pts, world.segments, world.circles, bounds)
-    return _points_kernel(pts, world.segments, world.circles, bounds, *_grid_args(world))
+    return _points_kernel(pts, world.segments, world.circles, bounds, *_grid_args(world),
+                          float(cap))
 
 
 def segments_clearance_capped(world: World, segs: np.ndarray, cap: float) -> np.ndarray:
