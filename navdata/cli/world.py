@@ -27,7 +27,7 @@ def register(subparsers: Any) -> None:
     g.set_defaults(func=_generate)
 
     s = sub.add_parser("show", help="draw a world file (and a sampled start/goal) as PNG")
-    s.add_argument("world", help="world file (.json)")
+    s.add_argument("world", help="world file: navdata world, hand-written world or map YAML")
     s.add_argument("--out", required=True, help="output image (.png)")
     s.add_argument("--seed", default="0", help="task sampling seed (default 0)")
     s.add_argument("--tasks", default="1", help="number of start/goal pairs to draw (default 1)")
@@ -74,12 +74,13 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from navdata.worlds import World, sample_tasks
+    from navdata.worlds import sample_tasks
     from navdata.worlds.plot import save_world_png
+    from navdata.worlds.worldfile import load_world_file
 
     seed = int_arg(args.seed, "--seed")
     n = int_arg(args.tasks, "--tasks")
-    world = World.load(args.world)
+    world = load_world_file(args.world)
     tasks = sample_tasks(world, n, seed) if n > 0 else None
     path = save_world_png(world, args.out, tasks=tasks)
     print(f"{summary(world)} -> {path}")
