@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from navdata.cli import int_arg
+from navdata.cli import int_arg, output_file
 
 
 def add_world_import(sub: Any) -> None:
@@ -18,7 +18,9 @@ def add_world_import(sub: Any) -> None:
                        description="Trace the free/occupied boundary of a map_server map into "
                        "wall segments (see docs/maps.md) and write a navdata world file.")
     p.add_argument("map", help="map_server YAML file (its `image` is read relative to it)")
-    p.add_argument("--out", required=True, help="output world file (.json)")
+    p.add_argument("--out", required=True,
+                   help="output world file (.json); its directory must exist")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     p.add_argument("--unknown", choices=("obstacle", "free"), default="obstacle",
                    help="what unknown cells are (default obstacle)")
     p.add_argument("--tolerance", type=float, default=0.5,
@@ -34,11 +36,12 @@ def _import(args: argparse.Namespace) -> int:
     from navdata.cli.world import summary
     from navdata.worlds.rosmap import ImportConfig, import_map
 
+    out = output_file(args.out, suffixes=(".json",), force=args.force)
     cfg = ImportConfig(unknown=args.unknown, tolerance=args.tolerance,
                        fill_pockets=not args.keep_pockets,
                        max_cells=int_arg(args.max_cells, "--max-cells", 1))
     world = import_map(args.map, cfg)
-    path = world.save(args.out)
+    path = world.save(out)
     print(f"{summary(world)} -> {path}")
     return 0
 
@@ -54,16 +57,19 @@ def add_suite_sample(sub: Any) -> None:
     p.add_argument("--tasks", default="50", help="number of tasks (default 50)")
     p.add_argument("--seed", default="0", help="task sampling seed (default 0)")
     p.add_argument("--name", default=None, help="suite name (default: WORLD-sSEED-TASKS)")
-    p.add_argument("--out", required=True, help="output suite file (.json)")
+    p.add_argument("--out", required=True,
+                   help="output suite file (.json); its directory must exist")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     p.set_defaults(func=_sample)
 
 
 def _sample(args: argparse.Namespace) -> int:
     from navdata.eval.sample import sample_suite
 
-    suite = sample_suite(args.world, int_arg(args.tasks, "--tasks", 1),
-                         int_arg(args.seed, "--seed"), out=args.out, name=args.name)
+    n, seed = int_arg(args.tasks, "--tasks", 1), int_arg(args.seed, "--seed")
+    out = output_file(args.out, suffixes=(".json",), force=args.force)
+    suite = sample_suite(args.world, n, seed, out=out, name=args.name)
     sp = [t.shortest_path for t in suite.tasks]
     print(f"{suite.name}: {len(suite.tasks)} tasks, shortest paths {min(sp):.2f}-{max(sp):.2f} m "
-          f"({suite.content_hash[:12]}) -> {args.out}")
+          f"({suite.content_hash[:12]}) -> {out}")
     return 0

@@ -145,6 +145,7 @@ def test_cli_import_sample_eval_and_world_file_options(tmp_path, capsys, mh):
     w = tmp_path / "w.json"
     assert main(["world", "import", str(y), "--out", str(w)]) == 0
     suite = tmp_path / "suites" / "s.json"
+    suite.parent.mkdir()
     assert main(["suite", "sample", str(w), "--tasks", "6", "--seed", "0",
                  "--out", str(suite)]) == 0
     doc = json.loads(suite.read_text())
@@ -161,9 +162,12 @@ def test_cli_import_sample_eval_and_world_file_options(tmp_path, capsys, mh):
     assert main(["sim", "run", "--world-file", str(y), "--envs", "2", "--max-steps", "5"]) == 0
     assert main(["expert", "run", "--world-file", str(w), "--max-steps", "300"]) == 0
     capsys.readouterr()
-    _err(capsys, ["suite", "sample", str(tmp_path / "none.json"), "--out", str(suite)],
-         "world file not found")
-    _err(capsys, ["suite", "sample", str(w), "--tasks", "0", "--out", str(suite)], "--tasks")
+    _err(capsys, ["suite", "sample", str(w), "--out", str(suite)], "exists (use --force")
+    _err(capsys, ["suite", "sample", str(tmp_path / "none.json"), "--out", str(suite),
+                  "--force"], "world file not found")
+    _err(capsys, ["suite", "sample", str(w), "--tasks", "0", "--out", str(suite), "--force"],
+         "--tasks")
+    _err(capsys, ["world", "import", str(y), "--out", str(w)], "exists (use --force")
     _err(capsys, ["expert", "run", "--world-file", str(tmp_path / "none.yaml")], "not found")
 
 
