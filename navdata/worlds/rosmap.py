@@ -93,7 +93,8 @@ class ImportConfig:
     robot_radius: float = 0.105
     """Robot disc radius [m] used by `fill_pockets`."""
     max_cells: int = 50_000_000
-    """Largest image accepted [pixels] (memory: about 10 bytes per pixel while importing)."""
+    """Largest image accepted [pixels] (memory: about 25 bytes per pixel at the peak of an
+    import, so 1.2 GB at this limit)."""
 
     def __post_init__(self) -> None:
         if self.unknown not in ("obstacle", "free"):
@@ -589,16 +590,19 @@ def solid_cover(blocked: np.ndarray, resolution: float, robot_radius: float,
     # distance of each blocked cell centre to the nearest free cell centre [m]
     dist = distance_field(OccupancyGrid(~blocked, (0.0, 0.0), resolution))
     h, w = blocked.shape
-    rr, cc = np.mgrid[0:h, 0:w]
-    edge = np.minimum(np.minimum(cc + 0.5, w - cc - 0.5), np.minimum(rr + 0.5, h - rr - 0.5))
     # Task sampling drops cells within robot_radius + res/sqrt(2) of an occupied one, so
     # cells shallower than `need` (or that near the border) go with the walls or with a
     # covered deeper neighbour: only the deep core needs discs.
     need = robot_radius + 0.8 * (robot_radius + 0.5 * math.sqrt(2.0) * resolution)
-    deep = np.flatnonzero(((dist >= need) & (edge * resolution >= need) & blocked).ravel())
+    deep = np.flatnonzero(((dist >= need) & blocked).ravel())
+    rr, cc = deep // w, deep % w
+    edge = np.minimum(np.minimum(cc + 0.5, w - cc - 0.5),
+                      np.minimum(rr + 0.5, h - rr - 0.5)) * resolution  # to the map border
+    keep = edge >= need
+    deep, edge = deep[keep], edge[keep]
     inset = (0.5 * math.sqrt(2.0) + tolerance + 0.05) * resolution
-    reach = np.minimum(dist - inset, edge * resolution).ravel()  # each cell's disc radius
-    order = deep[np.argsort(-reach[deep], kind="stable")]  # largest discs first
+    reach = np.minimum(dist.ravel()[deep] - inset, edge)  # each candidate's disc radius
+    order = deep[np.argsort(-reach, kind="stable")]  # largest discs first
     discs = _cover(dist, order, float(resolution), inset)
     return np.array(discs, np.float64).reshape(-1, 3)
 

@@ -62,7 +62,8 @@ def write_map(tmp: Path, pixels: np.ndarray, pil_mode: str, *, mode: str = "trin
     from PIL import Image
 
     tmp.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(pixels, pil_mode).save(tmp / f"{name}.{ext}")
+    assert Image.fromarray(pixels).mode == pil_mode
+    Image.fromarray(pixels).save(tmp / f"{name}.{ext}")
     y = tmp / f"{name}.yaml"
     y.write_text(f"image: {name}.{ext}\nresolution: {resolution}\n"
                  f"origin: [{origin[0]}, {origin[1]}, {origin[2]}]\nnegate: {int(negate)}\n"
