@@ -14,9 +14,11 @@ speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
   in both imported buildings and in a generated house, same process;
 * shortest path: `shortest_path_length` between two far apart free points, first call
   (builds the planning grid) and a second pair (grid cached), against the house;
-* suite sample: `sample_suite(world, 50 tasks)` wall time.
+* suite sample: `sample_suite(world, 50 tasks)` wall time;
+* with --brute-reference, the first building query with the grid search off (minutes).
 
 Usage: python benchmarks/map_import.py [--seconds 3] [--seed 0] [--resolution 0.05]
+       [--brute-reference]
 The last printed line is JSON.
 """
 
@@ -150,6 +152,23 @@ def _far_pair(world, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return t.starts[i, :2], t.goals[i]
 
 
+def _brute_query(world) -> float:
+    """The first building query with the grid search switched off (every planning cell
+    and pruning query against every item, as before), same pair as `bench_paths`."""
+    from navdata.experts import astar, spatial
+
+    s, g = _far_pair(world, 0)
+    old, spatial.GRID_MIN_ITEMS = spatial.GRID_MIN_ITEMS, 1 << 62
+    astar.planning_grid.cache_clear()
+    try:
+        t0 = time.perf_counter()
+        astar.shortest_path_length(world, s, g)
+        return round(time.perf_counter() - t0, 1)
+    finally:
+        spatial.GRID_MIN_ITEMS = old
+        astar.planning_grid.cache_clear()
+
+
 def bench_paths(world) -> dict:
     from navdata.experts.astar import shortest_path_length
 
@@ -197,6 +216,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resolution", type=float, default=0.05)
     ap.add_argument("--envs", type=int, default=64)
+    ap.add_argument("--brute-reference", action="store_true",
+                    help="also time one building query with every item measured (the code "
+                    "before the grid search; minutes)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     from navdata.eval.sample import sample_suite
@@ -233,6 +255,10 @@ def main() -> None:
     for name, w in (("house", house), ("building", world)):
         res.setdefault("shortest_path", {})[name] = bench_paths(w)
         print(f"shortest path {name}: {res['shortest_path'][name]}", flush=True)
+    if args.brute_reference:
+        res["shortest_path"]["building_brute_first_s"] = _brute_query(world)
+        print(f"brute-force reference, first query: "
+              f"{res['shortest_path']['building_brute_first_s']} s", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         wpath = world.save(Path(tmp) / "building.json")
         t0 = time.perf_counter()
