@@ -201,12 +201,15 @@ def _read_pixels(meta: MapMeta, max_cells: int) -> tuple[np.ndarray, bool]:
                 raise MapImportError(
                     f"{meta.image.name}: {w}x{h} pixels exceed the import limit of "
                     f"{max_cells} cells (raise max_cells if you have the memory)")
-            alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
+            # only a real alpha channel counts (map_server: the surface's alpha mask); a
+            # palette or tRNS transparency key does not
+            alpha = im.mode in ("RGBA", "LA", "PA")
             if im.mode in ("I;16", "I;16B", "I;16L", "I", "F"):
                 raise MapImportError(f"{meta.image.name}: {im.mode} images are not supported "
                                      "(save the map as 8-bit PGM or PNG)")
             if im.mode not in ("L", "RGB", "RGBA", "LA"):
                 im = im.convert("RGBA" if alpha else "RGB")
+            im.info.pop("transparency", None)
             px = np.asarray(im, dtype=np.uint8)
     except MapImportError:
         raise
