@@ -152,8 +152,10 @@ def add_world_source(parser: argparse.ArgumentParser) -> None:
     src = parser.add_mutually_exclusive_group(required=True)
     for action in (
         src.add_argument("--family", help="generate the world: corridor, house, office or maze "
-                         "(--family or --world is required)"),
-        src.add_argument("--world", help="a world file (.json) instead of --family"),
+                         "(--family or --world-file is required)"),
+        src.add_argument("--world", "--world-file", dest="world", metavar="FILE",
+                         help="a world file instead of --family: navdata world (.json), "
+                         "hand-written world (.yaml/.json) or map_server map (.yaml)"),
     ):
         action.either_or = True  # type: ignore[attr-defined]  (DefaultsFormatter: no default)
 
@@ -161,9 +163,9 @@ def add_world_source(parser: argparse.ArgumentParser) -> None:
 def load_world_source(args: argparse.Namespace, seed: int) -> World:
     """The World that `add_world_source`'s options name (generated with `seed`)."""
     from navdata.worlds import generate
-    from navdata.worlds.world import World
+    from navdata.worlds.worldfile import load_world_file
 
-    return World.load(args.world) if args.world else generate(args.family, seed)
+    return load_world_file(args.world) if args.world else generate(args.family, seed)
 
 
 def build_parser() -> argparse.ArgumentParser:

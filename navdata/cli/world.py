@@ -32,7 +32,7 @@ def register(subparsers: Any) -> None:
     g.set_defaults(func=_generate)
 
     s = sub.add_parser("show", help="draw a world file (and sampled starts/goals) as an image")
-    s.add_argument("world", help="world file (.json)")
+    s.add_argument("world", help="world file: navdata world, hand-written world or map YAML")
     s.add_argument("--out", required=True,
                    help="output image (.png, .svg, .pdf or .jpg; overwritten); its directory "
                    "must exist")
@@ -40,6 +40,9 @@ def register(subparsers: Any) -> None:
     s.add_argument("--tasks", default="1",
                    help=f"number of start/goal pairs to draw, 0 to {MAX_SHOW_TASKS}")
     s.set_defaults(func=_show)
+    from navdata.cli.maps import add_world_import
+
+    add_world_import(sub)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
@@ -80,13 +83,14 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from navdata.worlds import World, sample_tasks
+    from navdata.worlds import sample_tasks
     from navdata.worlds.plot import save_world_png
+    from navdata.worlds.worldfile import load_world_file
 
     seed = int_arg(args.seed, "--seed")
     n = int_arg(args.tasks, "--tasks", 0, MAX_SHOW_TASKS)
     out = image_file(args.out)
-    world = World.load(args.world)
+    world = load_world_file(args.world)
     tasks = sample_tasks(world, n, seed) if n > 0 else None
     path = save_world_png(world, out, tasks=tasks)
     print(f"{summary(world)} -> {path}")

@@ -1,0 +1,273 @@
+"""Imported building maps against a generated house, in the same run.
+
+The Willow Garage map is not available offline, so the benchmark synthesises a
+comparable SLAM-style building deterministically from a seed (`synth_building`):
+a 50 m x 60 m floor at 0.05 m (1000 x 1200 px, PGM, map_server trinary values 0 /
+205 / 254) with corridors, rooms off them with doors, furniture blobs with unknown
+shadows behind them, walls whose edge pixels are jittered one pixel in or out and
+speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
+
+* import: wall time of `navdata world import`'s library call and the segment count
+  (the issue's target: a few thousand at most), against the plain run-merged boundary
+  conversion, for the noisy building and the same building without SLAM noise (clean);
+* sim: BatchSim env-steps/s at N = 64 (random actions, 360 beams, resets included)
+  in both imported buildings and in a generated house, same process;
+* shortest path: `shortest_path_length` between two far apart free points, first call
+  (builds the planning grid) and a second pair (grid cached), against the house;
+* suite sample: `sample_suite(world, 50 tasks)` wall time;
+* with --brute-reference, the first building query with the grid search off (minutes).
+
+Usage: python benchmarks/map_import.py [--seconds 3] [--seed 0] [--resolution 0.05]
+       [--brute-reference]
+The last printed line is JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+FREE_PX, UNKNOWN_PX, OCC_PX = 254, 205, 0
+
+
+def _wall(img: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> None:
+    img[y0:y1, x0:x1] = OCC_PX
+
+
+def synth_building(seed: int = 0, size: tuple[float, float] = (50.0, 60.0),
+                   resolution: float = 0.05, noise: bool = True) -> np.ndarray:
+    """uint8 (H, W) trinary map image (first row = top) of an office building, with SLAM
+    noise unless `noise` is False."""
+    rng = np.random.default_rng(seed)
+    px = 1.0 / resolution
+    w, h = int(round(size[0] * px)), int(round(size[1] * px))
+    img = np.full((h, w), UNKNOWN_PX, np.uint8)
+    m = int(1.0 * px)  # unknown margin around the building
+    t_out, t_in = max(2, int(0.2 * px)), max(2, int(0.12 * px))
+    img[m:h - m, m:w - m] = FREE_PX
+    for x0, y0, x1, y1 in ((m, m, w - m, m + t_out), (m, h - m - t_out, w - m, h - m),
+                           (m, m, m + t_out, h - m), (w - m - t_out, m, w - m, h - m)):
+        _wall(img, x0, y0, x1, y1)
+    corridor, door = int(2.0 * px), int(0.9 * px)
+    # horizontal corridors every ~14 m; rooms between them on both sides
+    bands = np.arange(m + int(6 * px), h - m - int(4 * px), int(14 * px))
+    edges = [m + t_out]
+    for b in bands:
+        edges += [b, b + corridor]
+    edges.append(h - m - t_out)
+    for k in range(0, len(edges) - 1, 2):
+        lo, hi = edges[k], edges[k + 1]  # a strip of rooms between corridor walls
+        if k > 0:
+            _wall(img, m, lo - t_in, w - m, lo)
+        if k + 1 < len(edges) - 1:
+            _wall(img, m, hi, w - m, hi + t_in)
+        x = m + t_out
+        while x < w - m - int(3 * px):
+            rw = int(rng.uniform(3.0, 6.0) * px)
+            xe = min(x + rw, w - m - t_out)
+            _wall(img, xe, lo, xe + t_in, hi)  # partition
+            for y_wall, up in ((lo - t_in, True), (hi, False)):  # doors to the corridors
+                if (up and k > 0) or (not up and k + 1 < len(edges) - 1):
+                    dx = int(rng.integers(x + int(0.3 * px), max(x + int(0.4 * px), xe - door)))
+                    img[y_wall:y_wall + t_in, dx:dx + door] = FREE_PX
+            _furnish(img, rng, x + t_in, lo, xe, hi, px)
+            x = xe + t_in
+    if noise:
+        _slam_noise(img, rng)
+    return img
+
+
+def _furnish(img, rng, x0, y0, x1, y1, px) -> None:
+    for _ in range(int(rng.integers(1, 4))):
+        fw, fh = (rng.uniform(0.4, 1.6, 2) * px).astype(int)
+        fx = int(rng.integers(x0 + int(0.6 * px), max(x0 + int(0.7 * px), x1 - fw - int(0.6 * px))))
+        fy = int(rng.integers(y0 + int(0.6 * px), max(y0 + int(0.7 * px), y1 - fh - int(0.6 * px))))
+        img[fy:fy + fh, fx:fx + fw] = OCC_PX
+        img[fy + 2:fy + fh - 2, fx + 2:fx + fw - 2] = UNKNOWN_PX  # not seen inside
+    for _ in range(int(rng.integers(0, 6))):  # chair / table legs
+        lx, ly = int(rng.integers(x0 + 4, x1 - 4)), int(rng.integers(y0 + 4, y1 - 4))
+        img[ly:ly + 2, lx:lx + 2] = OCC_PX
+
+
+def _slam_noise(img: np.ndarray, rng: np.random.Generator) -> None:
+    occ = img == OCC_PX
+    free = img == FREE_PX
+    edge_occ = occ & (np.roll(free, 1, 0) | np.roll(free, -1, 0) | np.roll(free, 1, 1) |
+                      np.roll(free, -1, 1))
+    edge_free = free & (np.roll(occ, 1, 0) | np.roll(occ, -1, 0) | np.roll(occ, 1, 1) |
+                        np.roll(occ, -1, 1))
+    # wall edges jitter by a pixel, in runs (scan-matching wobble), not pixel by pixel
+    run = np.repeat(rng.random(img.size // 8 + 1) < 0.08, 8)[: img.size].reshape(img.shape)
+    img[edge_occ & run & (rng.random(img.shape) < 0.7)] = FREE_PX
+    img[edge_free & np.roll(run, 3) & (rng.random(img.shape) < 0.7)] = OCC_PX
+    speck = rng.random(img.shape)
+    img[free & (speck < 2e-4)] = OCC_PX  # isolated hits in free space
+    img[free & (speck > 1 - 3e-4)] = UNKNOWN_PX  # unobserved pixels
+
+
+def write_map(out_dir: Path, img: np.ndarray, resolution: float, name: str = "building") -> Path:
+    """Write ``name.pgm`` + ``name.yaml`` (trinary, origin 0) and return the YAML path."""
+    from PIL import Image
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(img).save(out_dir / f"{name}.pgm")
+    y = out_dir / f"{name}.yaml"
+    y.write_text(f"image: {name}.pgm\nresolution: {resolution}\norigin: [-2.0, -3.0, 0.0]\n"
+                 "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return y
+
+
+def _run_merged(yaml_path: Path) -> int:
+    """Segments of the plain boundary conversion (every straight run of cell edges one
+    segment: the issue's reference method), for comparison."""
+    from navdata.worlds.rosmap import (
+        ImportConfig,
+        blocked_cells,
+        fill_small_pockets,
+        load_occupancy,
+        read_map_yaml,
+        simplify_loops,
+    )
+
+    meta, cfg = read_map_yaml(yaml_path), ImportConfig()
+    b = blocked_cells(load_occupancy(meta), meta, cfg)
+    b, _ = fill_small_pockets(b, np.pi * cfg.robot_radius ** 2 / meta.resolution ** 2)
+    return len(simplify_loops(b, 0.0))
+
+
+def _far_pair(world, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    from navdata.worlds import sample_tasks
+
+    t = sample_tasks(world, 64, seed)
+    d = np.hypot(*(t.starts[:, :2] - t.goals).T)
+    i = int(np.argmax(d))
+    return t.starts[i, :2], t.goals[i]
+
+
+def _brute_query(world) -> float:
+    """The first building query with the grid search switched off (every planning cell
+    and pruning query against every item, as before), same pair as `bench_paths`."""
+    from navdata.experts import astar, spatial
+
+    s, g = _far_pair(world, 0)
+    old, spatial.GRID_MIN_ITEMS = spatial.GRID_MIN_ITEMS, 1 << 62
+    astar.planning_grid.cache_clear()
+    try:
+        t0 = time.perf_counter()
+        astar.shortest_path_length(world, s, g)
+        return round(time.perf_counter() - t0, 1)
+    finally:
+        spatial.GRID_MIN_ITEMS = old
+        astar.planning_grid.cache_clear()
+
+
+def bench_paths(world) -> dict:
+    from navdata.experts.astar import shortest_path_length
+
+    out = {}
+    for k, seed in (("first", 0), ("second", 1)):
+        s, g = _far_pair(world, seed)
+        t0 = time.perf_counter()
+        length = shortest_path_length(world, s, g)
+        out[f"{k}_s"] = round(time.perf_counter() - t0, 3)
+        out[f"{k}_length_m"] = round(float(length), 2)
+        out[f"{k}_straight_m"] = round(float(np.hypot(*(s - g))), 2)
+    return out
+
+
+def _sim_steps(world, n: int, seconds: float) -> float:
+    from navdata.sim.config import SimConfig
+    from navdata.sim.core import BatchSim
+    from navdata.worlds import sample_tasks
+
+    rng = np.random.default_rng(n)
+    pool = sample_tasks(world, 256, 0)
+    sim = BatchSim(n, SimConfig())
+
+    def reset(ids: np.ndarray) -> None:
+        k = rng.integers(len(pool), size=len(ids))
+        sim.reset(ids, world, pool.starts[k], pool.goals[k])
+
+    reset(np.arange(n))
+    actions = rng.uniform(-1, 1, (64, n, 2)).astype(np.float32)
+    sim.step(actions[0])  # warm-up
+    reset(np.arange(n))
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        out = sim.step(actions[steps % 64])
+        steps += 1
+        ended = np.flatnonzero(out.terminated | out.truncated)
+        if ended.size:
+            reset(ended)
+    return n * steps / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--resolution", type=float, default=0.05)
+    ap.add_argument("--envs", type=int, default=64)
+    ap.add_argument("--brute-reference", action="store_true",
+                    help="also time one building query with every item measured (the code "
+                    "before the grid search; minutes)")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    from navdata.eval.sample import sample_suite
+    from navdata.worlds import generate
+    from navdata.worlds.rosmap import import_map
+
+    house = generate("house", 1_000_000)
+    res: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores (shared, loaded)",
+                 "map": {"size_m": [50.0, 60.0], "resolution_m": args.resolution},
+                 "house": {"segments": len(house.segments)}, "import": {}}
+    worlds = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, noise in (("building", True), ("clean", False)):
+            img = synth_building(args.seed, resolution=args.resolution, noise=noise)
+            yaml_path = write_map(Path(tmp), img, args.resolution, name)
+            import_map(yaml_path)  # numba compile / cache load, not timed
+            t0 = time.perf_counter()
+            worlds[name] = import_map(yaml_path)
+            res["import"][name] = {"seconds": round(time.perf_counter() - t0, 2),
+                                   "segments": len(worlds[name].segments),
+                                   "run_merged_segments": _run_merged(yaml_path),
+                                   "circles": len(worlds[name].circles),
+                                   "pixels": list(img.shape[::-1])}
+            print(f"import {name}: {img.shape[1]}x{img.shape[0]} px -> {res['import'][name]}",
+                  flush=True)
+    world = worlds["building"]
+    for name, w in (("house", house), ("building", world), ("clean", worlds["clean"])):
+        sps = _sim_steps(w, args.envs, args.seconds)
+        res.setdefault("sim_steps_per_s", {})[name] = round(sps)
+        print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s", flush=True)
+    for name in ("building", "clean"):
+        res.setdefault("sim_ratio_over_house", {})[name] = round(
+            res["sim_steps_per_s"][name] / res["sim_steps_per_s"]["house"], 3)
+    for name, w in (("house", house), ("building", world)):
+        res.setdefault("shortest_path", {})[name] = bench_paths(w)
+        print(f"shortest path {name}: {res['shortest_path'][name]}", flush=True)
+    if args.brute_reference:
+        res["shortest_path"]["building_brute_first_s"] = _brute_query(world)
+        print(f"brute-force reference, first query: "
+              f"{res['shortest_path']['building_brute_first_s']} s", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        wpath = world.save(Path(tmp) / "building.json")
+        t0 = time.perf_counter()
+        suite = sample_suite(wpath, 50, 0)
+        res["suite_sample"] = {"tasks": len(suite.tasks),
+                               "seconds": round(time.perf_counter() - t0, 2)}
+    print(f"suite sample 50 tasks: {res['suite_sample']['seconds']} s", flush=True)
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()
