@@ -1,0 +1,177 @@
+"""The reference networks (paper, "Network architecture") and their export.
+
+- `Actor`: state (B, 40) -> 256 -> 256 -> 256 -> action (B, 2), ReLU, tanh output.
+  The state is normalised inside (``(s - mean) / std``, fixed buffers) and the
+  normalisation is folded into the first layer on export, so the exported MLP reads the
+  raw state like any weights-only submission (`navdata.eval.mlp`).
+- `GaussianActor`: the same trunk with a 256 -> 4 head (mean, log std) for SAC; its
+  deterministic action tanh(mean) exports as the same 40-256-256-256-2 MLP.
+- `Critics`: K critics (K = 2 twin critics for TD3/SAC, 1 for DDPG) whose state and
+  action each pass through a 128 layer, are concatenated to 256, then 256 -> 256 -> 1.
+  All K critics are evaluated together: their weights are stacked (K, in, out) and every
+  layer is one `torch.baddbmm`, so twin critics cost the kernels of one. Optional
+  LayerNorm after the concatenation and the hidden layer (the RLPD regime).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+STATE_HIDDEN = 128
+"""Width of the critic's state and action branches (half the hidden width)."""
+HIDDEN = 256
+"""Hidden width of actor and critic (paper: 256)."""
+ACTOR_LAYERS = (256, 256, 256)
+ACTION_DIM = 2
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+class Normalizer(nn.Module):
+    """Fixed per-dimension state normalisation ``(s - mean) / std`` (buffers, saved)."""
+
+    def __init__(self, dim: int) -> None:
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("std", torch.ones(dim))
+
+    def set(self, mean: np.ndarray, std: np.ndarray) -> None:
+        self.mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
+        self.std.copy_(torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        return (s - self.mean) / self.std
+
+
+def _mlp(sizes: list[int]) -> nn.ModuleList:
+    return nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+
+
+class Actor(nn.Module):
+    """Deterministic actor: tanh(MLP(normalise(s))) in [-1, 1]² (TD3, DDPG, TD3+BC)."""
+
+    def __init__(self, state_dim: int, hidden: tuple[int, ...] = ACTOR_LAYERS,
+                 out_dim: int = ACTION_DIM) -> None:
+        super().__init__()
+        self.state_dim = state_dim
+        self.norm = Normalizer(state_dim)
+        self.layers = _mlp([state_dim, *hidden, out_dim])
+
+    def trunk(self, s: torch.Tensor) -> torch.Tensor:
+        x = self.norm(s)
+        for layer in self.layers[:-1]:
+            x = F.relu(layer(x))
+        return self.layers[-1](x)
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.trunk(s))
+
+    def export_weights(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(weight (out, in), bias) per layer with the normalisation folded into layer 0."""
+        return fold_normalizer(self.layers, self.norm, ACTION_DIM)
+
+    @property
+    def layer_sizes(self) -> list[int]:
+        return [self.state_dim] + [m.out_features for m in self.layers[:-1]] + [ACTION_DIM]
+
+
+class GaussianActor(Actor):
+    """SAC actor: tanh-squashed Gaussian; head outputs (mean (2), log std (2))."""
+
+    def __init__(self, state_dim: int, hidden: tuple[int, ...] = ACTOR_LAYERS) -> None:
+        super().__init__(state_dim, hidden, 2 * ACTION_DIM)
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        """The deterministic (evaluation) action tanh(mean)."""
+        return torch.tanh(self.trunk(s)[..., :ACTION_DIM])
+
+    def sample(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Reparameterised action (B, 2) and its log-probability (B,) under the squash."""
+        out = self.trunk(s)
+        mean, log_std = out[..., :ACTION_DIM], out[..., ACTION_DIM:]
+        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (torch.tanh(log_std) + 1)
+        std = log_std.exp()
+        u = mean + std * torch.randn_like(mean)
+        a = torch.tanh(u)
+        logp = (-0.5 * ((u - mean) / std) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+        logp = logp - (2 * (math.log(2) - u - F.softplus(-2 * u))).sum(-1)
+        return a, logp
+
+
+def fold_normalizer(layers: nn.ModuleList, norm: Normalizer, out_rows: int
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Export `layers` as numpy (W, b) with ``W0 (s - m) / sd + b0 = (W0 / sd) s + b0'``;
+    the last layer keeps its first `out_rows` outputs (the mean, for SAC)."""
+    out = []
+    with torch.no_grad():
+        for i, layer in enumerate(layers):
+            w = layer.weight.detach().double()
+            b = layer.bias.detach().double()
+            if i == 0:
+                sd, m = norm.std.double(), norm.mean.double()
+                w = w / sd
+                b = b - w @ m
+            if i == len(layers) - 1:
+                w, b = w[:out_rows], b[:out_rows]
+            out.append((w.float().numpy().copy(), b.float().numpy().copy()))
+    return out
+
+
+class Critics(nn.Module):
+    """K Q-networks evaluated as one batched matmul per layer.
+
+    Shapes: ``forward(s (B, S), a (B, A)) -> q (K, B)``.
+    Per critic: hs = relu(s Ws + bs) (128), ha = relu(a Wa + ba) (128),
+    h = [hs, ha] (256, LayerNorm optional), h2 = relu(h W2 + b2) (256), q = h2 W3 + b3.
+    """
+
+    def __init__(self, state_dim: int, action_dim: int = ACTION_DIM, n_critics: int = 2,
+                 layer_norm: bool = False) -> None:
+        super().__init__()
+        self.k, self.state_dim, self.action_dim = n_critics, state_dim, action_dim
+        self.layer_norm = layer_norm
+        self.norm = Normalizer(state_dim)
+        shapes = {"s": (state_dim, STATE_HIDDEN), "a": (action_dim, HIDDEN - STATE_HIDDEN),
+                  "h": (HIDDEN, HIDDEN), "q": (HIDDEN, 1)}
+        for name, (fan_in, fan_out) in shapes.items():
+            bound = 1.0 / math.sqrt(fan_in)  # nn.Linear's default init, per critic
+            w = torch.empty(n_critics, fan_in, fan_out).uniform_(-bound, bound)
+            b = torch.empty(n_critics, 1, fan_out).uniform_(-bound, bound)
+            self.register_parameter(f"w_{name}", nn.Parameter(w))
+            self.register_parameter(f"b_{name}", nn.Parameter(b))
+        if layer_norm:
+            self.ln1 = nn.Parameter(torch.ones(n_critics, 1, HIDDEN))
+            self.ln1_b = nn.Parameter(torch.zeros(n_critics, 1, HIDDEN))
+            self.ln2 = nn.Parameter(torch.ones(n_critics, 1, HIDDEN))
+            self.ln2_b = nn.Parameter(torch.zeros(n_critics, 1, HIDDEN))
+
+    def forward(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        k, b = self.k, s.shape[0]
+        s = self.norm(s).unsqueeze(0).expand(k, b, self.state_dim)
+        a = a.unsqueeze(0).expand(k, b, self.action_dim)
+        h = torch.cat([torch.baddbmm(self.b_s, s, self.w_s).relu(),
+                       torch.baddbmm(self.b_a, a, self.w_a).relu()], dim=-1)
+        if self.layer_norm:
+            h = F.layer_norm(h, (HIDDEN,)) * self.ln1 + self.ln1_b
+        h = torch.baddbmm(self.b_h, h, self.w_h)
+        if self.layer_norm:
+            h = F.layer_norm(h, (HIDDEN,)) * self.ln2 + self.ln2_b
+        return torch.baddbmm(self.b_q, h.relu(), self.w_q).squeeze(-1)
+
+
+def architecture(actor: nn.Module, critics: Critics) -> dict[str, Any]:
+    """What must match for a checkpoint to load into these networks."""
+    return {"actor": type(actor).__name__, "actor_layers": actor.layer_sizes,
+            "critics": critics.k, "critic_layer_norm": critics.layer_norm,
+            "state_dim": critics.state_dim, "action_dim": critics.action_dim}
+
+
+def mlp_config(actor: Actor) -> dict[str, Any]:
+    """The weights-only submission config (`navdata.eval.mlp`) of an exported actor."""
+    return {"architecture": "mlp", "layers": actor.layer_sizes, "activation": "relu",
+            "output": "tanh", "inputs": "state"}

@@ -1,0 +1,136 @@
+"""TD3 (Fujimoto et al. 2018), DDPG (Lillicrap et al. 2015) and TD3+BC (Fujimoto & Gu 2021).
+
+One update (`TD3.update`), read top to bottom:
+
+1. target:  y = r + gamma (1 - terminated) min_k Q'_k(s', clip(pi'(s') + eps, -1, 1)),
+   eps ~ clip(N(0, policy_noise), -noise_clip, noise_clip) (TD3; DDPG: no noise, K = 1);
+2. critics: minimise sum_k mean_i w_i (Q_k(s_i, a_i) - y_i)^2 (w: importance weights of
+   prioritized replay, 1 otherwise); |Q - y| averaged over critics is the new priority;
+3. every `policy_freq` updates, the actor: minimise -mean Q_1(s, pi(s)) (TD3, DDPG) or
+   -lambda mean Q_1(s, pi(s)) + mean (pi(s) - a)^2 with lambda = alpha / mean |Q_1| (TD3+BC),
+   then Polyak-average the targets: theta' <- theta' + tau (theta - theta').
+
+Speed (see docs/bench/train.md): both critics are one stacked module (one `baddbmm` per
+layer for both), the optimisers are fused Adam, the Polyak step is one `_foreach_lerp_`,
+the actor's backward stops at the actor's parameters (no critic weight gradients), and
+`update` returns tensors (no `.item()`), so the caller syncs only when it logs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from baselines.nets import Actor, Critics
+
+VARIANTS = ("td3", "ddpg", "td3bc")
+
+
+@dataclass(frozen=True)
+class Args:
+    """Hyperparameters of the TD3 family (defaults: TD3 paper; TD3+BC paper for bc_alpha)."""
+
+    policy_noise: float = 0.2
+    """Std of the target policy smoothing noise [action units, actions in [-1, 1]] (TD3)."""
+    noise_clip: float = 0.5
+    """Clip of the target policy smoothing noise [action units] (TD3)."""
+    policy_freq: int = 2
+    """Critic updates per actor and target update (TD3's delay d; DDPG uses 1)."""
+    exploration_noise: float = 0.1
+    """Std of the Gaussian noise added to online actions [action units]."""
+    bc_alpha: float = 2.5
+    """TD3+BC's alpha: lambda = alpha / mean|Q| weighs Q against the BC term."""
+
+
+def _adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError):  # older torch without fused CPU Adam
+        return torch.optim.Adam(params, lr=lr, foreach=True)
+
+
+class TD3:
+    """The TD3 family's networks, optimisers and update."""
+
+    def __init__(self, variant: str, args: Args, state_dim: int, *, actor_lr: float,
+                 critic_lr: float, gamma: float, tau: float, layer_norm: bool = False) -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"unknown TD3-family variant {variant!r} (known: {VARIANTS})")
+        self.variant, self.args, self.gamma, self.tau = variant, args, gamma, tau
+        self.policy_freq = 1 if variant == "ddpg" else args.policy_freq
+        self.actor = Actor(state_dim)
+        self.critics = Critics(state_dim, n_critics=1 if variant == "ddpg" else 2,
+                               layer_norm=layer_norm)
+        self.actor_target = Actor(state_dim)
+        self.critics_target = Critics(state_dim, n_critics=self.critics.k, layer_norm=layer_norm)
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critics_target.load_state_dict(self.critics.state_dict())
+        for p in (*self.actor_target.parameters(), *self.critics_target.parameters()):
+            p.requires_grad_(False)
+        self.actor_opt = _adam(list(self.actor.parameters()), actor_lr)
+        self.critic_opt = _adam(list(self.critics.parameters()), critic_lr)
+        self._online = [*self.actor.parameters(), *self.critics.parameters()]
+        self._target = [*self.actor_target.parameters(), *self.critics_target.parameters()]
+        self._actor_params = list(self.actor.parameters())
+        self.n_updates = 0
+        self._actor_loss = torch.zeros(())
+
+    def set_normalizer(self, mean: Any, std: Any) -> None:
+        for net in (self.actor, self.actor_target, self.critics, self.critics_target):
+            net.norm.set(mean, std)
+
+    def update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """One gradient step on batch `b` (s, a, r, s_next, terminated, weight).
+
+        Returns detached tensors: critic_loss, actor_loss (the last actor step's), q (mean
+        Q_1), td (B,) mean |Q_k - y| over critics (the new priorities)."""
+        a_args = self.args
+        with torch.no_grad():
+            a_next = self.actor_target(b["s_next"])
+            if self.variant != "ddpg":
+                noise = (torch.randn_like(a_next) * a_args.policy_noise).clamp_(
+                    -a_args.noise_clip, a_args.noise_clip)
+                a_next = (a_next + noise).clamp_(-1.0, 1.0)
+            q_next = self.critics_target(b["s_next"], a_next).amin(0)
+            y = b["r"] + self.gamma * (1.0 - b["terminated"]) * q_next
+        q = self.critics(b["s"], b["a"])  # (K, B)
+        td = q - y
+        critic_loss = (td.square() * b["weight"]).mean(1).sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        if self.n_updates % self.policy_freq == 0:  # the first update includes the actor
+            self._actor_loss = self._actor_step(b).detach()
+            with torch.no_grad():
+                torch._foreach_lerp_(self._target, self._online, self.tau)
+        self.n_updates += 1
+        return {"critic_loss": critic_loss.detach(), "actor_loss": self._actor_loss,
+                "q": q[0].detach().mean(), "td": td.detach().abs().mean(0)}
+
+    def _actor_step(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        pi = self.actor(b["s"])
+        q_pi = self.critics(b["s"], pi)[0]
+        if self.variant == "td3bc":
+            lmbda = self.args.bc_alpha / q_pi.abs().mean().detach()
+            loss = -lmbda * q_pi.mean() + (pi - b["a"]).square().mean()
+        else:
+            loss = -q_pi.mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward(inputs=self._actor_params)  # no gradients for the critics' weights
+        self.actor_opt.step()
+        return loss
+
+    @torch.no_grad()
+    def act(self, s: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Exploration actions (N, 2): pi(s) + N(0, exploration_noise), clipped."""
+        a = self.actor(s)
+        noise = torch.randn(a.shape, generator=generator) * self.args.exploration_noise
+        return (a + noise).clamp_(-1.0, 1.0)
+
+    def modules(self) -> dict[str, Any]:
+        """Everything a resume needs, by name (networks and optimisers)."""
+        return {"actor": self.actor, "critics": self.critics, "actor_target": self.actor_target,
+                "critics_target": self.critics_target, "actor_opt": self.actor_opt,
+                "critic_opt": self.critic_opt}

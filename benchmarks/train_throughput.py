@@ -1,0 +1,238 @@
+"""TD3 gradient updates per second: our trainer vs a plain PyTorch TD3 loop vs the ceiling.
+
+    .venv/bin/python benchmarks/train_throughput.py [--seconds 5] [--rounds 3] [--threads 2]
+
+All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2->128,
+256, 256, 1) at batch 256, on synthetic transitions (200,000 rows), in one process:
+
+- ours: `baselines.td3.TD3` fed by `baselines.loop.offline_sampler` (stacked twin critics,
+  fused Adam, one foreach Polyak step, actor backward restricted to the actor, indices
+  drawn in bulk, no host sync per update);
+- plain: the straightforward loop as people write it (cleanrl's td3_continuous_action.py
+  structure): two separate critic modules, `torch.optim.Adam` defaults, a per-parameter
+  Polyak loop, a numpy index draw and tensor copy per batch, `.item()` logging every 100;
+- ceiling: 1 / (time of every matmul of one update, timed back to back with preallocated
+  outputs at the networks' own shapes), i.e. what this machine allows if everything but
+  the matmuls were free. Also reported: the measured float32 GFLOP/s at 256^3 and the
+  analytic FLOPs of one update.
+
+Methods alternate in `--rounds` rounds of `--seconds` each (a shared machine drifts);
+the median round is reported. The last line is JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from baselines.loop import offline_sampler  # noqa: E402
+from baselines.td3 import TD3, Args  # noqa: E402
+
+S, A, B, H, HS = 40, 2, 256, 256, 128
+ACTOR = [(S, H), (H, H), (H, H), (H, A)]
+CRITIC = [(S, HS), (A, H - HS), (H, H), (H, 1)]
+
+
+def synthetic(n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return {"s": rng.normal(size=(n, S)).astype(np.float32),
+            "a": rng.uniform(-1, 1, (n, A)).astype(np.float32),
+            "r": rng.normal(size=n).astype(np.float32),
+            "s_next": rng.normal(size=(n, S)).astype(np.float32),
+            "terminated": (rng.random(n) < 0.01).astype(np.float32)}
+
+
+# --- the plain loop ------------------------------------------------------------------------
+
+class PlainActor(nn.Module):
+    def __init__(self) -> None:
+        super().__init__()
+        self.fc1, self.fc2, self.fc3 = nn.Linear(S, H), nn.Linear(H, H), nn.Linear(H, H)
+        self.mu = nn.Linear(H, A)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = F.relu(self.fc1(x))
+        x = F.relu(self.fc2(x))
+        x = F.relu(self.fc3(x))
+        return torch.tanh(self.mu(x))
+
+
+class PlainQ(nn.Module):
+    def __init__(self) -> None:
+        super().__init__()
+        self.fs, self.fa = nn.Linear(S, HS), nn.Linear(A, H - HS)
+        self.fc2, self.fc3 = nn.Linear(H, H), nn.Linear(H, 1)
+
+    def forward(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([F.relu(self.fs(s)), F.relu(self.fa(a))], 1)
+        return self.fc3(F.relu(self.fc2(x)))
+
+
+class PlainTD3:
+    """cleanrl-style TD3 update, one method, no tricks."""
+
+    def __init__(self, data: dict[str, np.ndarray]) -> None:
+        self.data = data
+        self.actor, self.actor_t = PlainActor(), PlainActor()
+        self.q1, self.q2, self.q1_t, self.q2_t = PlainQ(), PlainQ(), PlainQ(), PlainQ()
+        for t, o in ((self.actor_t, self.actor), (self.q1_t, self.q1), (self.q2_t, self.q2)):
+            t.load_state_dict(o.state_dict())
+        self.q_opt = torch.optim.Adam(list(self.q1.parameters()) + list(self.q2.parameters()),
+                                      lr=3e-4)
+        self.a_opt = torch.optim.Adam(self.actor.parameters(), lr=3e-4)
+        self.step = 0
+        self.logged = 0.0
+
+    def update(self) -> None:
+        idx = np.random.randint(0, len(self.data["r"]), B)
+        s = torch.tensor(self.data["s"][idx])
+        a = torch.tensor(self.data["a"][idx])
+        r = torch.tensor(self.data["r"][idx])
+        s2 = torch.tensor(self.data["s_next"][idx])
+        d = torch.tensor(self.data["terminated"][idx])
+        with torch.no_grad():
+            noise = (torch.randn_like(a) * 0.2).clamp(-0.5, 0.5)
+            a2 = (self.actor_t(s2) + noise).clamp(-1, 1)
+            q_next = torch.min(self.q1_t(s2, a2), self.q2_t(s2, a2)).view(-1)
+            y = r + 0.99 * (1 - d) * q_next
+        q1, q2 = self.q1(s, a).view(-1), self.q2(s, a).view(-1)
+        q_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
+        self.q_opt.zero_grad()
+        q_loss.backward()
+        self.q_opt.step()
+        if self.step % 2 == 0:
+            actor_loss = -self.q1(s, self.actor(s)).mean()
+            self.a_opt.zero_grad()
+            actor_loss.backward()
+            self.a_opt.step()
+            for net, tgt in ((self.actor, self.actor_t), (self.q1, self.q1_t),
+                             (self.q2, self.q2_t)):
+                for p, tp in zip(net.parameters(), tgt.parameters(), strict=True):
+                    tp.data.copy_(0.005 * p.data + 0.995 * tp.data)
+        if self.step % 100 == 0:
+            self.logged = q_loss.item()
+        self.step += 1
+
+
+# --- the ceiling ---------------------------------------------------------------------------
+
+def update_matmuls() -> list[tuple[int, int, int, int]]:
+    """(batch-count, m, k, n) of every matmul of one TD3 update (policy delay 2, averaged
+    by counting the actor step's matmuls with weight 1/2 via duplication over 2 updates)."""
+    fwd_a = [(1, B, i, o) for i, o in ACTOR]
+    fwd_c = [(2, B, i, o) for i, o in CRITIC]
+    fwd_c1 = [(1, B, i, o) for i, o in CRITIC]
+
+    def bwd(layers, weights=True, skip_first_input=True):
+        out = []
+        for j, (k, m, i, o) in enumerate(layers):
+            if weights:
+                out.append((k, i, m, o))  # grad W = x^T g
+            if not (skip_first_input and j == 0):
+                out.append((k, m, o, i))  # grad x = g W^T
+        return out
+
+    crit_bwd = [x for x in bwd(fwd_c) if x[3] != A]
+    one = fwd_a + fwd_c + fwd_c + crit_bwd  # target actor, target critics, critics fwd+bwd
+    # the actor step: actor fwd, critic-1 fwd (at s and pi), input grads through the
+    # critic (no weight grads), actor backward
+    actor_step = fwd_a + fwd_c1 + bwd(fwd_c1, weights=False, skip_first_input=False)[1:] \
+        + bwd(fwd_a)
+    return one * 2 + actor_step  # two updates' worth
+
+
+def flops_per_update() -> float:
+    return sum(2.0 * k * m * kk * n for k, m, kk, n in update_matmuls()) / 2
+
+
+def ceiling_updates_per_s(seconds: float) -> float:
+    mats = [(torch.randn(k, m, kk), torch.randn(k, kk, n), torch.empty(k, m, n))
+            for k, m, kk, n in update_matmuls()]
+    for x, y, o in mats:
+        torch.bmm(x, y, out=o)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for x, y, o in mats:
+            torch.bmm(x, y, out=o)
+        n += 1
+    return 2 * n / (time.perf_counter() - t0)
+
+
+def gflops_256(seconds: float) -> float:
+    x, y, o = torch.randn(256, 256), torch.randn(256, 256), torch.empty(256, 256)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        torch.mm(x, y, out=o)
+        n += 1
+    return 2 * 256**3 * n / (time.perf_counter() - t0) / 1e9
+
+
+def rate(fn, seconds: float, warmup: int = 20) -> float:
+    for _ in range(warmup):
+        fn()
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        fn()
+        n += 1
+    return n / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=5.0, help="per method per round [s]")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=torch.get_num_threads())
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    np.random.seed(0)
+    data = synthetic(200_000)
+    ours = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005)
+    sample = offline_sampler(data, B, np.random.default_rng(0))
+    pending: list = []
+
+    def ours_update() -> None:
+        pending.append(ours.update(sample()))
+        if len(pending) >= 500:  # the trainer's log flush: one sync per 500 updates
+            torch.stack([p["critic_loss"] for p in pending]).numpy()
+            pending.clear()
+
+    plain = PlainTD3(data)
+    rounds: dict[str, list[float]] = {"ours": [], "plain": [], "ceiling": [], "gflops": []}
+    for _ in range(args.rounds):
+        rounds["plain"].append(rate(plain.update, args.seconds))
+        rounds["ours"].append(rate(ours_update, args.seconds))
+        rounds["ceiling"].append(ceiling_updates_per_s(args.seconds / 2))
+        rounds["gflops"].append(gflops_256(args.seconds / 4))
+    med = {k: statistics.median(v) for k, v in rounds.items()}
+    out = {
+        "updates_per_s": round(med["ours"], 1),
+        "plain_updates_per_s": round(med["plain"], 1),
+        "ceiling_updates_per_s": round(med["ceiling"], 1),
+        "speedup_vs_plain": round(med["ours"] / med["plain"], 3),
+        "fraction_of_ceiling": round(med["ours"] / med["ceiling"], 3),
+        "gflops_256": round(med["gflops"], 1),
+        "gflop_per_update": round(flops_per_update() / 1e9, 4),
+        "rounds": {k: [round(x, 1) for x in v] for k, v in rounds.items()},
+        "threads": args.threads, "batch": B, "torch": torch.__version__,
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "load_avg_1m": round(os.getloadavg()[0], 2),
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
