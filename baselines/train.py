@@ -336,20 +336,22 @@ class Trainer:
         bar = tqdm(total=self.n_iters, initial=self.it, desc=f"{args.algo}/{args.regime}",
                    unit="it", file=sys.stderr, dynamic_ncols=True, mininterval=2.0)
         stopped = False
-        while self.it < self.n_iters and not stopped:
-            t0 = time.perf_counter()
-            phase = "offline" if self.it < args.offline_updates else "online"
-            if phase == "offline":
-                self._pending.append(self.agent.update(self._offline_data()))
-            else:
-                self._pending.extend(online.iteration())
-            self.it += 1
-            if len(self._pending) >= args.log_every or self.it == args.offline_updates:
-                self._flush_logs(phase)
-            self.train_seconds += time.perf_counter() - t0
-            bar.update(1)
-            stopped = self._periodic(phase)
-        bar.close()
+        try:
+            while self.it < self.n_iters and not stopped:
+                t0 = time.perf_counter()
+                phase = "offline" if self.it < args.offline_updates else "online"
+                if phase == "offline":
+                    self._pending.append(self.agent.update(self._offline_data()))
+                else:
+                    self._pending.extend(online.iteration())
+                self.it += 1
+                if len(self._pending) >= args.log_every:
+                    self._flush_logs(phase)
+                self.train_seconds += time.perf_counter() - t0
+                bar.update(1)
+                stopped = self._periodic(phase)
+        finally:
+            bar.close()
         self._flush_logs("online" if self.it > args.offline_updates else "offline")
         return self._finish()
 

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Reproduces every number in results/baselines/*.json, BASELINES.md and the plots.
+# Budgets are environment variables (the committed results used the defaults below on a
+# shared 2-core machine). Each run is skipped when its result.json exists, so the script
+# resumes where it stopped.
+#
+#   bash baselines/benchmark.sh            # everything
+#   STAGES="offline" bash baselines/benchmark.sh
+set -euo pipefail
+PY=${PY:-.venv/bin/python}
+NAVDATA=${NAVDATA:-.venv/bin/navdata}
+DATA=${DATA:-out/data}
+RUNS=${RUNS:-out/runs}
+EPISODES=${EPISODES:-200}                # episodes per generated dataset
+OFFLINE_UPDATES=${OFFLINE_UPDATES:-2000} # updates of every offline phase
+ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-8000}
+SEEDS=${SEEDS:-"0 1 2"}
+STAGES=${STAGES:-"data offline-corridor regimes offline-universal report"}
+
+run() {  # run OUT ARGS...: one training run unless it already finished
+  local out=$1; shift
+  [ -f "$out/result.json" ] && return 0
+  nice -n 10 "$PY" -m baselines.train --out "$out" "$@"
+}
+
+has() { [[ " $STAGES " == *" $1 "* ]]; }
+
+if has data; then
+  for preset in corridor-expert-v1 universal-expert-v1; do
+    [ -d "$DATA/$preset" ] || "$NAVDATA" generate --preset "$preset" --episodes "$EPISODES" \
+      --out "$DATA/$preset"
+  done
+fi
+
+offline() {  # offline DATASET: Algorithm 1 for every algorithm, then every val family
+  for algo in td3bc td3 ddpg sac; do
+    run "$RUNS/offline-$algo-$1-s0" --algo "$algo" --regime offline --dataset "$DATA/$1" \
+      --offline-updates "$OFFLINE_UPDATES" --eval-every "$OFFLINE_UPDATES" --log-every 100 \
+      --seed 0
+  done
+}
+
+has offline-corridor && offline corridor-expert-v1
+
+if has regimes; then
+  for seed in $SEEDS; do
+    for regime in pretrain-per per-expert scratch rlpd; do
+      run "$RUNS/$regime-td3-s$seed" --algo td3 --regime "$regime" \
+        --dataset "$DATA/corridor-expert-v1" --offline-updates "$OFFLINE_UPDATES" \
+        --online-env-steps "$ONLINE_ENV_STEPS" --num-envs 16 --eval-every 100 \
+        --log-every 100 --final-eval-all false --seed "$seed"
+    done
+  done
+fi
+
+has offline-universal && offline universal-expert-v1
+
+if has report; then
+  "$PY" -m baselines.report --runs "$RUNS" --out results/baselines
+fi
