@@ -9,7 +9,8 @@
 - `Critics`: K critics (K = 2 twin critics for TD3/SAC, 1 for DDPG) whose state and
   action each pass through a 128 layer, are concatenated to 256, then 256 -> 256 -> 1.
   All K critics are evaluated together: their weights are stacked (K, in, out) and every
-  layer is one `torch.baddbmm`, so twin critics cost the kernels of one. Optional
+  layer is one `torch.baddbmm` (the state and action branches are one block-diagonal
+  layer), so twin critics cost the kernels of one. Optional
   LayerNorm after the concatenation and the hidden layer (the RLPD regime).
 """
 
@@ -136,11 +137,24 @@ class Critics(nn.Module):
         self.k, self.state_dim, self.action_dim = n_critics, state_dim, action_dim
         self.layer_norm = layer_norm
         self.norm = Normalizer(state_dim)
-        shapes = {"s": (state_dim, STATE_HIDDEN), "a": (action_dim, HIDDEN - STATE_HIDDEN),
-                  "h": (HIDDEN, HIDDEN), "q": (HIDDEN, 1)}
-        for name, (fan_in, fan_out) in shapes.items():
-            bound = 1.0 / math.sqrt(fan_in)  # nn.Linear's default init, per critic
-            w = torch.empty(n_critics, fan_in, fan_out).uniform_(-bound, bound)
+        # The state and action branches are one block-diagonal layer: input [s, a] (S + A),
+        # weight (K, S + A, 256) masked to [[Ws, 0], [0, Wa]], so both branches and the
+        # concatenation are one baddbmm (the mask also zeroes the off-block gradients).
+        mask = torch.zeros(1, state_dim + action_dim, HIDDEN)
+        mask[:, :state_dim, :STATE_HIDDEN] = 1.0
+        mask[:, state_dim:, STATE_HIDDEN:] = 1.0
+        self.register_buffer("mask", mask)
+        fan_in = torch.cat([torch.full((state_dim, 1), float(state_dim)),
+                            torch.full((action_dim, 1), float(action_dim))])
+        w_in = (torch.rand(n_critics, state_dim + action_dim, HIDDEN) * 2 - 1) / fan_in.sqrt()
+        b_fan = torch.cat([torch.full((STATE_HIDDEN,), float(state_dim)),
+                           torch.full((HIDDEN - STATE_HIDDEN,), float(action_dim))])
+        b_in = (torch.rand(n_critics, 1, HIDDEN) * 2 - 1) / b_fan.sqrt()
+        self.w_in = nn.Parameter(w_in * mask)
+        self.b_in = nn.Parameter(b_in)
+        for name, (fan_in_, fan_out) in {"h": (HIDDEN, HIDDEN), "q": (HIDDEN, 1)}.items():
+            bound = 1.0 / math.sqrt(fan_in_)  # nn.Linear's default init, per critic
+            w = torch.empty(n_critics, fan_in_, fan_out).uniform_(-bound, bound)
             b = torch.empty(n_critics, 1, fan_out).uniform_(-bound, bound)
             self.register_parameter(f"w_{name}", nn.Parameter(w))
             self.register_parameter(f"b_{name}", nn.Parameter(b))
@@ -150,18 +164,30 @@ class Critics(nn.Module):
             self.ln2 = nn.Parameter(torch.ones(n_critics, 1, HIDDEN))
             self.ln2_b = nn.Parameter(torch.zeros(n_critics, 1, HIDDEN))
 
-    def forward(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-        k, b = self.k, s.shape[0]
-        s = self.norm(s).unsqueeze(0).expand(k, b, self.state_dim)
-        a = a.unsqueeze(0).expand(k, b, self.action_dim)
-        h = torch.cat([torch.baddbmm(self.b_s, s, self.w_s).relu(),
-                       torch.baddbmm(self.b_a, a, self.w_a).relu()], dim=-1)
+    def forward(self, s: torch.Tensor, a: torch.Tensor, first: int | None = None
+                ) -> torch.Tensor:
+        """Q (K, B) of every critic, or of the first `first` critics only (the actor's Q_1)."""
+        k = self.k if first is None else first
+        p = [t if first is None else t[:first] for t in self._stacked()]
+        b = s.shape[0]
+        x = torch.cat([self.norm(s), a], dim=-1).unsqueeze(0).expand(k, b, -1)
+        h = torch.baddbmm(p[1], x, p[0] * self.mask).relu_()
         if self.layer_norm:
-            h = F.layer_norm(h, (HIDDEN,)) * self.ln1 + self.ln1_b
-        h = torch.baddbmm(self.b_h, h, self.w_h)
+            h = F.layer_norm(h, (HIDDEN,)) * p[6] + p[7]
+        h = torch.baddbmm(p[3], h, p[2])
         if self.layer_norm:
-            h = F.layer_norm(h, (HIDDEN,)) * self.ln2 + self.ln2_b
-        return torch.baddbmm(self.b_q, h.relu(), self.w_q).squeeze(-1)
+            h = F.layer_norm(h, (HIDDEN,)) * p[8] + p[9]
+        return torch.baddbmm(p[5], h.relu_(), p[4]).squeeze(-1)
+
+    def _stacked(self) -> list[torch.Tensor]:
+        ps = [self.w_in, self.b_in, self.w_h, self.b_h, self.w_q, self.b_q]
+        return ps + ([self.ln1, self.ln1_b, self.ln2, self.ln2_b] if self.layer_norm else [])
+
+    def branches(self, k: int) -> tuple[torch.Tensor, ...]:
+        """Critic k's (Ws (S, 128), bs, Wa (A, 128), ba) as separate layers."""
+        s, h = self.state_dim, STATE_HIDDEN
+        w, b = self.w_in[k], self.b_in[k, 0]
+        return w[:s, :h], b[:h], w[s:, h:], b[h:]
 
 
 def architecture(actor: nn.Module, critics: Critics) -> dict[str, Any]:

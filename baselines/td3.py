@@ -111,7 +111,7 @@ class TD3:
 
     def _actor_step(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
         pi = self.actor(b["s"])
-        q_pi = self.critics(b["s"], pi)[0]
+        q_pi = self.critics(b["s"], pi, first=1)[0]  # Q_1 only
         if self.variant == "td3bc":
             lmbda = self.args.bc_alpha / q_pi.abs().mean().detach()
             loss = -lmbda * q_pi.mean() + (pi - b["a"]).square().mean()

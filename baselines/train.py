@@ -46,7 +46,8 @@ log = logging.getLogger("baselines.train")
 ALGOS = ("td3", "ddpg", "sac", "td3bc")
 REGIMES = ("offline", "scratch", "per-expert", "pretrain-per", "rlpd")
 PRETRAINED = ("offline", "pretrain-per")
-RESUME_MAY_CHANGE = ("resume", "online_env_steps", "offline_updates", "stop_at_target")
+RESUME_MAY_CHANGE = ("resume", "online_env_steps", "offline_updates", "stop_at_target",
+                     "compile", "threads")
 
 
 @dataclass(frozen=True)
@@ -126,6 +127,9 @@ class TrainArgs:
     """Checkpoint directory to start from (skips the offline phase of pretrain-per)."""
     resume: bool = False
     """Continue the run in `out` from its latest checkpoint (same config required)."""
+    compile: bool = False
+    """torch.compile the networks' forward passes (about 1.3x more updates/s here, after a
+    compile of 1-2 minutes on a loaded 2-core machine: worth it for long runs only)."""
     threads: int = 1
     """torch intra-op threads (1: on a shared 2-core machine 2 threads ran 5x slower)."""
 
@@ -158,6 +162,16 @@ def make_agent(args: TrainArgs, state_dim: int, agent_args: Any) -> Any:
     from baselines.td3 import TD3
 
     return TD3(args.algo, agent_args, state_dim, **kw)
+
+
+def compile_agent(agent: Any) -> None:
+    """Replace every network's forward by its torch.compile'd version (same weights)."""
+    import torch
+
+    for name in ("actor", "actor_target", "critics", "critics_target"):
+        net = getattr(agent, name, None)
+        if net is not None:
+            net.forward = torch.compile(net.forward)
 
 
 def default_agent_args(algo: str) -> Any:
@@ -211,6 +225,8 @@ class Trainer:
             self._resume()
         elif args.init_from:
             self._init_from(args.init_from)
+        if args.compile:
+            compile_agent(self.agent)
 
     # --- state in and out ----------------------------------------------------------------
 

@@ -11,6 +11,8 @@ All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2-
 - plain: the straightforward loop as people write it (cleanrl's td3_continuous_action.py
   structure): two separate critic modules, `torch.optim.Adam` defaults, a per-parameter
   Polyak loop, a numpy index draw and tensor copy per batch, `.item()` logging every 100;
+- compiled: the same as ours with every network's forward `torch.compile`d
+  (`--compile true` in the trainer; compile time reported, not counted);
 - ceiling: 1 / (time of every matmul of one update, timed back to back with preallocated
   outputs at the networks' own shapes), i.e. what this machine allows if everything but
   the matmuls were free. Also reported: the measured float32 GFLOP/s at 256^3 and the
@@ -194,7 +196,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="per method per round [s]")
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--threads", type=int, default=torch.get_num_threads())
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch threads (1: 2 threads ran 5x slower on the loaded machine)")
+    ap.add_argument("--no-compile", action="store_true",
+                    help="skip the torch.compile'd variant (its compile takes 1-2 min here)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -211,19 +216,35 @@ def main() -> None:
             pending.clear()
 
     plain = PlainTD3(data)
-    rounds: dict[str, list[float]] = {"ours": [], "plain": [], "ceiling": [], "gflops": []}
+    compiled, compile_s = None, None
+    if not args.no_compile:
+        from baselines.train import compile_agent
+
+        compiled = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005)
+        compile_agent(compiled)
+        t0 = time.perf_counter()
+        for _ in range(4):
+            compiled.update(sample())
+        compile_s = time.perf_counter() - t0
+    rounds: dict[str, list[float]] = {"ours": [], "plain": [], "ceiling": [], "gflops": [],
+                                      "compiled": []}
     for _ in range(args.rounds):
         rounds["plain"].append(rate(plain.update, args.seconds))
         rounds["ours"].append(rate(ours_update, args.seconds))
+        if compiled is not None:
+            rounds["compiled"].append(rate(lambda: compiled.update(sample()), args.seconds))
         rounds["ceiling"].append(ceiling_updates_per_s(args.seconds / 2))
         rounds["gflops"].append(gflops_256(args.seconds / 4))
-    med = {k: statistics.median(v) for k, v in rounds.items()}
+    med = {k: statistics.median(v) if v else None for k, v in rounds.items()}
     out = {
         "updates_per_s": round(med["ours"], 1),
         "plain_updates_per_s": round(med["plain"], 1),
         "ceiling_updates_per_s": round(med["ceiling"], 1),
         "speedup_vs_plain": round(med["ours"] / med["plain"], 3),
         "fraction_of_ceiling": round(med["ours"] / med["ceiling"], 3),
+        "compiled_updates_per_s": med["compiled"] and round(med["compiled"], 1),
+        "compiled_speedup_vs_plain": med["compiled"] and round(med["compiled"] / med["plain"], 3),
+        "compile_s": compile_s and round(compile_s, 1),
         "gflops_256": round(med["gflops"], 1),
         "gflop_per_update": round(flops_per_update() / 1e9, 4),
         "rounds": {k: [round(x, 1) for x in v] for k, v in rounds.items()},

@@ -50,7 +50,8 @@ def test_batched_critics_equal_each_critic_computed_alone():
         q = c(s, a)
         assert q.shape == (2, 16)
         for k in range(2):
-            h = torch.cat([F.relu(s @ c.w_s[k] + c.b_s[k]), F.relu(a @ c.w_a[k] + c.b_a[k])], 1)
+            ws, bs, wa, ba = c.branches(k)
+            h = torch.cat([F.relu(c.norm(s) @ ws + bs), F.relu(a @ wa + ba)], 1)
             if ln:
                 h = F.layer_norm(h, (256,)) * c.ln1[k] + c.ln1_b[k]
             h = h @ c.w_h[k] + c.b_h[k]
@@ -58,3 +59,7 @@ def test_batched_critics_equal_each_critic_computed_alone():
                 h = F.layer_norm(h, (256,)) * c.ln2[k] + c.ln2_b[k]
             qk = (F.relu(h) @ c.w_q[k] + c.b_q[k]).squeeze(-1)
             torch.testing.assert_close(q[k], qk, rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(c(s, a, first=1)[0], q[0])
+        q.sum().backward()
+        off = c.w_in.grad * (1 - c.mask)  # the block-diagonal layer's unused blocks
+        assert off.abs().max() == 0 and c.w_in.grad.abs().max() > 0

@@ -1,0 +1,279 @@
+"""Results of the baseline runs: JSON a script can check, BASELINES.md and the plots.
+
+    python -m baselines.report --runs out/runs --out results/baselines   # collect + render
+    python -m baselines.report --out results/baselines --render-only     # re-render only
+
+Collect reads every ``RUNS/*/result.json`` + ``metrics.json`` (written by
+`baselines.train`) into ``offline.json`` (regime ``offline``: the paper's Table I
+figures, val success per family, loss curves) and ``regimes.json`` (online regimes:
+per seed the steps and wall time to the target, final success and the learning curve;
+per regime the aggregate; the paper's claims beside ours). Render writes BASELINES.md
+(generated, never edited by hand) and PNGs under ``docs/img/`` from those two files only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+from pathlib import Path
+from typing import Any
+
+from baselines.io import write_json
+
+REGIMES = ("scratch", "per-expert", "pretrain-per", "rlpd")
+PAPER = {"step_ratio": 5.0, "reward_ratio": 2.0,
+         "source": "Yang et al., 'Avoidance Navigation Based on Offline Pre-Training RL': "
+                   "pre-training + prioritized expert replay needs ~20% of the training steps "
+                   "(< 4 h vs > 2 days) and earns ~2x the episode reward"}
+IMG = Path("docs/img")
+
+
+def _read(run: Path) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    try:
+        res = json.loads((run / "result.json").read_text())
+        met = json.loads((run / "metrics.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return res, met
+
+
+def collect(runs: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    offline, online = [], []
+    for run in sorted(p for p in runs.iterdir() if p.is_dir()):
+        got = _read(run)
+        if got is None:
+            continue
+        res, met = got
+        cfg = res["config"]
+        tr = cfg["train"]
+        base = {"run": run.name, "algo": tr["algo"], "seed": tr["seed"],
+                "dataset": cfg["dataset"], "train": tr}
+        if tr["regime"] == "offline":
+            offline.append({**base, **_offline_row(res, met)})
+        else:
+            online.append({**base, "regime": tr["regime"], **_online_row(res, met)})
+    machine = {"machine": f"{platform.machine()}, {os.cpu_count()} cores",
+               "note": "shared build machine (other jobs running); wall times are loaded"}
+    off = {"runs": offline, **machine}
+    reg = {"runs": online, "regimes": _aggregate(online), "paper": PAPER, **machine}
+    reg["claims"] = _claims(reg["regimes"])
+    return off, reg
+
+
+def _offline_row(res: dict[str, Any], met: dict[str, Any]) -> dict[str, Any]:
+    return {"table1": res.get("offline_losses"), "updates": res["updates"],
+            "wall_s": res["train_seconds"],
+            "val_success": (res.get("final_eval") or {}).get("families"),
+            "val_success_overall": (res.get("final_eval") or {}).get("success"),
+            "curve": [{k: r[k] for k in ("updates", "actor_loss", "critic_loss", "q")}
+                      for r in met["offline"]]}
+
+
+def _online_row(res: dict[str, Any], met: dict[str, Any]) -> dict[str, Any]:
+    evals = [e for e in met["evals"] if e["phase"] == "online"]
+    return {"env_steps_to_target": res.get("env_steps_to_target"),
+            "wall_s_to_target": res.get("wall_s_to_target"),
+            "final_success": res.get("final_success"), "best_success": res.get("best_success"),
+            "budget": res["budget"], "target": res["target"], "train_seconds": res["train_seconds"],
+            "final_train_reward": evals[-1].get("train_reward") if evals else None,
+            "curve": [{"env_steps": e["env_steps"], "success": e["success"],
+                       "train_reward": e.get("train_reward"),
+                       "train_success": e.get("train_success"), "wall_s": e["wall_s"]}
+                      for e in evals]}
+
+
+def _mean(xs: list[Any]) -> float | None:
+    xs = [x for x in xs if x is not None]
+    return statistics.fmean(xs) if xs else None
+
+
+def _aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    out = {}
+    for regime in REGIMES:
+        rs = [r for r in rows if r["regime"] == regime]
+        if not rs:
+            continue
+        steps = [r["env_steps_to_target"] for r in rs]
+        out[regime] = {
+            "seeds": [r["seed"] for r in rs],
+            "reached": sum(s is not None for s in steps),
+            "env_steps_to_target": steps,
+            "env_steps_to_target_mean": _mean(steps) if all(s is not None for s in steps)
+            else None,
+            "wall_s_to_target": [r["wall_s_to_target"] for r in rs],
+            "final_success_mean": _mean([r["final_success"] for r in rs]),
+            "best_success_mean": _mean([r["best_success"] for r in rs]),
+            "final_train_reward_mean": _mean([r["final_train_reward"] for r in rs]),
+            "budget": rs[0]["budget"],
+        }
+    return out
+
+
+def _claims(agg: dict[str, Any]) -> dict[str, Any]:
+    ours = agg.get("pretrain-per", {})
+
+    def ratio(a: float | None, b: float | None) -> float | None:
+        return a / b if a is not None and b is not None and a > 0 and b > 0 else None
+
+    out = {}
+    for other in ("scratch", "per-expert"):
+        o = agg.get(other, {})
+        out[f"step_ratio_{other}_over_pretrain_per"] = ratio(
+            o.get("env_steps_to_target_mean"), ours.get("env_steps_to_target_mean"))
+        out[f"reward_ratio_pretrain_per_over_{other}"] = ratio(
+            ours.get("final_train_reward_mean"), o.get("final_train_reward_mean"))
+    out["note"] = ("a ratio is null where a regime did not reach the target within its "
+                   "budget in every seed, or a mean reward is not positive")
+    return out
+
+
+# --- rendering ---------------------------------------------------------------------------
+
+def _f(x: Any, nd: int = 2) -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, float):
+        return f"{x:,.{nd}f}"
+    return f"{x:,}" if isinstance(x, int) else str(x)
+
+
+def render(off: dict[str, Any], reg: dict[str, Any], path: Path) -> None:
+    lines = ["<!-- GENERATED FILE: never edit by hand. Regenerate with "
+             "`python -m baselines.report` (from results/baselines/*.json). -->", "",
+             "# navdata baselines", "",
+             "The reference learner (`baselines/`, see docs/baselines.md) on navdata: offline "
+             "pre-training (the paper's Algorithm 1), then online fine-tuning in the batched "
+             "simulator (Algorithm 2) in four regimes. Every number comes from "
+             "`results/baselines/offline.json` and `regimes.json`, produced by "
+             "`bash baselines/benchmark.sh` (exact commands there).", "",
+             f"Machine: {off.get('machine')}; {off.get('note')}.", "",
+             "## Offline pre-training (paper Table I)", "",
+             "| algorithm | dataset | updates | wall [s] | actor loss min / max / end | "
+             "critic loss min / max / end | val success: corridor / house / office / maze |",
+             "|---|---|---:|---:|---|---|---|"]
+    for r in off["runs"]:
+        t = r["table1"] or {}
+        al, cl = t.get("actor_loss", {}), t.get("critic_loss", {})
+        fam = r["val_success"] or {}
+        lines.append(
+            f"| {r['algo']} | {r['dataset']['name']} | {_f(r['updates'])} | {_f(r['wall_s'], 0)} | "
+            f"{_f(al.get('min'))} / {_f(al.get('max'))} / {_f(al.get('end'))} | "
+            f"{_f(cl.get('min'))} / {_f(cl.get('max'))} / {_f(cl.get('end'))} | "
+            + " / ".join(_f(fam.get(k)) for k in ("corridor", "house", "office", "maze")) + " |")
+    lines += ["", "![offline losses](docs/img/baselines_offline_losses.png)", "",
+              "## Online fine-tuning: the four regimes", "",
+              "Target: success >= "
+              f"{_target(reg)} on the corridor tasks of navdata-v1-val; `—` = not reached "
+              "within the budget.", "",
+              "| regime | seeds | reached | env steps to target (per seed) | wall s to target "
+              "| final success (mean) | best success (mean) | final train-episode reward (mean) "
+              "| budget (offline updates, online env steps) |",
+              "|---|---|---:|---|---|---:|---:|---:|---|"]
+    for name, a in reg["regimes"].items():
+        b = a["budget"]
+        lines.append(
+            f"| {name} | {a['seeds']} | {a['reached']}/{len(a['seeds'])} | "
+            f"{', '.join(_f(x) for x in a['env_steps_to_target'])} | "
+            f"{', '.join(_f(x, 0) for x in a['wall_s_to_target'])} | "
+            f"{_f(a['final_success_mean'])} | {_f(a['best_success_mean'])} | "
+            f"{_f(a['final_train_reward_mean'], 1)} | "
+            f"{_f(b['offline_updates'])}, {_f(b['online_env_steps'])} |")
+    c = reg["claims"]
+    lines += ["", "### The paper's claims beside ours", "",
+              "| claim | paper | navdata |", "|---|---:|---:|",
+              f"| steps scratch / pretrain-per | ~{PAPER['step_ratio']:.0f}x (> 2 days vs < 4 h) "
+              f"| {_f(c.get('step_ratio_scratch_over_pretrain_per'))} |",
+              f"| steps per-expert / pretrain-per | ~{PAPER['step_ratio']:.0f}x "
+              f"| {_f(c.get('step_ratio_per-expert_over_pretrain_per'))} |",
+              f"| episode reward pretrain-per / scratch | ~{PAPER['reward_ratio']:.0f}x "
+              f"| {_f(c.get('reward_ratio_pretrain_per_over_scratch'))} |",
+              f"| episode reward pretrain-per / per-expert | ~{PAPER['reward_ratio']:.0f}x "
+              f"| {_f(c.get('reward_ratio_pretrain_per_over_per-expert'))} |", "",
+              f"{c.get('note', '')}.", "",
+              "![online success and reward](docs/img/baselines_online.png)", ""]
+    path.write_text("\n".join(lines))
+
+
+def _target(reg: dict[str, Any]) -> str:
+    for r in reg["runs"]:
+        return f"{r['target']['success']:.0%}"
+    return "90%"
+
+
+def plot(off: dict[str, Any], reg: dict[str, Any], img: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    img.mkdir(parents=True, exist_ok=True)
+    datasets = sorted({r["dataset"]["name"] for r in off["runs"]})
+    fig, axes = plt.subplots(2, max(1, len(datasets)), figsize=(5 * max(1, len(datasets)), 6),
+                             squeeze=False)
+    for j, ds in enumerate(datasets):
+        for r in (r for r in off["runs"] if r["dataset"]["name"] == ds):
+            u = [p["updates"] for p in r["curve"]]
+            axes[0, j].plot(u, [p["actor_loss"] for p in r["curve"]], label=r["algo"])
+            axes[1, j].plot(u, [p["critic_loss"] for p in r["curve"]], label=r["algo"])
+        axes[0, j].set_title(f"offline, {ds}: actor loss")
+        axes[1, j].set_title("critic loss")
+        axes[1, j].set_yscale("log")
+        axes[1, j].set_xlabel("gradient updates")
+        axes[0, j].legend()
+    fig.tight_layout()
+    p1 = img / "baselines_offline_losses.png"
+    fig.savefig(p1, dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for regime in REGIMES:
+        curves = [r["curve"] for r in reg["runs"] if r["regime"] == regime and r["curve"]]
+        if not curves:
+            continue
+        n = min(len(c) for c in curves)
+        x = np.array([[p["env_steps"] for p in c[:n]] for c in curves]).mean(0)
+        for ax, key in zip(axes, ("success", "train_reward"), strict=True):
+            y = np.array([[np.nan if p[key] is None else p[key] for p in c[:n]]
+                          for c in curves], float)
+            m = np.nanmean(y, 0)
+            (line,) = ax.plot(x, m, label=f"{regime} ({len(curves)} seeds)")
+            ax.fill_between(x, np.nanmin(y, 0), np.nanmax(y, 0), alpha=0.2,
+                            color=line.get_color())
+    axes[0].set_title("val corridor success (band: min-max over seeds)")
+    axes[1].set_title("training episode reward (last 100 episodes)")
+    for ax in axes:
+        ax.set_xlabel("online env steps")
+    axes[0].legend()
+    fig.tight_layout()
+    p2 = img / "baselines_online.png"
+    fig.savefig(p2, dpi=110)
+    plt.close(fig)
+    return [p1, p2]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.report", description=__doc__)
+    ap.add_argument("--runs", type=Path, default=Path("out/runs"))
+    ap.add_argument("--out", type=Path, default=Path("results/baselines"))
+    ap.add_argument("--markdown", type=Path, default=Path("BASELINES.md"))
+    ap.add_argument("--img", type=Path, default=IMG)
+    ap.add_argument("--render-only", action="store_true")
+    a = ap.parse_args(argv)
+    if a.render_only:
+        off = json.loads((a.out / "offline.json").read_text())
+        reg = json.loads((a.out / "regimes.json").read_text())
+    else:
+        off, reg = collect(a.runs)
+        a.out.mkdir(parents=True, exist_ok=True)
+        write_json(a.out / "offline.json", off)
+        write_json(a.out / "regimes.json", reg)
+    render(off, reg, a.markdown)
+    plot(off, reg, a.img)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
