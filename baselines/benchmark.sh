@@ -12,8 +12,9 @@ NAVDATA=${NAVDATA:-.venv/bin/navdata}
 DATA=${DATA:-out/data}
 RUNS=${RUNS:-out/runs}
 EPISODES=${EPISODES:-200}                # episodes per generated dataset
-OFFLINE_UPDATES=${OFFLINE_UPDATES:-2000} # updates of every offline phase
-ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-8000}
+OFFLINE_UPDATES=${OFFLINE_UPDATES:-2000} # updates of every offline-only run
+PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-1000} # offline updates of pretrain-per
+ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-4000}
 SEEDS=${SEEDS:-"0 1 2"}
 STAGES=${STAGES:-"data offline-corridor regimes offline-universal report"}
 
@@ -35,7 +36,7 @@ fi
 offline() {  # offline DATASET: Algorithm 1 for every algorithm, then every val family
   for algo in td3bc td3 ddpg sac; do
     run "$RUNS/offline-$algo-$1-s0" --algo "$algo" --regime offline --dataset "$DATA/$1" \
-      --offline-updates "$OFFLINE_UPDATES" --eval-every "$OFFLINE_UPDATES" --log-every 100 \
+      --offline-updates "$OFFLINE_UPDATES" --log-every 100 \
       --seed 0
   done
 }
@@ -46,8 +47,8 @@ if has regimes; then
   for seed in $SEEDS; do
     for regime in pretrain-per per-expert scratch rlpd; do
       run "$RUNS/$regime-td3-s$seed" --algo td3 --regime "$regime" \
-        --dataset "$DATA/corridor-expert-v1" --offline-updates "$OFFLINE_UPDATES" \
-        --online-env-steps "$ONLINE_ENV_STEPS" --num-envs 16 --eval-every 100 \
+        --dataset "$DATA/corridor-expert-v1" --offline-updates "$PRETRAIN_UPDATES" \
+        --online-env-steps "$ONLINE_ENV_STEPS" --num-envs 16 --eval-every 50 \
         --log-every 100 --final-eval-all false --seed "$seed"
     done
   done

@@ -17,7 +17,7 @@ Regimes (the reference paper's three, plus two):
 Iterations ``[0, offline_updates)`` are one gradient update each on a dataset batch;
 after the switch each iteration steps `num_envs` training envs of the batched simulator
 once (train-split world seeds of `env_family`) and then makes
-``num_envs * updates_per_env_step`` updates on replay batches. Every `eval_every`
+``num_envs * updates_per_env_step`` updates on replay batches. Every `eval_every` online
 iterations the deterministic actor runs the `eval_family` tasks of `eval_suite`
 (default: the 100 corridor tasks of navdata-v1-val); the first one at or above
 `target_success` sets ``env_steps_to_target`` and ``wall_s_to_target`` (training time,
@@ -109,8 +109,10 @@ class TrainArgs:
     """Suite (name or path) of the periodic evaluation."""
     eval_family: str = "corridor"
     """Family of `eval_suite` evaluated periodically ("all" for every task)."""
-    eval_every: int = 2_000
-    """Iterations between evaluations (offline: updates; online: vector steps)."""
+    eval_every: int = 100
+    """Online iterations (vector steps) between evaluations."""
+    offline_eval_every: int = 0
+    """Offline updates between evaluations (0: only at the end of the offline phase)."""
     final_eval_all: bool = True
     """At the end, evaluate the last actor on every family of `eval_suite`."""
     target_success: float = 0.9
@@ -374,7 +376,12 @@ class Trainer:
     def _periodic(self, phase: str) -> bool:
         args = self.args
         at_switch = self.it == args.offline_updates
-        evaluate = at_switch or self.it % args.eval_every == 0 or self.it == self.n_iters
+        if phase == "offline":
+            every = args.offline_eval_every
+            evaluate = at_switch or bool(every and self.it % every == 0)
+        else:
+            evaluate = ((self.it - args.offline_updates) % args.eval_every == 0
+                        or self.it == self.n_iters)
         save = self.it % args.checkpoint_every == 0 or at_switch
         if evaluate or save:
             self._flush_logs(phase)  # never save or evaluate unchecked weights
