@@ -63,6 +63,19 @@ def collect(runs: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     return off, reg
 
 
+def collect_test(results: Path) -> list[dict[str, Any]]:
+    """The learner's `navdata eval` results on the test suite (``RESULTS/test-*/``)."""
+    rows = []
+    for summ in sorted(results.glob("test-*/summary.json")):
+        d = json.loads(summ.read_text())
+        rows.append({"name": summ.parent.name, "policy": d["policy"], "suite": d["suite"],
+                     "success": d["overall"]["success"], "spl": d["overall"]["spl"],
+                     "collision": d["overall"]["collision"],
+                     "families": {k: v["success"] for k, v in d["families"].items()},
+                     "result": str(summ.parent)})
+    return rows
+
+
 def _offline_row(res: dict[str, Any], met: dict[str, Any]) -> dict[str, Any]:
     return {"table1": res.get("offline_losses"), "updates": res["updates"],
             "wall_s": res["train_seconds"],
@@ -140,7 +153,8 @@ def _f(x: Any, nd: int = 2) -> str:
     return f"{x:,}" if isinstance(x, int) else str(x)
 
 
-def render(off: dict[str, Any], reg: dict[str, Any], path: Path) -> None:
+def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
+           test: list[dict[str, Any]] | None = None, lr: dict[str, Any] | None = None) -> None:
     lines = ["<!-- GENERATED FILE: never edit by hand. Regenerate with "
              "`python -m baselines.report` (from results/baselines/*.json). -->", "",
              "# navdata baselines", "",
@@ -194,7 +208,39 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path) -> None:
               f"| {_f(c.get('reward_ratio_pretrain_per_over_per-expert'))} |", "",
               f"{c.get('note', '')}.", "",
               "![online success and reward](docs/img/baselines_online.png)", ""]
+    lines += _test_section(test or []) + _lr_section(lr)
     path.write_text("\n".join(lines))
+
+
+def _test_section(test: list[dict[str, Any]]) -> list[str]:
+    out = ["## Zero-shot on navdata-v1-test (also on LEADERBOARD.md)", "",
+           "Goal: >= 95% success on corridor and >= 85% on each of house, office, maze.", "",
+           "| policy | corridor | house | office | maze | overall | SPL | collision | result |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in test:
+        f = r["families"]
+        out.append(f"| `{r['policy']}` | " + " | ".join(
+            _f(f.get(k)) for k in ("corridor", "house", "office", "maze"))
+            + f" | {_f(r['success'])} | {_f(r['spl'])} | {_f(r['collision'])} | "
+              f"`{r['result']}` |")
+    if not test:
+        out.append("| (not evaluated yet) | | | | | | | | |")
+    return [*out, ""]
+
+
+def _lr_section(lr: dict[str, Any] | None) -> list[str]:
+    if not lr:
+        return []
+    out = [f"## Learning rate ({lr['algo']}, {lr['updates']} offline updates, "
+           "`python -m baselines.lr_sweep`)", "",
+           "| lr | BC error init -> end | TD loss init -> end | mean Q(data) end | "
+           "val corridor success |", "|---:|---|---|---:|---:|"]
+    for r in lr["rows"]:
+        i, e = r["init"], r["end"]
+        out.append(f"| {r['lr']:g} | {_f(i['bc_mse'], 3)} -> {_f(e['bc_mse'], 3)} | "
+                   f"{_f(i['td_loss'], 1)} -> {_f(e['td_loss'], 1)} | {_f(e['q_data'], 1)} | "
+                   f"{_f(r['val_corridor_success'])} |")
+    return [*out, ""]
 
 
 def _target(reg: dict[str, Any]) -> str:
@@ -270,7 +316,9 @@ def main(argv: list[str] | None = None) -> int:
         a.out.mkdir(parents=True, exist_ok=True)
         write_json(a.out / "offline.json", off)
         write_json(a.out / "regimes.json", reg)
-    render(off, reg, a.markdown)
+    lr_path = a.out / "lr_sweep.json"
+    lr = json.loads(lr_path.read_text()) if lr_path.is_file() else None
+    render(off, reg, a.markdown, collect_test(a.out), lr)
     plot(off, reg, a.img)
     return 0
 

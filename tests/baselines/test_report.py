@@ -1,0 +1,54 @@
+"""Results collection and BASELINES.md rendering from run directories."""
+
+from __future__ import annotations
+
+import json
+
+from baselines import report
+
+
+def _run(root, name, regime, seed, steps_to_target, reward, success):
+    d = root / name
+    d.mkdir(parents=True)
+    cfg = {"train": {"algo": "td3", "regime": regime, "seed": seed},
+           "dataset": {"name": "corridor-expert-v1", "version": "1.0.0", "hash": "ab" * 32}}
+    res = {"config": cfg, "env_steps_to_target": steps_to_target,
+           "wall_s_to_target": None if steps_to_target is None else 10.0,
+           "final_success": success, "best_success": success, "updates": 100,
+           "train_seconds": 12.0, "budget": {"offline_updates": 0, "online_env_steps": 800},
+           "target": {"suite": "navdata-v1-val", "family": "corridor", "success": 0.9},
+           "offline_losses": {"actor_loss": {"min": -3.0, "max": -1.0, "end": -2.0},
+                              "critic_loss": {"min": 1.0, "max": 9.0, "end": 2.0}},
+           "final_eval": {"success": 0.5, "families": {"corridor": 0.5}}}
+    evals = [{"phase": "online", "env_steps": k * 400, "success": success * k / 2,
+              "train_reward": reward, "train_success": 0.1, "wall_s": k * 5.0}
+             for k in (1, 2)]
+    met = {"offline": [{"updates": 50, "actor_loss": -1.0, "critic_loss": 3.0, "q": 1.0}],
+           "evals": evals}
+    (d / "result.json").write_text(json.dumps(res))
+    (d / "metrics.json").write_text(json.dumps(met))
+
+
+def test_collect_aggregates_seeds_and_states_the_claims(tmp_path):
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        _run(runs, f"pretrain-per-s{seed}", "pretrain-per", seed, 400 * (seed + 1), 60.0, 0.95)
+        _run(runs, f"scratch-s{seed}", "scratch", seed, 2000 + 400 * seed, 20.0, 0.9)
+        _run(runs, f"per-expert-s{seed}", "per-expert", seed, None if seed else 800, 30.0, 0.5)
+    _run(runs, "offline-td3", "offline", 0, None, None, 0.1)
+    off, reg = report.collect(runs)
+    assert [r["algo"] for r in off["runs"]] == ["td3"] and off["runs"][0]["table1"]
+    agg = reg["regimes"]
+    assert agg["pretrain-per"]["env_steps_to_target_mean"] == 600
+    assert agg["per-expert"]["reached"] == 1
+    assert agg["per-expert"]["env_steps_to_target_mean"] is None  # one seed never got there
+    c = reg["claims"]
+    assert c["step_ratio_scratch_over_pretrain_per"] == (2000 + 2400) / 2 / 600
+    assert c["step_ratio_per-expert_over_pretrain_per"] is None
+    assert c["reward_ratio_pretrain_per_over_scratch"] == 3.0
+    md = tmp_path / "B.md"
+    report.render(off, reg, md)
+    text = md.read_text()
+    assert text.startswith("<!-- GENERATED FILE") and "| pretrain-per | [0, 1] | 2/2 |" in text
+    pngs = report.plot(off, reg, tmp_path / "img")
+    assert all(p.stat().st_size > 1000 for p in pngs)
