@@ -16,7 +16,7 @@ OFFLINE_UPDATES=${OFFLINE_UPDATES:-2000} # updates of every offline-only run
 PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-1000} # offline updates of pretrain-per
 ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-4000}
 SEEDS=${SEEDS:-"0 1 2"}
-STAGES=${STAGES:-"data offline-corridor regimes offline-universal report"}
+STAGES=${STAGES:-"data offline-corridor regimes offline-universal long leaderboard report"}
 
 run() {  # run OUT ARGS...: one training run unless it already finished
   local out=$1; shift
@@ -55,6 +55,21 @@ if has regimes; then
 fi
 
 has offline-universal && offline universal-expert-v1
+
+if has long; then  # one pretrain-per run with a 3x / 4x larger budget
+  run "$RUNS/long-pretrain-per-td3-s0" --algo td3 --regime pretrain-per \
+    --dataset "$DATA/corridor-expert-v1" --offline-updates 3000 --online-env-steps 16000 \
+    --num-envs 16 --eval-every 100 --log-every 100 --final-eval-all false --seed 0
+fi
+
+if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's results/
+  test_eval() {  # test_eval NAME WEIGHTS
+    [ -f "results/baselines/test-$1/summary.json" ] || "$NAVDATA" eval --policy "$2" \
+      --suite navdata-v1-test --name "$1" --out "results/baselines/test-$1"
+  }
+  test_eval td3-pretrain-per-corridor "$RUNS/pretrain-per-td3-s0/best/actor.safetensors"
+  test_eval baselines-best "$("$PY" -m baselines.report --runs "$RUNS" --print-best)"
+fi
 
 if has report; then
   "$PY" -m baselines.report --runs "$RUNS" --out results/baselines

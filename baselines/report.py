@@ -63,6 +63,19 @@ def collect(runs: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     return off, reg
 
 
+def best_checkpoint(runs: Path) -> Path:
+    """``RUN/best/actor.safetensors`` of the run with the highest best eval success
+    (val corridor tasks; ties: the run listed first)."""
+    best, score = None, -1.0
+    for run in sorted(p for p in runs.iterdir() if p.is_dir()):
+        got = _read(run)
+        if got and (got[0].get("best_success") or 0.0) > score:
+            best, score = run, got[0].get("best_success") or 0.0
+    if best is None:
+        raise SystemExit(f"no finished runs in {runs}")
+    return best / "best" / "actor.safetensors"
+
+
 def collect_test(results: Path) -> list[dict[str, Any]]:
     """The learner's `navdata eval` results on the test suite (``RESULTS/test-*/``)."""
     rows = []
@@ -103,12 +116,27 @@ def _mean(xs: list[Any]) -> float | None:
     return statistics.fmean(xs) if xs else None
 
 
-def _aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    out = {}
+def _budget(r: dict[str, Any]) -> tuple[int, int]:
+    return r["budget"]["offline_updates"], r["budget"]["online_env_steps"]
+
+
+def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, list[dict[str, Any]]]]:
+    """(label, runs) per regime and budget: the regime's most common budget is labelled
+    with the regime's name, any other budget as ``regime (offline+online)``."""
+    out = []
     for regime in REGIMES:
         rs = [r for r in rows if r["regime"] == regime]
-        if not rs:
-            continue
+        budgets = sorted({_budget(r) for r in rs},
+                         key=lambda b: -sum(_budget(r) == b for r in rs))
+        for i, b in enumerate(budgets):
+            label = regime if i == 0 else f"{regime} ({b[0]}+{b[1]})"
+            out.append((label, [r for r in rs if _budget(r) == b]))
+    return out
+
+
+def _aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    out = {}
+    for regime, rs in _groups(rows):
         steps = [r["env_steps_to_target"] for r in rs]
         out[regime] = {
             "seeds": [r["seed"] for r in rs],
@@ -275,8 +303,8 @@ def plot(off: dict[str, Any], reg: dict[str, Any], img: Path) -> list[Path]:
     fig.savefig(p1, dpi=110)
     plt.close(fig)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for regime in REGIMES:
-        curves = [r["curve"] for r in reg["runs"] if r["regime"] == regime and r["curve"]]
+    for regime, rs in _groups(reg["runs"]):
+        curves = [r["curve"] for r in rs if r["curve"]]
         if not curves:
             continue
         n = min(len(c) for c in curves)
@@ -307,7 +335,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", type=Path, default=Path("BASELINES.md"))
     ap.add_argument("--img", type=Path, default=IMG)
     ap.add_argument("--render-only", action="store_true")
+    ap.add_argument("--print-best", action="store_true",
+                    help="print the best/ actor of the run with the best val success, exit")
     a = ap.parse_args(argv)
+    if a.print_best:
+        print(best_checkpoint(a.runs))
+        return 0
     if a.render_only:
         off = json.loads((a.out / "offline.json").read_text())
         reg = json.loads((a.out / "regimes.json").read_text())
