@@ -16,7 +16,7 @@ OFFLINE_UPDATES=${OFFLINE_UPDATES:-2000} # updates of every offline-only run
 PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-1000} # offline updates of pretrain-per
 ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-4000}
 SEEDS=${SEEDS:-"0 1 2"}
-STAGES=${STAGES:-"data offline-corridor regimes offline-universal long leaderboard report"}
+STAGES=${STAGES:-"data lr offline-corridor regimes offline-universal long leaderboard report"}
 
 run() {  # run OUT ARGS...: one training run unless it already finished
   local out=$1; shift
@@ -31,6 +31,12 @@ if has data; then
     [ -d "$DATA/$preset" ] || "$NAVDATA" generate --preset "$preset" --episodes "$EPISODES" \
       --out "$DATA/$preset"
   done
+fi
+
+if has lr; then  # the evidence for the default learning rate
+  [ -f results/baselines/lr_sweep.json ] || nice -n 10 "$PY" -m baselines.lr_sweep \
+    --dataset "$DATA/corridor-expert-v1" --updates 300 --rates 3e-6,3e-4,1e-3 \
+    --out results/baselines/lr_sweep.json
 fi
 
 offline() {  # offline DATASET: Algorithm 1 for every algorithm, then every val family
