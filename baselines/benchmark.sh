@@ -16,7 +16,7 @@ OFFLINE_UPDATES=${OFFLINE_UPDATES:-2000} # updates of every offline-only run
 PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-1000} # offline updates of pretrain-per
 ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-4000}
 SEEDS=${SEEDS:-"0 1 2"}
-STAGES=${STAGES:-"data lr offline-corridor regimes offline-universal long leaderboard report"}
+STAGES=${STAGES:-"data lr offline-corridor regimes offline-universal long bc leaderboard report"}
 
 run() {  # run OUT ARGS...: one training run unless it already finished
   local out=$1; shift
@@ -47,7 +47,13 @@ offline() {  # offline DATASET: Algorithm 1 for every algorithm, then every val 
   done
 }
 
-has offline-corridor && offline corridor-expert-v1
+if has offline-corridor; then
+  offline corridor-expert-v1
+  # ablation: TD3+BC with alpha = 0, i.e. behaviour cloning through the same loop
+  run "$RUNS/offline-bc-corridor-expert-v1-s0" --algo td3bc --bc-alpha 0 --regime offline \
+    --dataset "$DATA/corridor-expert-v1" --offline-updates "$OFFLINE_UPDATES" --log-every 100 \
+    --seed 0
+fi
 
 if has regimes; then
   for seed in $SEEDS; do
@@ -66,6 +72,15 @@ if has long; then  # one pretrain-per run with a 3x / 4x larger budget
   run "$RUNS/long-pretrain-per-td3-s0" --algo td3 --regime pretrain-per \
     --dataset "$DATA/corridor-expert-v1" --offline-updates 3000 --online-env-steps 16000 \
     --num-envs 16 --eval-every 100 --log-every 100 --final-eval-all false --seed 0
+fi
+
+if has bc; then  # longer behaviour cloning, then the method's fine-tuning from it
+  run "$RUNS/offline-bc8k-corridor-expert-v1-s0" --algo td3bc --bc-alpha 0 --regime offline \
+    --dataset "$DATA/corridor-expert-v1" --offline-updates 8000 --log-every 100 --seed 0
+  run "$RUNS/pretrain-per-from-bc8k-td3-s0" --algo td3 --regime pretrain-per \
+    --init-from "$RUNS/offline-bc8k-corridor-expert-v1-s0/checkpoint" \
+    --dataset "$DATA/corridor-expert-v1" --online-env-steps 8000 --num-envs 16 \
+    --eval-every 50 --log-every 100 --final-eval-all false --seed 0
 fi
 
 if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's results/

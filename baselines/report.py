@@ -49,7 +49,10 @@ def collect(runs: Path) -> tuple[dict[str, Any], dict[str, Any]]:
         res, met = got
         cfg = res["config"]
         tr = cfg["train"]
-        base = {"run": run.name, "algo": tr["algo"], "seed": tr["seed"],
+        algo = tr["algo"]
+        if algo == "td3bc" and cfg.get("td3bc", {}).get("bc_alpha") == 0:
+            algo = "td3bc, alpha=0 (BC)"
+        base = {"run": run.name, "algo": algo, "seed": tr["seed"],
                 "dataset": cfg["dataset"], "train": tr}
         if tr["regime"] == "offline":
             offline.append({**base, **_offline_row(res, met)})
@@ -116,8 +119,10 @@ def _mean(xs: list[Any]) -> float | None:
     return statistics.fmean(xs) if xs else None
 
 
-def _budget(r: dict[str, Any]) -> tuple[int, int]:
-    return r["budget"]["offline_updates"], r["budget"]["online_env_steps"]
+def _budget(r: dict[str, Any]) -> tuple[int, int, str]:
+    init = r["train"].get("init_from") or ""
+    return (r["budget"]["offline_updates"], r["budget"]["online_env_steps"],
+            Path(init).parent.name if init else "")
 
 
 def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, list[dict[str, Any]]]]:
@@ -130,6 +135,8 @@ def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, list[dict[str, Any]]]
                          key=lambda b: -sum(_budget(r) == b for r in rs))
         for i, b in enumerate(budgets):
             label = regime if i == 0 else f"{regime} ({b[0]}+{b[1]})"
+            if b[2]:
+                label = f"{regime} (init: {b[2]}, +{b[1]})"
             out.append((label, [r for r in rs if _budget(r) == b]))
     return out
 

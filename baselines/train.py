@@ -206,7 +206,7 @@ class Trainer:
             self.agent.set_normalizer(s.mean(0), s.std(0))
         from baselines.nets import architecture, mlp_config
 
-        self.arch = {"algo": args.algo, **architecture(self.agent.actor, self.agent.critics)}
+        self.arch = architecture(self.agent.actor, self.agent.critics)  # td3bc -> td3 is fine
         self.mlp_config = mlp_config(self.agent.actor)
         self.config = {"train": dataclasses.asdict(args),
                        args.algo: dataclasses.asdict(self.agent_args),
