@@ -88,7 +88,7 @@ if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's r
     [ -f "results/baselines/test-$1/summary.json" ] || "$NAVDATA" eval --policy "$2" \
       --suite navdata-v1-test --name "$1" --out "results/baselines/test-$1"
   }
-  test_eval td3-pretrain-per-corridor "$RUNS/pretrain-per-td3-s0/best/actor.safetensors"
+  test_eval td3-pretrain-per-corridor "$RUNS/pretrain-per-td3-s0/checkpoint/actor.safetensors"  # the final fine-tuned actor
   test_eval baselines-best "$("$PY" -m baselines.report --runs "$RUNS" --print-best)"
 fi
 

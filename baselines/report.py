@@ -18,6 +18,7 @@ import json
 import os
 import platform
 import statistics
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -230,17 +231,35 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
             f"{_f(a['final_success_mean'])} | {_f(a['best_success_mean'])} | "
             f"{_f(a['final_train_reward_mean'], 1)} | "
             f"{_f(b['offline_updates'])}, {_f(b['online_env_steps'])} |")
-    c = reg["claims"]
+    c, agg = reg["claims"], reg["regimes"]
+
+    def steps(r: str) -> str:
+        a = agg.get(r)
+        if not a:
+            return "not run"
+        if a["env_steps_to_target_mean"] is not None:
+            return f"{a['env_steps_to_target_mean']:,.0f} env steps"
+        n = a["budget"]["online_env_steps"]
+        return f"{a['reached']}/{len(a['seeds'])} seeds reached it in {n:,}"
+
+    def reward(r: str) -> str:
+        return _f((agg.get(r) or {}).get("final_train_reward_mean"), 1)
+
     lines += ["", "### The paper's claims beside ours", "",
-              "| claim | paper | navdata |", "|---|---:|---:|",
+              "| claim | paper | navdata ratio | navdata values |", "|---|---:|---:|---|",
               f"| steps scratch / pretrain-per | ~{PAPER['step_ratio']:.0f}x (> 2 days vs < 4 h) "
-              f"| {_f(c.get('step_ratio_scratch_over_pretrain_per'))} |",
+              f"| {_f(c.get('step_ratio_scratch_over_pretrain_per'))} "
+              f"| scratch: {steps('scratch')}; pretrain-per: {steps('pretrain-per')} |",
               f"| steps per-expert / pretrain-per | ~{PAPER['step_ratio']:.0f}x "
-              f"| {_f(c.get('step_ratio_per-expert_over_pretrain_per'))} |",
+              f"| {_f(c.get('step_ratio_per-expert_over_pretrain_per'))} "
+              f"| per-expert: {steps('per-expert')} |",
               f"| episode reward pretrain-per / scratch | ~{PAPER['reward_ratio']:.0f}x "
-              f"| {_f(c.get('reward_ratio_pretrain_per_over_scratch'))} |",
+              f"| {_f(c.get('reward_ratio_pretrain_per_over_scratch'))} "
+              f"| mean final train-episode reward: pretrain-per {reward('pretrain-per')}, "
+              f"scratch {reward('scratch')} |",
               f"| episode reward pretrain-per / per-expert | ~{PAPER['reward_ratio']:.0f}x "
-              f"| {_f(c.get('reward_ratio_pretrain_per_over_per-expert'))} |", "",
+              f"| {_f(c.get('reward_ratio_pretrain_per_over_per-expert'))} "
+              f"| per-expert {reward('per-expert')}, rlpd {reward('rlpd')} |", "",
               f"{c.get('note', '')}.", "",
               "![online success and reward](docs/img/baselines_online.png)", ""]
     lines += _test_section(test or []) + _lr_section(lr)
@@ -319,10 +338,13 @@ def plot(off: dict[str, Any], reg: dict[str, Any], img: Path) -> list[Path]:
         for ax, key in zip(axes, ("success", "train_reward"), strict=True):
             y = np.array([[np.nan if p[key] is None else p[key] for p in c[:n]]
                           for c in curves], float)
-            m = np.nanmean(y, 0)
+            if np.isnan(y).all():
+                continue
+            with warnings.catch_warnings():  # columns before the first finished episode
+                warnings.simplefilter("ignore", RuntimeWarning)
+                m, lo, hi = np.nanmean(y, 0), np.nanmin(y, 0), np.nanmax(y, 0)
             (line,) = ax.plot(x, m, label=f"{regime} ({len(curves)} seeds)")
-            ax.fill_between(x, np.nanmin(y, 0), np.nanmax(y, 0), alpha=0.2,
-                            color=line.get_color())
+            ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
     axes[0].set_title("val corridor success (band: min-max over seeds)")
     axes[1].set_title("training episode reward (last 100 episodes)")
     for ax in axes:
