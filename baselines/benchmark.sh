@@ -89,7 +89,8 @@ if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's r
       --suite navdata-v1-test --name "$1" --out "results/baselines/test-$1"
   }
   test_eval td3-pretrain-per-corridor "$RUNS/pretrain-per-td3-s0/checkpoint/actor.safetensors"  # the final fine-tuned actor
-  test_eval baselines-best "$("$PY" -m baselines.report --runs "$RUNS" --print-best)"
+  best=$("$PY" -m baselines.report --runs "$RUNS" --print-best)  # RUN/best/actor.safetensors
+  test_eval "best-$(basename "$(dirname "$(dirname "$best")")")" "$best"
 fi
 
 if has report; then

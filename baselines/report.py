@@ -213,7 +213,13 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
             f"{_f(al.get('min'))} / {_f(al.get('max'))} / {_f(al.get('end'))} | "
             f"{_f(cl.get('min'))} / {_f(cl.get('max'))} / {_f(cl.get('end'))} | "
             + " / ".join(_f(fam.get(k)) for k in ("corridor", "house", "office", "maze")) + " |")
-    lines += ["", "![offline losses](docs/img/baselines_offline_losses.png)", "",
+    seen = {r["dataset"]["name"]: r["dataset"] for r in off["runs"]}
+    lines += ["", "Datasets: " + "; ".join(
+        f"`{d['name']}` v{d['version']}: {_f(d['episodes'])} episodes, {_f(d['frames'])} "
+        f"frames, manifest sha256 `{d['hash'][:12]}`" for d in seen.values()) + ". Critic "
+              "loss is summed over the critics (2 for td3/td3bc/sac, 1 for ddpg); wall "
+              "seconds are training time on the shared machine.",
+              "", "![offline losses](docs/img/baselines_offline_losses.png)", "",
               "## Online fine-tuning: the four regimes", "",
               "Target: success >= "
               f"{_target(reg)} on the corridor tasks of navdata-v1-val; `—` = not reached "

@@ -18,8 +18,10 @@ All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2-
   the matmuls were free. Also reported: the measured float32 GFLOP/s at 256^3 and the
   analytic FLOPs of one update.
 
-Methods alternate in `--rounds` rounds of `--seconds` each (a shared machine drifts);
-the median round is reported. The last line is JSON.
+Within each of `--rounds` rounds the update loops alternate in blocks of 10 updates for
+about `--seconds` each (a shared machine's load changes within seconds, so every method
+sees the same load), then the ceiling and a 256^3 matmul are timed; the median round is
+reported. The last line is JSON.
 """
 
 from __future__ import annotations
@@ -192,6 +194,25 @@ def rate(fn, seconds: float, warmup: int = 20) -> float:
     return n / (time.perf_counter() - t0)
 
 
+def interleaved(fns: dict[str, object], seconds: float, block: int = 10) -> dict[str, float]:
+    """Rates (calls/s) of several functions run in alternating blocks of `block` calls for
+    about `seconds` in all, so that every one of them sees the same load over time."""
+    for fn in fns.values():
+        for _ in range(5):
+            fn()
+    spent = dict.fromkeys(fns, 0.0)
+    calls = dict.fromkeys(fns, 0)
+    t_end = time.perf_counter() + seconds
+    while time.perf_counter() < t_end:
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(block):
+                fn()
+            spent[name] += time.perf_counter() - t0
+            calls[name] += block
+    return {k: calls[k] / spent[k] for k in fns}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="per method per round [s]")
@@ -228,11 +249,12 @@ def main() -> None:
         compile_s = time.perf_counter() - t0
     rounds: dict[str, list[float]] = {"ours": [], "plain": [], "ceiling": [], "gflops": [],
                                       "compiled": []}
+    fns = {"plain": plain.update, "ours": ours_update}
+    if compiled is not None:
+        fns["compiled"] = lambda: compiled.update(sample())
     for _ in range(args.rounds):
-        rounds["plain"].append(rate(plain.update, args.seconds))
-        rounds["ours"].append(rate(ours_update, args.seconds))
-        if compiled is not None:
-            rounds["compiled"].append(rate(lambda: compiled.update(sample()), args.seconds))
+        for k, v in interleaved(fns, args.seconds * len(fns)).items():
+            rounds[k].append(v)
         rounds["ceiling"].append(ceiling_updates_per_s(args.seconds / 2))
         rounds["gflops"].append(gflops_256(args.seconds / 4))
     med = {k: statistics.median(v) if v else None for k, v in rounds.items()}
@@ -241,6 +263,8 @@ def main() -> None:
         "plain_updates_per_s": round(med["plain"], 1),
         "ceiling_updates_per_s": round(med["ceiling"], 1),
         "speedup_vs_plain": round(med["ours"] / med["plain"], 3),
+        "speedup_per_round": [round(o / p, 3) for o, p in zip(rounds["ours"], rounds["plain"],
+                                                               strict=True)],
         "fraction_of_ceiling": round(med["ours"] / med["ceiling"], 3),
         "compiled_updates_per_s": med["compiled"] and round(med["compiled"], 1),
         "compiled_speedup_vs_plain": med["compiled"] and round(med["compiled"] / med["plain"], 3),

@@ -11,7 +11,8 @@ def _run(root, name, regime, seed, steps_to_target, reward, success):
     d = root / name
     d.mkdir(parents=True)
     cfg = {"train": {"algo": "td3", "regime": regime, "seed": seed},
-           "dataset": {"name": "corridor-expert-v1", "version": "1.0.0", "hash": "ab" * 32}}
+           "dataset": {"name": "corridor-expert-v1", "version": "1.0.0", "hash": "ab" * 32,
+                       "episodes": 10, "frames": 900}}
     res = {"config": cfg, "env_steps_to_target": steps_to_target,
            "wall_s_to_target": None if steps_to_target is None else 10.0,
            "final_success": success, "best_success": success, "updates": 100,
