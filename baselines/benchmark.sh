@@ -75,12 +75,15 @@ if has long; then  # one pretrain-per run with a 3x / 4x larger budget
 fi
 
 if has bc; then  # longer behaviour cloning, then the method's fine-tuning from it
-  run "$RUNS/offline-bc8k-corridor-expert-v1-s0" --algo td3bc --bc-alpha 0 --regime offline \
-    --dataset "$DATA/corridor-expert-v1" --offline-updates 8000 --log-every 100 --seed 0
-  run "$RUNS/pretrain-per-from-bc8k-td3-s0" --algo td3 --regime pretrain-per \
-    --init-from "$RUNS/offline-bc8k-corridor-expert-v1-s0/checkpoint" \
-    --dataset "$DATA/corridor-expert-v1" --online-env-steps 8000 --num-envs 16 \
-    --eval-every 50 --log-every 100 --final-eval-all false --seed 0
+  for seed in $SEEDS; do
+    run "$RUNS/offline-bc8k-corridor-expert-v1-s$seed" --algo td3bc --bc-alpha 0 \
+      --regime offline --dataset "$DATA/corridor-expert-v1" --offline-updates 8000 \
+      --log-every 100 --seed "$seed"
+    run "$RUNS/pretrain-per-from-bc8k-td3-s$seed" --algo td3 --regime pretrain-per \
+      --init-from "$RUNS/offline-bc8k-corridor-expert-v1-s$seed/checkpoint" \
+      --dataset "$DATA/corridor-expert-v1" --online-env-steps 8000 --num-envs 16 \
+      --eval-every 50 --log-every 100 --final-eval-all false --seed "$seed"
+  done
 fi
 
 if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's results/
