@@ -130,8 +130,8 @@ class TrainArgs:
     resume: bool = False
     """Continue the run in `out` from its latest checkpoint (same config required)."""
     compile: bool = False
-    """torch.compile the networks' forward passes (about 1.3x more updates/s here, after a
-    compile of 1-2 minutes on a loaded 2-core machine: worth it for long runs only)."""
+    """torch.compile the networks' forward passes (on the shared 2-core CPU it ran 0.93x
+    the eager speed after a 1-2 minute compile, docs/bench/train.md; try it elsewhere)."""
     threads: int = 1
     """torch intra-op threads (1: on a shared 2-core machine 2 threads ran 5x slower)."""
 
