@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import statistics
 import warnings
 from pathlib import Path
@@ -122,8 +123,8 @@ def _mean(xs: list[Any]) -> float | None:
 
 def _budget(r: dict[str, Any]) -> tuple[int, int, str]:
     init = r["train"].get("init_from") or ""
-    return (r["budget"]["offline_updates"], r["budget"]["online_env_steps"],
-            Path(init).parent.name if init else "")
+    name = re.sub(r"-s\d+$", "-s*", Path(init).parent.name) if init else ""  # seeds together
+    return r["budget"]["offline_updates"], r["budget"]["online_env_steps"], name
 
 
 def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, list[dict[str, Any]]]]:
