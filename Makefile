@@ -41,6 +41,7 @@ bench: setup
 	$(BIN)/python benchmarks/expert_quality.py
 	$(BIN)/python benchmarks/dataset_throughput.py
 	$(BIN)/python benchmarks/eval_throughput.py
+	$(BIN)/python benchmarks/train_throughput.py
 
 clean:
 	rm -rf out .pytest_cache

@@ -194,3 +194,15 @@ def test_interrupted_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypat
     d, cfg, state = io.read_checkpoint(tmp_path / "ck")
     assert cfg == {"n": 1} and d == tmp_path / "ck"
     load_weights_policy(d / "actor.safetensors")
+
+
+def test_same_seed_and_config_give_the_same_actor_bytes(smoke, tmp_path):
+    blobs = []
+    for k in range(2):
+        out = tmp_path / f"r{k}"
+        assert train.main(_argv(smoke, out, "--algo", "td3", "--regime", "pretrain-per",
+                                "--offline-updates", "15", "--online-env-steps", "64",
+                                "--num-envs", "4", "--random-env-steps", "8",
+                                "--eval-every", "1000", "--seed", "3")) == 0
+        blobs.append((out / "checkpoint" / "actor.safetensors").read_bytes())
+    assert blobs[0] == blobs[1]
