@@ -42,6 +42,11 @@ bench: setup
 	$(BIN)/python benchmarks/dataset_throughput.py
 	$(BIN)/python benchmarks/eval_throughput.py
 	$(BIN)/python benchmarks/viz_throughput.py
+	$(BIN)/python benchmarks/train_throughput.py
+	$(BIN)/python benchmarks/replay_throughput.py
+	$(BIN)/python benchmarks/map_import.py
+	$(BIN)/python benchmarks/physics_throughput.py
+	$(BIN)/python benchmarks/render_throughput.py
 
 clean:
 	rm -rf out .pytest_cache
