@@ -21,7 +21,9 @@ import numpy as np
 
 from navdata.experts.astar import PlannerConfig, astar_cells, plan, planning_grid
 from navdata.experts.policy import ExpertConfig, ExpertPolicy
+from navdata.sim.config import RobotConfig
 from navdata.sim.core import BatchSim
+from navdata.sim.runner import EpisodeBatch, EpisodeEnds, EpisodeRunner
 from navdata.worlds import FAMILIES, SEED_SPLITS, generate, sample_tasks
 
 
@@ -36,37 +38,33 @@ def episode_pool(worlds_per_family: int, tasks_per_world: int) -> list[tuple]:
     return pool
 
 
+class PoolSource:
+    """Endless episode source: the pool's episodes in turn, recycled."""
+
+    def __init__(self, pool: list[tuple]) -> None:
+        self.pool, self.next = pool, 0
+
+    def take(self, k: int) -> EpisodeBatch:
+        eps = [self.pool[(self.next + j) % len(self.pool)] for j in range(k)]
+        keys = np.arange(self.next, self.next + k, dtype=np.int64)
+        self.next += k
+        return EpisodeBatch(keys, [e[0] for e in eps], np.stack([e[1] for e in eps]),
+                            np.stack([e[2] for e in eps]))
+
+
 def frames_per_s(n: int, steps: int, pool: list[tuple], warmup: int = 10) -> tuple[float, int]:
     """Frames/s over `steps` batched steps with N envs; also returns episodes finished."""
-    sim = BatchSim(n)
-    pol = ExpertPolicy(n)
-    nxt = 0
+    ends = EpisodeEnds()
+    runner = EpisodeRunner(BatchSim(n), ExpertPolicy(n), PoolSource(pool), [ends])
+    runner.run(max_steps=warmup)
+    before = ends.arrays()["key"].size
+    t0 = time.perf_counter()
+    runner.run(max_steps=steps)
+    dt = time.perf_counter() - t0
+    return n * steps / dt, ends.arrays()["key"].size - before
 
-    def start(ids: np.ndarray) -> None:
-        nonlocal nxt
-        eps = [pool[(nxt + j) % len(pool)] for j in range(ids.size)]
-        nxt += ids.size
-        worlds = [e[0] for e in eps]
-        goals = np.stack([e[2] for e in eps])
-        sim.reset(ids, worlds, np.stack([e[1] for e in eps]), goals)
-        pol.reset(ids, worlds=worlds, goals=goals)
 
-    start(np.arange(n))
-    frames = finished = 0
-    t0 = 0.0
-    for k in range(warmup + steps):
-        if k == warmup:
-            t0 = time.perf_counter()
-            frames = finished = 0
-        obs = sim.observe()
-        obs["pose"], obs["goal"] = np.array(sim.pose), np.array(sim.goal)
-        out = sim.step(pol.act(obs))
-        frames += n
-        ended = np.flatnonzero(out.terminated | out.truncated)
-        finished += ended.size
-        if ended.size:
-            start(ended)
-    return frames / (time.perf_counter() - t0), finished
+RADIUS = RobotConfig().radius
 
 
 def astar_times(
@@ -78,13 +76,13 @@ def astar_times(
     for k in range(n_worlds):
         w = generate("house", lo + 500 + k)
         t0 = time.perf_counter()
-        g = planning_grid(w, 0.105, cfg)
+        g = planning_grid(w, RADIUS, cfg)
         grid_ms.append(1e3 * (time.perf_counter() - t0))
         shape = g.shape
         t = sample_tasks(w, tasks, k)
         for j in range(tasks):
             t0 = time.perf_counter()
-            res = plan(w, t.starts[j, :2], t.goals[j], 0.105, cfg)
+            res = plan(w, t.starts[j, :2], t.goals[j], RADIUS, cfg)
             q_ms.append(1e3 * (time.perf_counter() - t0))
             assert res.success, res.reason
     return np.array(q_ms), np.array(grid_ms), shape
@@ -130,7 +128,7 @@ def astar_vs_python(n_queries: int) -> tuple[float, float]:
     fast, slow = [], []
     for k in range(n_queries):
         w = generate("house", lo + 500 + k)
-        g = planning_grid(w, 0.105, cfg)
+        g = planning_grid(w, RADIUS, cfg)
         t = sample_tasks(w, 1, k)
         cells = [g.cell_of(t.starts[0, :2]), g.cell_of(t.goals[0])]
         if not all(g.free[c] for c in cells):
@@ -154,7 +152,7 @@ def main() -> None:
     pool = episode_pool(worlds_per_family=8, tasks_per_world=16)
     expert_planner = ExpertConfig().planner
     for w, _, _ in pool[:: 16]:  # warm the planning-grid cache (its build time is reported)
-        planning_grid(w, 0.105, expert_planner)
+        planning_grid(w, RADIUS, expert_planner)
     frames_per_s(4, 5, pool, warmup=2)  # compile
     fps_n, fin_n = frames_per_s(args.n, args.steps, pool)
     fps_1, fin_1 = frames_per_s(1, max(500, args.steps), pool)  # several episodes

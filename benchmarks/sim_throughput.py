@@ -2,7 +2,8 @@
 
 BatchSim: 360-beam lidar, house worlds (16 different ones shared round-robin by the N
 envs), uniformly random actions, every env that ends is reset at once from a pool of
-pre-sampled tasks (the reset cost is included in the timing). One env-step is one 0.5 s
+pre-sampled tasks (the reset cost is included in the timing), driven by
+`navdata.sim.runner.EpisodeRunner` (the loop every caller uses). One env-step is one 0.5 s
 control period: 10 sub-steps of arc integration with a collision check each, then the
 scan, state and reward.
 
@@ -30,6 +31,7 @@ import numpy as np
 
 from navdata.sim.config import SimConfig
 from navdata.sim.core import BatchSim
+from navdata.sim.runner import EpisodeBatch, EpisodeEnds, EpisodeRunner
 from navdata.worlds import generate, sample_tasks
 from navdata.worlds.world import World
 
@@ -41,36 +43,56 @@ def _task_pool(worlds: list[World]) -> list:
     return [sample_tasks(w, TASKS_PER_WORLD, seed) for seed, w in enumerate(worlds)]
 
 
-def _reset(sim: BatchSim, ids: np.ndarray, worlds, pool, rng: np.random.Generator) -> None:
-    wi = rng.integers(len(worlds), size=len(ids))
-    ti = rng.integers(TASKS_PER_WORLD, size=len(ids))
-    starts = np.array([pool[w].starts[t] for w, t in zip(wi, ti, strict=True)])
-    goals = np.array([pool[w].goals[t] for w, t in zip(wi, ti, strict=True)])
-    sim.reset(ids, [worlds[w] for w in wi], starts, goals)
+class _PoolSource:
+    """Endless episode source: random (world, task) pairs from the pre-sampled pool."""
+
+    def __init__(self, worlds: list[World], pool: list, rng: np.random.Generator) -> None:
+        self.worlds, self.pool, self.rng, self.next = worlds, pool, rng, 0
+
+    def take(self, k: int) -> EpisodeBatch:
+        wi = self.rng.integers(len(self.worlds), size=k)
+        ti = self.rng.integers(TASKS_PER_WORLD, size=k)
+        starts = np.array([self.pool[w].starts[t] for w, t in zip(wi, ti, strict=True)])
+        goals = np.array([self.pool[w].goals[t] for w, t in zip(wi, ti, strict=True)])
+        keys = np.arange(self.next, self.next + k, dtype=np.int64)
+        self.next += k
+        return EpisodeBatch(keys, [self.worlds[w] for w in wi], starts, goals)
+
+
+class _Replay:
+    """Pre-drawn uniform random actions, cycled (no per-step random draws in the timing)."""
+
+    privileged = False
+
+    def __init__(self, actions: np.ndarray) -> None:
+        self.actions, self.calls = actions, 0
+
+    def reset(self, env_ids: np.ndarray, **_: object) -> None:
+        return None
+
+    def act(self, obs: object) -> np.ndarray:
+        self.calls += 1
+        return self.actions[(self.calls - 1) % len(self.actions)]
 
 
 def bench_batchsim(n: int, worlds, pool, seconds: float) -> dict:
-    """Run N envs for about `seconds`; return steps/s and episode counts."""
+    """Run N envs through the episode runner for about `seconds`; return steps/s and
+    episode counts."""
     rng = np.random.default_rng(n)
-    sim = BatchSim(n, SimConfig())
-    _reset(sim, np.arange(n), worlds, pool, rng)
-    actions = rng.uniform(-1, 1, (64, n, 2)).astype(np.float32)
-    sim.step(actions[0])  # warm-up (numba cache load)
-    _reset(sim, np.arange(n), worlds, pool, rng)
-    steps = ended = 0
+    ends = EpisodeEnds()
+    policy = _Replay(rng.uniform(-1, 1, (64, n, 2)).astype(np.float32))
+    runner = EpisodeRunner(BatchSim(n, SimConfig()), policy, _PoolSource(worlds, pool, rng),
+                           [ends])
+    runner.run(max_steps=1)  # warm-up (numba cache load)
+    runner.stop(np.arange(n), "warm-up")
+    before = ends.arrays()["key"].size
+    steps = 0
     c0, t0 = time.process_time(), time.perf_counter()
-    while True:
-        out = sim.step(actions[steps % 64])
-        steps += 1
-        done = np.flatnonzero(out.terminated | out.truncated)
-        if done.size:
-            ended += done.size
-            _reset(sim, done, worlds, pool, rng)
-        if time.perf_counter() - t0 >= seconds:
-            break
+    while time.perf_counter() - t0 < seconds:
+        steps += runner.run(max_steps=8)
     dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     return {"steps_per_s": n * steps / dt, "steps_per_cpu_s": n * steps / cpu, "calls": steps,
-            "episodes_ended": ended}
+            "episodes_ended": int(ends.arrays()["key"].size - before)}
 
 
 def _irsim_yaml(world: World, start, goal) -> str:

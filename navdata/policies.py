@@ -39,6 +39,20 @@ class RandomPolicy:
         return self._rng.uniform(-1.0, 1.0, size=(n, 2)).astype(np.float32)
 
 
+class ForwardPolicy:
+    """Full speed straight ahead, never turning (action (1, 0)): a sanity check of the
+    simulator (`navdata sim run --policy forward`)."""
+
+    privileged = False
+
+    def reset(self, env_ids: np.ndarray, *, worlds: Any = None, goals: Any = None) -> None:
+        return None
+
+    def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        n = np.asarray(obs["state"]).shape[0]
+        return np.tile(np.array([[1.0, 0.0]], np.float32), (n, 1))
+
+
 @dataclass(frozen=True)
 class GoalSeekerConfig:
     """The naive "turn toward the goal and drive" controller."""

@@ -59,6 +59,20 @@ class Policy(Protocol):
         ...
 
 
+def policy_observation(
+    obs: Mapping[str, np.ndarray], pose: np.ndarray, goal: np.ndarray, privileged: bool
+) -> dict[str, np.ndarray]:
+    """The observation dict a policy acts on: `obs` (``state``, ``scan``) and, for a
+    privileged policy, copies of ``pose`` (N, 3) and ``goal`` (N, 2) float64 [m, rad].
+
+    The one place privileged observations are assembled (the episode runner uses it)."""
+    out = dict(obs)
+    if privileged:
+        out["pose"] = np.array(pose, dtype=np.float64)
+        out["goal"] = np.array(goal, dtype=np.float64)
+    return out
+
+
 def check_actions(actions: object, n: int) -> np.ndarray:
     """Validate a policy's output; return it as float32 (n, 2) or raise ValueError."""
     a = np.asarray(actions)

@@ -42,29 +42,22 @@ def _run(args: argparse.Namespace) -> int:
     world = load_world_source(args, seed)
     cfg = SimConfig(max_steps=max_steps)
     tasks = sample_tasks(world, n, seed, robot_radius=cfg.robot.radius)
-    sim = BatchSim(n, cfg, seed=seed)
-    obs = sim.reset(np.arange(n), world, tasks.starts, tasks.goals)
-    from navdata.policies import GoalSeekerConfig, GoalSeekerPolicy, RandomPolicy
+    from navdata.policies import ForwardPolicy, GoalSeekerConfig, GoalSeekerPolicy, RandomPolicy
+    from navdata.sim.runner import EpisodeEnds, EpisodeList, EpisodeRunner, EpisodeStats
 
-    random_policy = RandomPolicy(seed)
-    seeker = GoalSeekerPolicy(GoalSeekerConfig(w_max=cfg.robot.w_max, avoid_range=0.4))
-    active = np.ones(n, bool)
-    ret = np.zeros(n)
-    cause = np.zeros(n, np.int8)
-    while active.any():
-        if args.policy == "random":
-            act = random_policy.act(obs)
-        elif args.policy == "forward":
-            act = np.tile(np.array([[1.0, 0.0]], np.float32), (n, 1))
-        else:
-            act = seeker.act(obs)
-        out = sim.step(act, active=active)
-        obs = out.obs
-        ret += out.reward
-        ended = active & (out.terminated | out.truncated)
-        cause[ended] = out.cause[ended]
-        active &= ~ended
-    steps = sim.steps.copy()
+    policy = {
+        "random": lambda: RandomPolicy(seed),
+        "forward": ForwardPolicy,
+        "goal": lambda: GoalSeekerPolicy(GoalSeekerConfig(w_max=cfg.robot.w_max,
+                                                          avoid_range=0.4)),
+    }[args.policy]()
+    stats, ends = EpisodeStats(n), EpisodeEnds()
+    source = EpisodeList(range(n), [world] * n, tasks.starts, tasks.goals)
+    EpisodeRunner(BatchSim(n, cfg, seed=seed), policy, source, [stats, ends]).run()
+    end = ends.arrays()
+    cause, steps = np.zeros(n, np.int8), np.zeros(n, np.int64)
+    cause[end["key"]], steps[end["key"]] = end["cause"], end["steps"]
+    ret = stats.ret
     for i in range(n):
         print(f"env {i}: {CAUSE_NAMES[cause[i]]} after {steps[i]} steps, return {ret[i]:.1f}")
     summary = {

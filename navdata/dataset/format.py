@@ -37,7 +37,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from navdata.sim.config import STATE_DIM
+from navdata.sim.config import CAUSE_NAMES, STATE_DIM
+from navdata.sim.config import REWARD_TERMS as SIM_REWARD_TERMS
 
 CODEBASE_VERSION = "v3.0"
 """LeRobot dataset format version written into info.json."""
@@ -60,13 +61,13 @@ TASKS_PATH = "meta/tasks.parquet"
 NAVDATA_PATH = "meta/navdata.json"
 README_PATH = "README.md"
 
-CAUSES = {0: "running", 1: "success", 2: "collision", 3: "timeout"}
+CAUSES = dict(enumerate(CAUSE_NAMES))
 """`next.cause` int8 codes (navdata.sim.core CAUSE_*); stored in meta/navdata.json too."""
 
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "snappy", "use_dictionary": False}
 """Fixed writer options: with the same pyarrow, same table -> same bytes."""
 
-REWARD_TERMS = ("distance", "collision", "velocity", "arrive")
+REWARD_TERMS = tuple(t.removeprefix("r_") for t in SIM_REWARD_TERMS)
 """Reward term suffixes: column ``next.reward.<term>`` holds sim reward_terms ``r_<term>``."""
 
 

@@ -24,7 +24,8 @@ from navdata.dataset.presets import (
     family_index,
     perturb_actions,
 )
-from navdata.policy import Policy, check_actions
+from navdata.policy import Policy
+from navdata.sim.runner import EpisodeBatch, EpisodeList, EpisodeRunner, RunnerHooks, Step, StepLog
 
 
 def make_driver(preset: Preset, n_envs: int) -> Policy:
@@ -37,18 +38,42 @@ def make_driver(preset: Preset, n_envs: int) -> Policy:
     return ExpertPolicy(n_envs, sim_config=preset.sim, config=ExpertConfig(**preset.expert))
 
 
-class _Log:
-    """Per-step batched records, concatenated and sorted at the end."""
+class _Recorder(RunnerHooks):
+    """Dataset frames and final observations of every episode, as batched logs; also the
+    per-episode action perturbation (keyed by episode and frame)."""
 
-    def __init__(self) -> None:
-        self.cols: dict[str, list[np.ndarray]] = {}
+    def __init__(self, preset: Preset) -> None:
+        self.preset = preset
+        self.frames = StepLog(_frame_fields)
+        self.final = StepLog(lambda step: {})
+        self.ekeys = np.zeros(0, np.uint64)
 
-    def add(self, **arrays: np.ndarray) -> None:
-        for k, v in arrays.items():
-            self.cols.setdefault(k, []).append(np.asarray(v))
+    def on_start(self, runner: EpisodeRunner, envs: np.ndarray, batch: EpisodeBatch) -> None:
+        self.ekeys = episode_key(self.preset, runner.keys)
 
-    def stacked(self) -> dict[str, np.ndarray]:
-        return {k: np.concatenate(v) for k, v in self.cols.items()}
+    def perturb(self, runner: EpisodeRunner, actions: np.ndarray) -> np.ndarray:
+        frame = np.asarray(runner.sim.steps).astype(np.uint64)
+        return perturb_actions(self.preset, actions, self.ekeys, frame)
+
+    def on_step(self, runner: EpisodeRunner, step: Step) -> None:
+        self.frames.on_step(runner, step)
+
+    def on_end(self, runner: EpisodeRunner, envs: np.ndarray, step: Step | None,
+               reason: str | None) -> None:
+        assert step is not None, reason  # dataset episodes are never stopped
+        out = step.result
+        self.final.add(key=runner.keys[envs], state=out.obs["state"][envs],
+                       scan=out.obs["scan"][envs], pose=out.pose[envs], cause=step.cause[envs])
+
+
+def _frame_fields(step: Step) -> dict[str, np.ndarray]:
+    out = step.result
+    return {
+        "state": step.obs["state"], "scan": step.obs["scan"], "pose": step.pose,
+        "action": step.actions, "reward": out.reward,
+        **{t: out.reward_terms[f"r_{t}"] for t in fmt.REWARD_TERMS},
+        "terminated": step.terminated, "truncated": step.truncated, "cause": step.cause,
+    }
 
 
 def run_episodes(preset: Preset, episodes: Sequence[int]) -> tuple[pa.Table, pa.Table]:
@@ -64,59 +89,20 @@ def run_episodes(preset: Preset, episodes: Sequence[int]) -> tuple[pa.Table, pa.
     cache = WorldCache(preset)
     specs = {int(i): cache.spec(int(i)) for i in order}
     n = int(min(len(order), preset.batch_envs))
-    sim = BatchSim(n, config=preset.sim)
-    policy = make_driver(preset, n)
-    slot_ep = np.full(n, -1, np.int64)
-    active = np.zeros(n, bool)
-    log, final = _Log(), _Log()
-    queue = list(order[::-1])  # pop() from the end yields ascending episodes
-
-    def start(slots: np.ndarray) -> None:
-        eps = [int(queue.pop()) for _ in slots]
-        sp = [specs[e] for e in eps]
-        worlds = [cache.world(s.world_index) for s in sp]
-        starts = np.array([s.start for s in sp], dtype=np.float64)
-        goals = np.array([s.goal for s in sp], dtype=np.float64)
-        seeds = (episode_key(preset, np.array(eps)) >> np.uint64(1)).astype(np.int64)
-        sim.reset(slots, worlds, starts, goals, seeds=seeds)
-        policy.reset(slots, worlds=worlds if policy.privileged else None,
-                     goals=goals if policy.privileged else None)
-        slot_ep[slots] = eps
-        active[slots] = True
-
-    start(np.arange(n))
-    obs = sim.observe()
-    keys = episode_key(preset, slot_ep)
-    while active.any():
-        pose_before = sim.pose.copy()
-        frame = sim.steps.copy()
-        full_obs = dict(obs)
-        if policy.privileged:
-            full_obs.update(pose=pose_before, goal=sim.goal.copy())
-        raw = check_actions(policy.act(full_obs), n)
-        act = perturb_actions(preset, raw, keys, frame.astype(np.uint64))
-        out = sim.step(act, active=active)
-        ids = np.flatnonzero(active)
-        done = out.terminated | out.truncated
-        log.add(
-            ep=slot_ep[ids], frame=frame[ids], state=obs["state"][ids], scan=obs["scan"][ids],
-            pose=pose_before[ids], action=act[ids], reward=out.reward[ids],
-            **{t: out.reward_terms[f"r_{t}"][ids] for t in fmt.REWARD_TERMS},
-            terminated=out.terminated[ids], truncated=out.truncated[ids], cause=out.cause[ids],
-        )
-        ended = np.flatnonzero(active & done)
-        if ended.size:
-            final.add(ep=slot_ep[ended], state=out.obs["state"][ended],
-                      scan=out.obs["scan"][ended], pose=out.pose[ended], cause=out.cause[ended])
-            active[ended] = False
-            refill = ended[: len(queue)]
-            if refill.size:
-                start(refill)
-                keys = episode_key(preset, slot_ep)
-        obs = sim.observe()
+    sp = [specs[int(e)] for e in order]
+    source = EpisodeList(
+        order, lambda e: cache.world(specs[e].world_index),
+        np.array([s.start for s in sp], dtype=np.float64).reshape(-1, 3),
+        np.array([s.goal for s in sp], dtype=np.float64).reshape(-1, 2),
+        seeds=(episode_key(preset, order) >> np.uint64(1)).astype(np.int64),
+    )
+    rec = _Recorder(preset)
+    EpisodeRunner(BatchSim(n, config=preset.sim), make_driver(preset, n), source, [rec],
+                  action_filter=rec.perturb).run()
     hashes = {s.index: cache.world(s.world_index).content_hash for s in specs.values()}
-    steps = log.stacked()
-    return _frames_table(steps, preset), _episodes_table(final.stacked(), specs, steps, hashes)
+    steps = {("ep" if k == "key" else k): v for k, v in rec.frames.stacked().items()}
+    final = {("ep" if k == "key" else k): v for k, v in rec.final.stacked().items()}
+    return _frames_table(steps, preset), _episodes_table(final, specs, steps, hashes)
 
 
 def _frames_table(cols: dict[str, np.ndarray], preset: Preset) -> pa.Table:

@@ -25,7 +25,6 @@ import dataclasses
 import logging
 import math
 import time
-from collections import deque
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -37,8 +36,16 @@ import numpy as np
 from navdata.eval.metrics import barn_score, spl, summarize
 from navdata.eval.sandbox import PolicyFailure
 from navdata.eval.suite import Suite
-from navdata.policy import check_actions
 from navdata.sim.config import SimConfig
+from navdata.sim.runner import (
+    ActionError,
+    EpisodeBatch,
+    EpisodeList,
+    EpisodeRunner,
+    EpisodeStats,
+    RunnerHooks,
+    Step,
+)
 
 log = logging.getLogger(__name__)
 
@@ -91,55 +98,62 @@ class EvalResult:
                 f"success={o['success']:.3f}, spl={o['spl']:.3f})")
 
 
-class _Recorder:
-    """Per-slot running accumulators and the finished episode rows."""
+class _Rows(RunnerHooks):
+    """The episode rows of an evaluation: one per finished, failed or unrun task."""
 
-    def __init__(self, n: int, n_tasks: int) -> None:
-        self.path = np.zeros(n)
-        self.min_clear = np.full(n, np.inf)
-        self.sum_dw = np.zeros(n)
-        self.last_w = np.zeros(n)
+    def __init__(self, n: int, suite: Suite, dt: float, v_max: float) -> None:
+        self.stats = EpisodeStats(n)
+        self.suite, self.dt, self.v_max = suite, dt, v_max
         self.rows: dict[int, dict[str, Any]] = {}
-        self.n_tasks = n_tasks
 
-    def start(self, ids: np.ndarray, clearance: np.ndarray) -> None:
-        self.path[ids] = 0.0
-        self.min_clear[ids] = clearance[ids]
-        self.sum_dw[ids] = 0.0
-        self.last_w[ids] = 0.0
+    def on_end(self, runner: EpisodeRunner, envs: np.ndarray, step: Step | None,
+               reason: str | None) -> None:
+        from navdata.sim.core import CAUSE_NAMES
 
-    def step(self, active: np.ndarray, prev_pose: np.ndarray, out: Any) -> None:
-        d = np.hypot(out.pose[:, 0] - prev_pose[:, 0], out.pose[:, 1] - prev_pose[:, 1])
-        self.path[active] += d[active]
-        self.min_clear[active] = np.minimum(self.min_clear[active], out.clearance[active])
-        w = out.velocity[:, 1]
-        self.sum_dw[active] += np.abs(w - self.last_w)[active]
-        self.last_w[active] = w[active]
+        steps = np.asarray(runner.sim.steps)
+        if step is not None:
+            out = step.result
+            gdist = np.hypot(out.goal[envs, 0] - out.pose[envs, 0],
+                             out.goal[envs, 1] - out.pose[envs, 1])
+        for j, s in enumerate(envs):
+            task_index = int(runner.keys[s])
+            if step is None:
+                cause, goal_dist = "failed", math.nan
+            else:
+                cause, goal_dist = CAUSE_NAMES[int(step.cause[s])], float(gdist[j])
+            self.rows[task_index] = _finish_row(
+                self.stats, int(s), task_index, self.suite.tasks[task_index], cause,
+                int(steps[s]), self.dt, self.v_max, goal_dist, reason or "")
+
+    def on_unrun(self, runner: EpisodeRunner, batch: EpisodeBatch, reason: str) -> None:
+        for i in batch.keys:
+            self.rows[int(i)] = _unrun_row(int(i), self.suite.tasks[int(i)], self.v_max, reason)
 
 
-def _finish_row(rec: _Recorder, slot: int, task_index: int, task: Any, cause: str, steps: int,
-                dt: float, v_max: float, goal_dist: float, reason: str = "") -> None:
+def _finish_row(st: EpisodeStats, slot: int, task_index: int, task: Any, cause: str,
+                steps: int, dt: float, v_max: float, goal_dist: float,
+                reason: str = "") -> dict[str, Any]:
     success = cause == "success"
     shortest = float(task.shortest_path)
-    path = float(rec.path[slot])
+    path = float(st.path_length[slot])
     t = steps * dt if success else math.nan
     t_opt = shortest / v_max
-    rec.rows[task_index] = {
+    return {
         "task_index": task_index, "task_id": task.id, "family": task.family,
         "success": success, "collision": cause == "collision", "timeout": cause == "timeout",
         "failed": cause == "failed", "failure_reason": reason, "steps": int(steps),
         "path_length": path, "shortest_path": shortest,
         "spl": float(spl(np.array([success]), np.array([path]), np.array([shortest]))[0]),
-        "time_to_goal": t, "min_clearance": float(rec.min_clear[slot]),
-        "smoothness": float(rec.sum_dw[slot] / steps) if steps else math.nan,
+        "time_to_goal": t, "min_clearance": float(st.min_clearance[slot]),
+        "smoothness": float(st.sum_dw[slot] / steps) if steps else math.nan,
         "t_opt": t_opt,
         "barn": float(barn_score(np.array([success]), np.array([t]), np.array([t_opt]))[0]),
         "final_goal_distance": float(goal_dist),
     }
 
 
-def _unrun_row(rec: _Recorder, task_index: int, task: Any, v_max: float, reason: str) -> None:
-    rec.rows[task_index] = {
+def _unrun_row(task_index: int, task: Any, v_max: float, reason: str) -> dict[str, Any]:
+    return {
         "task_index": task_index, "task_id": task.id, "family": task.family,
         "success": False, "collision": False, "timeout": False, "failed": True,
         "failure_reason": reason, "steps": 0, "path_length": 0.0,
@@ -150,139 +164,56 @@ def _unrun_row(rec: _Recorder, task_index: int, task: Any, v_max: float, reason:
     }
 
 
-def _call_policy(policy: Any, fn: str, *args: Any, **kwargs: Any) -> Any:
-    try:
-        return getattr(policy, fn)(*args, **kwargs)
-    except PolicyFailure:
-        raise
-    except Exception as e:  # noqa: BLE001 - any error of the policy is a failure, not a crash
-        msg = f"{type(e).__name__}: {e}".strip().splitlines()[0][:300]
-        raise PolicyFailure(f"policy raised {msg}") from e
+def _failure_reason(e: Exception) -> str:
+    """One line for the result table: what the policy did wrong."""
+    if isinstance(e, (PolicyFailure, ActionError)):
+        return str(e)
+    msg = f"{type(e).__name__}: {e}".strip().splitlines()[0][:300]
+    return f"policy raised {msg}"
 
 
-class _EpisodeLoop:
-    """State of one `run_tasks` call: the sim, which task runs in which env, the rows."""
+class _Failures:
+    """The runner's error handler: fail the running episodes, restart the policy or, after
+    `EvalConfig.max_policy_failures` (or the sandbox's time limit), drop the rest unrun."""
 
-    def __init__(self, policy: Any, suite: Suite, indices: Sequence[int],
-                 sim_config: SimConfig, config: EvalConfig) -> None:
-        from navdata.sim.core import BatchSim
+    def __init__(self, policy: Any, max_failures: int) -> None:
+        self.policy, self.max_failures, self.count = policy, max_failures, 0
 
-        self.policy, self.suite, self.config = policy, suite, config
-        n = self.n = max(1, min(config.batch_size, len(indices)))
-        self.cfg = dataclasses.replace(
-            sim_config, max_steps=max(suite.tasks[i].max_steps for i in indices))
-        self.sim = BatchSim(n, config=self.cfg, seed=config.seed)
-        self.privileged = bool(getattr(policy, "privileged", False))
-        self.pending = deque(int(i) for i in indices)
-        self.slot_task = np.full(n, -1, np.int64)
-        self.limit = np.zeros(n, np.int64)
-        self.active = np.zeros(n, bool)
-        self.rec = _Recorder(n, len(suite.tasks))
-        self.failures = self.env_steps = 0
-        self.obs: dict[str, np.ndarray] = {}
-
-    def fill(self) -> None:
-        """Start pending tasks in the inactive envs (and tell the policy)."""
-        take = np.flatnonzero(~self.active)[: len(self.pending)]
-        if take.size == 0:
-            return
-        tasks = self.suite.tasks
-        idx = np.array([self.pending.popleft() for _ in take], np.int64)
-        starts = np.array([tasks[i].start for i in idx])
-        goals = np.array([tasks[i].goal for i in idx])
-        worlds = [self.suite.worlds[i] for i in idx]
-        self.obs = self.sim.reset(take, worlds, starts, goals,
-                                  seeds=self.config.seed * 1_000_003 + idx)
-        self.slot_task[take] = idx
-        self.limit[take] = [tasks[i].max_steps for i in idx]
-        self.active[take] = True
-        self.rec.start(take, np.asarray(self.sim.clearance))
-        priv = self.privileged
-        _call_policy(self.policy, "reset", take.astype(np.int64),
-                     worlds=worlds if priv else None, goals=goals if priv else None)
-
-    def _finish(self, slot: int, cause: str, goal_dist: float, reason: str = "") -> None:
-        task_index = int(self.slot_task[slot])
-        _finish_row(self.rec, slot, task_index, self.suite.tasks[task_index], cause,
-                    int(self.sim.steps[slot]), self.cfg.dt, self.cfg.robot.v_max, goal_dist,
-                    reason)
-
-    def fail_running(self, reason: str) -> None:
-        """The policy failed: fail the running episodes; restart it or give up."""
-        self.failures += 1
-        for s in np.flatnonzero(self.active):
-            self._finish(int(s), "failed", math.nan, reason)
-        self.active[:] = False
-        log.warning("policy failure %d: %s", self.failures, reason)
+    def __call__(self, runner: EpisodeRunner, error: Exception) -> None:
+        reason = _failure_reason(error)
+        self.count += 1
+        runner.stop(np.flatnonzero(runner.active), reason)
+        log.warning("policy failure %d: %s", self.count, reason)
         policy = self.policy
-        if (self.failures > self.config.max_policy_failures
-                or getattr(policy, "time_exhausted", False)):
-            while self.pending:
-                i = self.pending.popleft()
-                _unrun_row(self.rec, i, self.suite.tasks[i], self.cfg.robot.v_max,
-                           f"not run: policy failed ({reason})")
+        if self.count > self.max_failures or getattr(policy, "time_exhausted", False):
+            runner.drop_pending(f"not run: policy failed ({reason})")
             return
         if hasattr(policy, "restart"):
             try:
                 policy.restart()
             except PolicyFailure as e:
-                self.fail_running(str(e))
-
-    def actions(self) -> np.ndarray:
-        """The policy's checked actions for all envs (PolicyFailure on bad output)."""
-        obs = dict(self.obs)
-        if self.privileged:
-            obs["pose"] = np.array(self.sim.pose)
-            obs["goal"] = np.array(self.sim.goal)
-        raw = _call_policy(self.policy, "act", obs)
-        try:
-            actions = check_actions(raw, self.n)
-        except ValueError as e:
-            raise PolicyFailure(str(e)) from None
-        actions[~self.active] = 0.0
-        return actions
-
-    def step(self, actions: np.ndarray) -> None:
-        from navdata.sim.core import CAUSE_NAMES, CAUSE_RUNNING
-
-        active = self.active
-        prev = np.array(self.sim.pose)
-        out = self.sim.step(actions, active)
-        self.env_steps += int(active.sum())
-        self.rec.step(active, prev, out)
-        self.obs = out.obs
-        ended = active & (out.terminated | out.truncated | (out.steps >= self.limit))
-        gdist = np.hypot(out.goal[:, 0] - out.pose[:, 0], out.goal[:, 1] - out.pose[:, 1])
-        for s in np.flatnonzero(ended):
-            c = int(out.cause[s])
-            self._finish(int(s), "timeout" if c == CAUSE_RUNNING else CAUSE_NAMES[c],
-                         float(gdist[s]))
-        active &= ~ended
-
-    def run(self) -> None:
-        while True:
-            if self.pending and not self.active.all():
-                try:
-                    self.fill()
-                except PolicyFailure as e:
-                    self.fail_running(str(e))
-                    continue
-            if not self.active.any():
-                return
-            try:
-                actions = self.actions()
-            except PolicyFailure as e:
-                self.fail_running(str(e))
-                continue
-            self.step(actions)
+                self(runner, e)
 
 
 def run_tasks(policy: Any, suite: Suite, indices: Sequence[int], sim_config: SimConfig,
               config: EvalConfig) -> tuple[dict[int, dict[str, Any]], int]:
     """Run the tasks `indices` of `suite`; return ({task index: episode row}, env steps)."""
-    loop = _EpisodeLoop(policy, suite, indices, sim_config, config)
-    loop.run()
-    return loop.rec.rows, loop.env_steps
+    from navdata.sim.core import BatchSim
+
+    n = max(1, min(config.batch_size, len(indices)))
+    tasks = suite.tasks
+    idx = np.asarray(indices, np.int64)
+    cfg = dataclasses.replace(sim_config, max_steps=max(tasks[i].max_steps for i in indices))
+    source = EpisodeList(
+        idx, [suite.worlds[i] for i in idx], np.array([tasks[i].start for i in idx]),
+        np.array([tasks[i].goal for i in idx]), seeds=config.seed * 1_000_003 + idx,
+        max_steps=np.array([tasks[i].max_steps for i in idx], np.int64))
+    rows = _Rows(n, suite, cfg.dt, cfg.robot.v_max)
+    runner = EpisodeRunner(BatchSim(n, config=cfg, seed=config.seed), policy, source,
+                           [rows.stats, rows],
+                           on_error=_Failures(policy, config.max_policy_failures))
+    runner.run()
+    return rows.rows, runner.env_steps
 
 
 def episodes_table(rows: Mapping[int, Mapping[str, Any]]) -> dict[str, np.ndarray]:
@@ -321,10 +252,8 @@ def _run_chunk(submission: Any, suite: Suite, indices: list[int], sim_config: Si
     try:
         policy = submission.build(n, cfg) if isinstance(submission, Submission) else submission
     except PolicyFailure as e:
-        rec = _Recorder(1, len(suite.tasks))
-        for i in indices:
-            _unrun_row(rec, i, suite.tasks[i], v_max, f"not run: {e}")
-        return rec.rows, 0, {"kind": "subprocess", "start_failed": str(e)}
+        rows = {i: _unrun_row(i, suite.tasks[i], v_max, f"not run: {e}") for i in indices}
+        return rows, 0, {"kind": "subprocess", "start_failed": str(e)}
     try:
         with blas_limit(config.blas_threads):
             rows, steps = run_tasks(policy, suite, indices, sim_config, config)

@@ -8,14 +8,31 @@ throughput benchmarks and the tests.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from navdata import stats
 from navdata.experts.policy import ExpertConfig, ExpertPolicy
 from navdata.sim.config import SimConfig
-from navdata.sim.core import CAUSE_NAMES, BatchSim
+from navdata.sim.core import (
+    CAUSE_COLLISION,
+    CAUSE_NAMES,
+    CAUSE_SUCCESS,
+    CAUSE_TIMEOUT,
+    BatchSim,
+)
+from navdata.sim.runner import (
+    EpisodeBatch,
+    EpisodeList,
+    EpisodeRunner,
+    EpisodeStats,
+    RunnerHooks,
+    Step,
+    StepLog,
+)
 from navdata.worlds.world import World
 
 
@@ -55,11 +72,43 @@ class EpisodeOutcome:
         return CAUSE_NAMES[self.cause]
 
 
-def _obs(sim: BatchSim) -> dict[str, np.ndarray]:
-    obs = sim.observe()
-    obs["pose"] = np.array(sim.pose)
-    obs["goal"] = np.array(sim.goal)
-    return obs
+class _Outcomes(RunnerHooks):
+    """Collects an `EpisodeOutcome` per ended episode (and trajectories when asked)."""
+
+    def __init__(self, n: int, n_episodes: int, policy: ExpertPolicy, record: bool) -> None:
+        self.stats = EpisodeStats(n)
+        self.policy = policy
+        self.results: list[EpisodeOutcome | None] = [None] * n_episodes
+        self.poses = StepLog(lambda step: {"pose": step.result.pose}) if record else None
+
+    def on_start(self, runner: EpisodeRunner, envs: np.ndarray, batch: EpisodeBatch) -> None:
+        if self.poses is not None:
+            self.poses.add(key=batch.keys, frame=np.full(len(batch), -1, np.int64),
+                           pose=np.array(runner.sim.pose)[envs])
+
+    def on_step(self, runner: EpisodeRunner, step: Step) -> None:
+        if self.poses is not None:
+            self.poses.on_step(runner, step)
+
+    def on_end(self, runner: EpisodeRunner, envs: np.ndarray, step: Step | None,
+               reason: str | None) -> None:
+        assert step is not None, reason  # run_episodes never stops episodes
+        st, pol = self.stats, self.policy
+        for i in envs:
+            self.results[runner.keys[i]] = EpisodeOutcome(
+                cause=int(step.cause[i]), steps=int(step.result.steps[i]),
+                path_length=float(st.path_length[i]), ret=float(st.ret[i]),
+                replans=int(pol.replans[i]), plan_failures=int(pol.plan_failures[i]),
+            )
+
+    def outcomes(self) -> list[EpisodeOutcome]:
+        res = [r for r in self.results if r is not None]
+        if self.poses is None:
+            return res
+        log = self.poses.sorted()
+        bounds = np.searchsorted(log["key"], np.arange(len(res) + 1))
+        return [dataclasses.replace(r, trajectory=log["pose"][bounds[k]:bounds[k + 1]])
+                for k, r in enumerate(res)]
 
 
 def run_episodes(
@@ -88,52 +137,14 @@ def run_episodes(
     if pol.n_envs != n:
         raise ValueError(f"policy has {pol.n_envs} envs, run_episodes uses {n}")
     sim = BatchSim(n, pol.sim_config)
-    owner = np.full(n, -1, np.int64)
-    length = np.zeros(n)
-    ret = np.zeros(n)
-    trajs: list[list[np.ndarray]] = [[] for _ in range(n)]
-    results: list[EpisodeOutcome | None] = [None] * len(episodes)
-    nxt = 0
-
-    def start(ids: np.ndarray) -> None:
-        nonlocal nxt
-        ids = ids[: max(0, len(episodes) - nxt)]
-        if ids.size == 0:
-            return
-        eps = episodes[nxt : nxt + ids.size]
-        worlds = [e.world for e in eps]
-        goals = np.stack([np.asarray(e.goal, float)[:2] for e in eps])
-        sim.reset(ids, worlds, np.stack([np.asarray(e.start, float) for e in eps]), goals)
-        pol.reset(ids, worlds=worlds, goals=goals)
-        owner[ids] = np.arange(nxt, nxt + ids.size)
-        length[ids] = 0.0
-        ret[ids] = 0.0
-        for i in ids:
-            trajs[i] = [np.array(sim.pose[i])] if record else []
-        nxt += ids.size
-
-    start(np.arange(n))
-    while (owner >= 0).any():
-        active = owner >= 0
-        prev = np.array(sim.pose)
-        out = sim.step(pol.act(_obs(sim)), active)
-        length += np.where(active, np.hypot(*(out.pose[:, :2] - prev[:, :2]).T), 0.0)
-        ret += out.reward
-        ended = np.flatnonzero(active & (out.terminated | out.truncated))
-        if record:
-            for i in np.flatnonzero(active):
-                trajs[i].append(out.pose[i].copy())
-        for i in ended:
-            results[owner[i]] = EpisodeOutcome(
-                cause=int(out.cause[i]), steps=int(out.steps[i]), path_length=float(length[i]),
-                ret=float(ret[i]), replans=int(pol.replans[i]),
-                plan_failures=int(pol.plan_failures[i]),
-                trajectory=np.stack(trajs[i]) if record else None,
-            )
-            owner[i] = -1
-        start(ended)
-    return [r for r in results if r is not None]
-
+    source = EpisodeList(
+        range(len(episodes)), [e.world for e in episodes],
+        np.stack([np.asarray(e.start, float) for e in episodes]),
+        np.stack([np.asarray(e.goal, float)[:2] for e in episodes]),
+    )
+    rec = _Outcomes(n, len(episodes), pol, record)
+    EpisodeRunner(sim, pol, source, [rec.stats, rec]).run()
+    return rec.outcomes()
 
 
 def family_episodes(family: str, n: int, first_seed: int | None = None) -> list[Episode]:
@@ -174,11 +185,11 @@ class QualitySummary:
 
 def spl_values(outcomes: Sequence[EpisodeOutcome], shortest: Sequence[float]) -> np.ndarray:
     """Per-episode SPL: success · S / max(P, S), S the shortest collision-free path length."""
-    out = []
-    for o, s in zip(outcomes, shortest, strict=True):
-        ok = o.cause == 1 and np.isfinite(s) and s > 0
-        out.append(s / max(o.path_length, s) if ok else 0.0)
-    return np.array(out)
+    if len(outcomes) != len(shortest):
+        raise ValueError(f"{len(outcomes)} outcomes but {len(shortest)} shortest paths")
+    return stats.spl(np.array([o.cause == CAUSE_SUCCESS for o in outcomes], bool),
+                     np.array([o.path_length for o in outcomes], np.float64),
+                     np.asarray(shortest, np.float64))
 
 
 def summarize(
@@ -187,13 +198,12 @@ def summarize(
     """Success / collision / timeout rates and SPL (mean, bootstrap 95% CI, 2000 resamples)."""
     causes = np.array([o.cause for o in outcomes])
     spl = spl_values(outcomes, shortest)
-    rng = np.random.default_rng(seed)
-    boots = spl[rng.integers(0, spl.size, (2000, spl.size))].mean(axis=1)
-    lo, hi = np.percentile(boots, [2.5, 97.5])
+    lo, hi = stats.bootstrap_interval(spl, seed=seed)
     return QualitySummary(
-        n=int(causes.size), success=float((causes == 1).mean()),
-        collision=float((causes == 2).mean()), timeout=float((causes == 3).mean()),
-        spl=float(spl.mean()), spl_ci95=(float(lo), float(hi)),
+        n=int(causes.size), success=float((causes == CAUSE_SUCCESS).mean()),
+        collision=float((causes == CAUSE_COLLISION).mean()),
+        timeout=float((causes == CAUSE_TIMEOUT).mean()),
+        spl=float(spl.mean()), spl_ci95=(lo, hi),
         mean_steps=float(np.mean([o.steps for o in outcomes])),
         max_steps=int(max(o.steps for o in outcomes)),
     )

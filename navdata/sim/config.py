@@ -18,6 +18,17 @@ T = TypeVar("T")
 STATE_DIM = 40
 """Length of the reference state: 36 laser ranges, goal (d, bearing), previous (v, ω)."""
 
+CAUSE_RUNNING = 0
+CAUSE_SUCCESS = 1
+CAUSE_COLLISION = 2
+CAUSE_TIMEOUT = 3
+CAUSE_NAMES = ("running", "success", "collision", "timeout")
+"""Episode-end cause code -> name (`CAUSE_NAMES[cause]`); the one definition (the
+simulator, the datasets' ``next.cause`` and the evaluation use it)."""
+
+REWARD_TERMS = ("r_distance", "r_collision", "r_velocity", "r_arrive")
+"""The four reward terms, in the order they are summed (see `RewardConfig`)."""
+
 
 @dataclass(frozen=True)
 class RobotConfig:

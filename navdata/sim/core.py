@@ -37,24 +37,26 @@ import numba
 import numpy as np
 
 from navdata.policy import check_actions
-from navdata.sim.config import STATE_DIM, SimConfig
+from navdata.sim.config import (  # noqa: F401 - the cause codes are re-exported here
+    CAUSE_COLLISION,
+    CAUSE_NAMES,
+    CAUSE_RUNNING,
+    CAUSE_SUCCESS,
+    CAUSE_TIMEOUT,
+    REWARD_TERMS,
+    STATE_DIM,
+    SimConfig,
+)
 from navdata.sim.geometry import WorldPack, drop_stale_numba_cache, grid_min_distance
 from navdata.sim.lidar import _scan_batch, _scan_batch_serial, beam_table, scan_env
 from navdata.worlds.world import World
 
 drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
 
-CAUSE_RUNNING = 0
-CAUSE_SUCCESS = 1
-CAUSE_COLLISION = 2
-CAUSE_TIMEOUT = 3
-CAUSE_NAMES = ("running", "success", "collision", "timeout")
-"""Cause code -> name (`CAUSE_NAMES[cause]`)."""
 
 PARALLEL_MIN_ENVS = 64
 """Envs per step from which the kernels run on all numba threads (fewer run on one)."""
 
-REWARD_TERMS = ("r_distance", "r_collision", "r_velocity", "r_arrive")
 
 
 @dataclass(frozen=True)
