@@ -14,8 +14,8 @@ Per episode (`episode_metrics`, batched over E episodes):
   (the BARN challenge score, Xiao et al. 2022).
 
 Aggregates (`summarize`): rates with Wilson score intervals, means of continuous
-metrics with a percentile bootstrap (fixed seed, so deterministic). Means of
-``time_to_goal`` are over successful episodes only.
+metrics with a percentile bootstrap (both from `navdata.stats`; fixed seed, so
+deterministic). Means of ``time_to_goal`` are over successful episodes only.
 """
 
 from __future__ import annotations
@@ -26,18 +26,17 @@ from typing import Any
 
 import numpy as np
 
-Z95 = 1.959963984540054
+from navdata.stats import (  # noqa: F401 - re-exported: the metrics' public names
+    BOOTSTRAP_SAMPLES,
+    BOOTSTRAP_SEED,
+    Z95,
+    bootstrap_interval,
+    spl,
+    wilson_interval,
+)
+
 RATE_KEYS = ("success", "collision", "timeout", "failed")
 MEAN_KEYS = ("spl", "barn", "time_to_goal", "path_length", "min_clearance", "smoothness")
-BOOTSTRAP_SAMPLES = 2000
-BOOTSTRAP_SEED = 0
-
-
-def spl(success: np.ndarray, path: np.ndarray, shortest: np.ndarray) -> np.ndarray:
-    """Success weighted by path length, (E,)."""
-    s = np.asarray(success, np.float64)
-    denom = np.maximum(np.asarray(path, np.float64), np.asarray(shortest, np.float64))
-    return np.where(s > 0, s * np.asarray(shortest) / np.where(denom > 0, denom, 1.0), 0.0)
 
 
 def barn_score(success: np.ndarray, t: np.ndarray, t_opt: np.ndarray) -> np.ndarray:
@@ -46,36 +45,6 @@ def barn_score(success: np.ndarray, t: np.ndarray, t_opt: np.ndarray) -> np.ndar
     tt = np.clip(np.nan_to_num(np.asarray(t, np.float64), nan=np.inf), 2 * t_opt, 8 * t_opt)
     ok = np.asarray(success, bool) & (t_opt > 0)
     return np.where(ok, t_opt / np.where(tt > 0, tt, 1.0), 0.0)
-
-
-def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval for k successes in n trials."""
-    if n <= 0:
-        return (math.nan, math.nan)
-    p = k / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    lo = 0.0 if k == 0 else max(0.0, centre - half)
-    hi = 1.0 if k == n else min(1.0, centre + half)
-    return (lo, hi)
-
-
-def bootstrap_interval(
-    x: np.ndarray, *, samples: int = BOOTSTRAP_SAMPLES, seed: int = BOOTSTRAP_SEED
-) -> tuple[float, float]:
-    """95% percentile-bootstrap interval of the mean (NaNs dropped); deterministic."""
-    x = np.asarray(x, np.float64)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return (math.nan, math.nan)
-    if x.size == 1 or np.all(x == x[0]):
-        return (float(x[0]), float(x[0]))
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, x.size, size=(samples, x.size))
-    means = x[idx].mean(axis=1)
-    lo, hi = np.quantile(means, [0.025, 0.975])
-    return (float(lo), float(hi))
 
 
 def _num(v: float) -> float | None:

@@ -69,3 +69,17 @@ def test_summarize_per_family_and_overall():
     assert o["success_ci"] == pytest.approx(list(wilson_interval(3, 6)))
     assert o["min_clearance_ci"] == [0.2, 0.2]
     assert summarize(_episodes()) == s
+
+
+def test_one_home_for_the_statistics():
+    from navdata import stats
+    from navdata.eval import metrics
+    from navdata.experts import rollout
+
+    assert metrics.spl is stats.spl and metrics.wilson_interval is stats.wilson_interval
+    assert metrics.bootstrap_interval is stats.bootstrap_interval
+    outs = [rollout.EpisodeOutcome(c, 10, p, 0.0, 0, 0) for c, p in ((1, 5.0), (2, 1.0), (1, 2.0))]
+    np.testing.assert_allclose(rollout.spl_values(outs, [4.0, 1.0, 3.0]), [0.8, 0.0, 1.0])
+    # a shortest path that is unknown (inf/nan) or zero scores 0, never NaN
+    np.testing.assert_array_equal(
+        stats.spl(np.ones(3, bool), np.ones(3), np.array([np.inf, np.nan, 0.0])), 0.0)
