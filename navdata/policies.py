@@ -2,7 +2,7 @@
 the dataset's smoke driver, `navdata sim run`).
 
 (The third reference row, the A*+DWA expert, is `navdata.experts.ExpertPolicy`.)
-Both read only the 40-dim state, like any unprivileged submission.
+Both read only the state (40 entries by default), like any unprivileged submission.
 """
 
 from __future__ import annotations
@@ -13,12 +13,24 @@ from typing import Any
 
 import numpy as np
 
-GOAL_DISTANCE, GOAL_BEARING = 36, 37
-"""Indices of goal distance [m] and bearing [rad] in the state (see navdata.sim.core)."""
-FRONT_SECTORS = [34, 35, 0, 1, 2]
-"""State range sectors centred on -20°, -10°, 0°, +10°, +20° (sector j at j·10°)."""
-LEFT_SECTOR, RIGHT_SECTOR = 9, 27
-"""State range sectors at +90° (left) and -90° (right)."""
+from navdata.sim.config import RobotConfig
+
+GOAL_DISTANCE, GOAL_BEARING = -4, -3
+"""Indices of goal distance [m] and bearing [rad] in the state, from its end (the state is
+K range sectors, then goal (d, bearing) and previous (v, ω); see navdata.sim.core)."""
+FRONT_DEG = 20.0
+"""The goal-seeker's "in front" cone: sectors centred within ±FRONT_DEG of the heading."""
+
+
+def front_sectors(k: int) -> list[int]:
+    """State range sectors centred within ±FRONT_DEG (k = 36: -20°, -10°, 0°, +10°, +20°)."""
+    m = int(FRONT_DEG * k / 360.0 + 1e-9)
+    return [j % k for j in range(-m, m + 1)]
+
+
+def side_sectors(k: int) -> tuple[int, int]:
+    """State range sectors at +90° (left) and -90° (right) (k = 36: 9 and 27)."""
+    return k // 4, (3 * k) // 4
 
 
 class RandomPolicy:
@@ -59,7 +71,7 @@ class GoalSeekerConfig:
 
     turn_gain: float = 1.5
     """ω = clip(turn_gain · bearing, ±w_max) [1/s]."""
-    w_max: float = 2.84
+    w_max: float = RobotConfig.w_max
     """Angular speed that action 1.0 means [rad/s] (RobotConfig.w_max)."""
     drive_bearing: float = 0.5
     """Drive at full speed only when |bearing| is below this [rad]; else turn in place."""
@@ -88,9 +100,11 @@ class GoalSeekerPolicy:
         v = np.where(np.abs(bearing) < c.drive_bearing, 1.0, -1.0)
         if c.avoid_range is not None:
             state = np.asarray(obs["state"])
-            front = state[:, FRONT_SECTORS].min(axis=1)
+            k = state.shape[1] - 4
+            front = state[:, front_sectors(k)].min(axis=1)
             blocked = front < c.avoid_range
-            open_side = np.where(state[:, LEFT_SECTOR] >= state[:, RIGHT_SECTOR], 1.0, -1.0)
+            left, right = side_sectors(k)
+            open_side = np.where(state[:, left] >= state[:, right], 1.0, -1.0)
             w = np.where(blocked, open_side, w)
             v = np.where(blocked, -1.0, v)
         return np.stack([v, w], axis=1).astype(np.float32)

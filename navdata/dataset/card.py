@@ -31,7 +31,8 @@ def render_card(meta: dict[str, Any], summary: dict[str, Any], template: Path | 
     except OSError as e:
         raise OSError(f"dataset card template {path}: {e.strerror or e}") from None
     preset = meta["preset"]
-    feats = fmt.frame_features(meta["sim"]["lidar"]["beams"])
+    lidar = meta["sim"]["lidar"]
+    feats = fmt.frame_features(lidar["beams"], lidar["state_beams"])
     rows = ["| feature | dtype | shape |", "| --- | --- | --- |"]
     rows += [f"| `{k}` | {f.dtype} | {list(f.shape)} |" for k, f in feats.items()]
     ret = summary.get("return", {"mean": 0.0, "std": 0.0})

@@ -37,15 +37,15 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from navdata.sim.config import CAUSE_NAMES, STATE_DIM
+from navdata.sim.config import CAUSE_NAMES, LidarConfig, SimConfig
 from navdata.sim.config import REWARD_TERMS as SIM_REWARD_TERMS
 
 CODEBASE_VERSION = "v3.0"
 """LeRobot dataset format version written into info.json."""
 NAVDATA_FORMAT_VERSION = "navdata.dataset/1"
 """Version of navdata's own metadata (meta/navdata.json, extra columns)."""
-FPS = 2
-"""Frames per second: one frame per 0.5 s control period."""
+FPS = round(1.0 / SimConfig.dt)
+"""Frames per second: one frame per control period (1 / `SimConfig.dt`, 2 fps)."""
 ROBOT_TYPE = "turtlebot3_burger_2d"
 
 CHUNKS_SIZE = 1000
@@ -112,19 +112,24 @@ class Feature:
         return pa.list_(base, self.shape[0])
 
 
-STATE_NAMES = tuple(f"range_{j}" for j in range(36)) + (
-    "goal_distance",
-    "goal_bearing",
-    "prev_v",
-    "prev_w",
-)
+def state_names(state_beams: int = LidarConfig.state_beams) -> tuple[str, ...]:
+    """Names of the state entries: ``range_0`` .. ``range_{K-1}``, then goal and velocity."""
+    return tuple(f"range_{j}" for j in range(state_beams)) + (
+        "goal_distance", "goal_bearing", "prev_v", "prev_w")
 
 
-def frame_features(scan_beams: int) -> dict[str, Feature]:
-    """The frame schema for a lidar of `scan_beams` beams, in column order."""
+STATE_NAMES = state_names()
+"""The default (40-entry) state's names."""
+
+
+def frame_features(
+    scan_beams: int, state_beams: int = LidarConfig.state_beams
+) -> dict[str, Feature]:
+    """The frame schema for a lidar of `scan_beams` beams and a state of `state_beams`
+    range sectors (`LidarConfig.state_beams`), in column order."""
     f32, f64, scalar = "float32", "float64", (1,)
     feats: dict[str, Feature] = {
-        "observation.state": Feature(f32, (STATE_DIM,), STATE_NAMES),
+        "observation.state": Feature(f32, (state_beams + 4,), state_names(state_beams)),
         "observation.scan": Feature(f32, (int(scan_beams),)),
         "observation.goal_polar": Feature(f32, (2,), ("distance", "bearing")),
         "observation.pose": Feature(f64, (3,), ("x", "y", "theta")),
@@ -229,7 +234,7 @@ class Info:
         for name in ("total_episodes", "total_frames", "total_tasks"):
             if int(getattr(self, name)) < 0:
                 raise DatasetFormatError(f"{INFO_PATH}: {name} is negative")
-        expected = frame_features(self.scan_beams)
+        expected = frame_features(self.scan_beams, self.state_beams)
         if self.features != expected:
             bad = sorted(set(expected) ^ set(self.features)) or [
                 k for k in expected if expected[k] != self.features[k]
@@ -242,6 +247,14 @@ class Info:
         if scan is None or len(scan.shape) != 1:
             raise DatasetFormatError(f"{INFO_PATH}: no 1-D observation.scan feature")
         return int(scan.shape[0])
+
+    @property
+    def state_beams(self) -> int:
+        """Range sectors K of the state (its length is K + 4)."""
+        state = self.features.get("observation.state")
+        if state is None or len(state.shape) != 1 or state.shape[0] < 5:
+            raise DatasetFormatError(f"{INFO_PATH}: no 1-D observation.state feature")
+        return int(state.shape[0]) - 4
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -271,6 +271,7 @@ def _finalize(p: Preset, episodes: int, shards: list, partial: Path, final: Path
         return render_card(meta, summary)
 
     write_dataset(final, _parts(partial, shards), scan_beams=p.sim.lidar.beams,
+                  state_beams=p.sim.lidar.state_beams,
                   tasks=p.tasks(), navdata_meta=meta, render_card=card)
 
 

@@ -109,12 +109,12 @@ def _frames_table(cols: dict[str, np.ndarray], preset: Preset) -> pa.Table:
     srt = np.lexsort((cols["frame"], cols["ep"]))
     c = {k: v[srt] for k, v in cols.items()}
     state = c["state"]
-    features = fmt.frame_features(preset.sim.lidar.beams)
+    features = fmt.frame_features(preset.sim.lidar.beams, preset.sim.lidar.state_beams)
     task = family_index(preset, c["ep"])
     out = {
         "observation.state": state,
         "observation.scan": c["scan"],
-        "observation.goal_polar": state[:, 36:38],
+        "observation.goal_polar": state[:, -4:-2],
         "observation.pose": c["pose"],
         "action": c["action"],
         "next.reward": c["reward"],
@@ -166,12 +166,12 @@ def _episodes_table(
         "navdata/cause": f["cause"],
         "final/observation.state": state,
         "final/observation.scan": f["scan"],
-        "final/observation.goal_polar": state[:, 36:38],
+        "final/observation.goal_polar": state[:, -4:-2],
         "final/observation.pose": f["pose"],
     }
     types = {"episode_index": pa.int64(), "length": pa.int64(), "task_index": pa.int64()}
     types.update(fmt.EPISODE_NAVDATA_COLUMNS)
-    feats = fmt.frame_features(f["scan"].shape[1])
+    feats = fmt.frame_features(f["scan"].shape[1], state.shape[1] - 4)
     for key in fmt.OBSERVATION_KEYS:
         types[f"final/{key}"] = feats[key].arrow_type
     return fmt.table_from_arrays(cols, types)

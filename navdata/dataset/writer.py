@@ -109,6 +109,7 @@ def write_dataset(
     parts: Iterable[tuple[pa.Table, pa.Table]],
     *,
     scan_beams: int,
+    state_beams: int = fmt.LidarConfig.state_beams,
     tasks: list[str],
     navdata_meta: dict[str, Any],
     render_card: Callable[[dict[str, Any]], str] | None = None,
@@ -122,6 +123,7 @@ def write_dataset(
             `fmt.frame_features` column (its `index` is overwritten); episodes has
             `episode_index`, `length`, the `navdata/*` and `final/*` columns.
         scan_beams: beams B of the full scan.
+        state_beams: range sectors K of the state (`LidarConfig.state_beams`).
         tasks: task strings; frame `task_index` indexes this list.
         navdata_meta: JSON-able navdata metadata; `files` (sha256s) is added.
         render_card: summary dict -> README.md text, or None for no card.
@@ -129,7 +131,7 @@ def write_dataset(
     """
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
-    features = fmt.frame_features(scan_beams)
+    features = fmt.frame_features(scan_beams, state_beams)
     schema = fmt.frame_schema(features)
     max_frames = max_frames_per_file or frames_per_file(features)
     moments = {k: _Moments() for k in features}

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from navdata.eval.suite import REPO_SUITES_DIR, Suite, SuiteError, SuiteTask, load_suite
+from navdata.sim.config import RobotConfig, SimConfig
 
 log = logging.getLogger(__name__)
 
@@ -42,15 +43,15 @@ class SuiteBuildConfig:
     """Worlds per family [count], the first seeds of the split's range."""
     tasks_per_world: int = 4
     """Start/goal tasks per world [count] (100 tasks per family with the default 25)."""
-    robot_radius: float = 0.105
+    robot_radius: float = RobotConfig.radius
     """Robot disc radius [m] for task sampling, clearance checks and shortest paths."""
     clearance: float = 0.3
     """Minimum exact clearance of starts and goals to the geometry [m]."""
     min_separation: float = 2.0
     """Minimum straight-line start-goal distance [m]."""
-    v_max: float = 0.22
+    v_max: float = RobotConfig.v_max
     """Top speed [m/s] used for the step limit (t_opt = shortest / v_max)."""
-    dt: float = 0.5
+    dt: float = SimConfig.dt
     """Control period [s] used for the step limit."""
     time_factor: float = 4.0
     """Step limit = time_factor · t_opt / dt, clipped to [min_steps, max_steps]."""

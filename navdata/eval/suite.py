@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from navdata.sim.config import RobotConfig
 from navdata.worlds.world import World, WorldFileError
 
 log = logging.getLogger(__name__)
@@ -228,7 +229,7 @@ def suite_from_dict(doc: Any, *, base_dir: Path, path: Path | None = None,
     for key in ("name", "tasks"):
         if key not in doc:
             raise SuiteError(f"suite is missing field {key!r}")
-    radius = float(doc.get("robot_radius", 0.105))
+    radius = float(doc.get("robot_radius", RobotConfig.radius))
     raw = doc["tasks"]
     if not isinstance(raw, list) or not raw:
         raise SuiteError("suite 'tasks' must be a non-empty list")
@@ -380,10 +381,3 @@ def seal_suite_file(path: str | Path) -> Suite:
     suite.save(path)
     return suite
 
-
-def build_standard_suites(*args: Any, **kwargs: Any) -> list[Path]:
-    """Build or verify ``navdata-v1-val`` / ``navdata-v1-test``: see
-    `navdata.eval.standard.build_standard_suites` (re-exported here, next to the format)."""
-    from navdata.eval.standard import build_standard_suites as build
-
-    return build(*args, **kwargs)

@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from navdata.experts.geometry import points_clearance, segments_clearance
+from navdata.sim.config import RobotConfig
 from navdata.worlds.world import World
 
 log = logging.getLogger(__name__)
@@ -335,7 +336,7 @@ def plan(
     world: World,
     start: np.ndarray,
     goal: np.ndarray,
-    robot_radius: float = 0.105,
+    robot_radius: float = RobotConfig.radius,
     config: PlannerConfig | None = None,
     prune: bool = True,
 ) -> PlanResult:
@@ -486,7 +487,8 @@ def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:
 
 
 def shortest_path_length(
-    world: World, start: np.ndarray, goal: np.ndarray, robot_radius: float = 0.105
+    world: World, start: np.ndarray, goal: np.ndarray,
+    robot_radius: float = RobotConfig.radius,
 ) -> float:
     """Length [m] of the shortest collision-free path for a disc of `robot_radius`.
 

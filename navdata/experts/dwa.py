@@ -48,6 +48,8 @@ import numba
 import numpy as np
 from numba import njit
 
+from navdata.sim.config import RobotConfig, SimConfig
+
 CRITICS = ("obstacle", "path_align", "progress", "heading", "speed")
 _Q = 0.004  # clearance table quantum [m] (uint8: 0 .. 1.02 m)
 
@@ -56,17 +58,17 @@ _Q = 0.004  # clearance table quantum [m] (uint8: 0 .. 1.02 m)
 class DWAConfig:
     """DWA parameters; kinematic defaults from the TurtleBot3 Burger DWA (nav2) params."""
 
-    v_max: float = 0.22
+    v_max: float = RobotConfig.v_max
     """max_vel_x [m/s]."""
     v_min: float = 0.0
     """min_vel_x [m/s] (0: forward only)."""
-    w_max: float = 2.84
+    w_max: float = RobotConfig.w_max
     """max_vel_theta [rad/s] (the robot's w_max)."""
     acc_lim_v: float = 2.5
     """acc_lim_x [m/s²]."""
     acc_lim_w: float = 3.2
     """acc_lim_theta [rad/s²]."""
-    control_period: float = 0.5
+    control_period: float = SimConfig.dt
     """Time over which the dynamic window is reachable [s] (the sim's dt)."""
     sim_time: float = 1.5
     """Rollout horizon [s]."""
@@ -76,7 +78,7 @@ class DWAConfig:
     """Linear-velocity samples across the window [-]."""
     vth_samples: int = 40
     """Angular-velocity samples across the window [-]."""
-    robot_radius: float = 0.105
+    robot_radius: float = RobotConfig.radius
     """Footprint radius [m]."""
     collision_margin: float = 0.01
     """Extra clearance a legal trajectory keeps from every scan point [m] (on top of the

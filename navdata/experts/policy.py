@@ -10,7 +10,7 @@ Privileged inputs (``privileged = True``), and nothing else beyond `state`/`scan
   goals given to `reset`).
 
 From the ordinary observation it uses the full ``scan`` (the DWA obstacle critic) and
-the state's previous action (v, ω) (indices 38:40) as the current velocity.
+the state's previous action (v, ω) (the last two entries) as the current velocity.
 
 Replanning (per env, A* from the current pose) happens when the robot strays more
 than ``replan_stray`` from its path, when its remaining path length has not shrunk
@@ -185,7 +185,7 @@ class ExpertPolicy:
         for i in np.flatnonzero(self._need_plan):
             self._plan(int(i), pose[i], goal[i])
         state = np.asarray(obs["state"])
-        d = decide(self.config.dwa, pose, state[:, 38:40], obs["scan"], self._paths,
+        d = decide(self.config.dwa, pose, state[:, -2:], obs["scan"], self._paths,
                    self._progress)
         self.last_decision = d
         self._progress = d.path_index.copy()

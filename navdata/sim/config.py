@@ -16,7 +16,8 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 STATE_DIM = 40
-"""Length of the reference state: 36 laser ranges, goal (d, bearing), previous (v, ω)."""
+"""Length of the reference state: 36 laser ranges, goal (d, bearing), previous (v, ω);
+with another `LidarConfig.state_beams` K the state has K + 4 entries (`SimConfig.state_dim`)."""
 
 CAUSE_RUNNING = 0
 CAUSE_SUCCESS = 1
@@ -69,8 +70,9 @@ class LidarConfig:
     dropout: float = 0.0
     """Probability that a beam returns nothing (reads range_max), in [0, 1)."""
     state_beams: int = 36
-    """Beams in the 40-dim state: the full scan min-pooled over state_beams equal sectors,
-    sector j centred on angle j·2π/state_beams (the nearest return in each sector)."""
+    """Range sectors K in the state (K + 4 entries, 40 by default): the full scan min-pooled
+    over K equal sectors, sector j centred on angle j·2π/K (the nearest return in each).
+    Honoured by the simulator, the gymnasium spaces, the policies and the datasets."""
 
     def __post_init__(self) -> None:
         _positive(self, "beams", "range_min", "range_max", "state_beams")
@@ -135,6 +137,12 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "dt", "substeps", "goal_tolerance", "max_steps")
+
+    @property
+    def state_dim(self) -> int:
+        """Length of the state vector: `lidar.state_beams` ranges + goal (d, bearing) +
+        previous (v, ω) (40 by default)."""
+        return self.lidar.state_beams + 4
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -18,7 +18,8 @@ One control step (`SimConfig.dt`, 0.5 s) of every env, in one numba kernel:
 Episodes truncate (never terminate) when `steps == max_steps`. There is no autoreset:
 ended envs must be `reset` (or left out of `step` with `active`) before stepping again.
 
-State layout (STATE_DIM = 40, float32): [0:36] the scan min-pooled over 36 equal
+State layout (STATE_DIM = 40, float32; K = `LidarConfig.state_beams` = 36 sectors give
+K + 4 entries, indices below for K = 36): [0:36] the scan min-pooled over 36 equal
 sectors, sector j = beams k with k·360°/B in [j·10° − 5°, j·10° + 5°) (centred on
 j·10°, CCW from heading); [36] goal distance [m]; [37] goal bearing [rad] in
 (−π, π], CCW positive (goal to the robot's left is positive); [38:40] the velocity
@@ -44,7 +45,6 @@ from navdata.sim.config import (  # noqa: F401 - the cause codes are re-exported
     CAUSE_SUCCESS,
     CAUSE_TIMEOUT,
     REWARD_TERMS,
-    STATE_DIM,
     SimConfig,
 )
 from navdata.sim.geometry import WorldPack, drop_stale_numba_cache, grid_min_distance
@@ -200,7 +200,7 @@ class BatchSim:
         self._clear = np.zeros(n)
         self._scan64 = np.zeros((n, b))
         self._scan = np.zeros((n, b), np.float32)
-        self._state = np.zeros((n, STATE_DIM), np.float32)
+        self._state = np.zeros((n, cfg.state_dim), np.float32)
         self._scan_min = np.zeros(n, np.float32)
         self._episodes = np.zeros(n, np.int64)
         self._worlds: list[World | None] = [None] * n

@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from navdata.worlds.grid import free_components, inflate, occupancy_grid
+from navdata.worlds.params import ROBOT_RADIUS
 from navdata.worlds.world import World
 
 __all__ = [
@@ -208,7 +209,7 @@ def _circle_gap(cx, cy, r, seg, cir):
 def connectivity_ok(
     world: World,
     probe_xy: np.ndarray,
-    robot_radius: float = 0.105,
+    robot_radius: float = ROBOT_RADIUS,
     resolution: float = 0.1,
     max_pocket: float = 2.0,
 ) -> bool:

@@ -10,14 +10,16 @@ import dataclasses
 import math
 from typing import Any, TypeVar
 
+from navdata.sim.config import RobotConfig
+
 T = TypeVar("T")
 
-ROBOT_RADIUS = 0.105
+ROBOT_RADIUS = RobotConfig.radius
 """The robot the generators design for [m] (TurtleBot3 Burger); passages are sized for it."""
 
 MIN_PASSAGE = 0.8
 """Narrowest doorway / passage / obstacle gap a generator may create [m]:
-2 × 0.105 m robot + 0.59 m margin for a planner (the issue asks for >= ~0.8 m)."""
+2 × ROBOT_RADIUS (0.21 m) + 0.59 m margin for a planner (the issue asks for >= ~0.8 m)."""
 
 
 def check_number(

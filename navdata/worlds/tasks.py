@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from navdata.worlds.grid import free_components, inflate, occupancy_grid
+from navdata.worlds.params import ROBOT_RADIUS
 from navdata.worlds.world import World
 
 __all__ = ["Tasks", "sample_tasks", "exact_clearance", "check_seed"]
@@ -104,7 +105,7 @@ def sample_tasks(
     n: int,
     seed: int,
     *,
-    robot_radius: float = 0.105,
+    robot_radius: float = ROBOT_RADIUS,
     clearance: float = 0.3,
     min_separation: float = 2.0,
     resolution: float = 0.05,

@@ -195,3 +195,40 @@ def test_episode_list_checks_and_worlds_callable():
     b = src.take(5)
     assert b.keys.tolist() == [5, 6] and b.worlds == [w, w] and src.take(1) is None
     assert src.remaining == 0
+
+
+def test_state_beams_is_honoured_end_to_end(tmp_path):
+    """K = 18 state sectors: sim state, gymnasium space, goal-seeker and dataset schema."""
+    import dataclasses
+
+    from navdata.dataset import format as fmt
+    from navdata.dataset.presets import get_preset
+    from navdata.dataset.rollout import run_episodes
+    from navdata.sim.config import LidarConfig
+    from navdata.sim.core import build_state
+    from navdata.sim.env import observation_space
+
+    cfg = SimConfig(lidar=LidarConfig(state_beams=18), max_steps=30)
+    assert cfg.state_dim == 22 and SimConfig().state_dim == 40
+    log = StepLog(lambda s: {"next_state": s.result.obs["state"], "scan": s.result.obs["scan"],
+                             "pose": s.result.pose, "goal": s.result.goal,
+                             "vel": s.result.velocity})
+    EpisodeRunner(BatchSim(2, cfg), GoalSeekerPolicy(), _source(2), [log]).run()
+    r = log.stacked()
+    assert r["next_state"].shape[1] == 22
+    np.testing.assert_array_equal(
+        r["next_state"], build_state(r["scan"], r["pose"], r["goal"], r["vel"], 18))
+    assert observation_space(cfg)["state"].shape == (22,)
+    assert observation_space(cfg)["state"].contains(r["next_state"][0])
+
+    preset = dataclasses.replace(get_preset("smoke-v1"), sim=dataclasses.replace(
+        get_preset("smoke-v1").sim, lidar=LidarConfig(state_beams=18)))
+    frames, episodes = run_episodes(preset, range(3))
+    state = fmt.to_numpy(frames.column("observation.state"))
+    assert state.shape[1] == 22
+    np.testing.assert_array_equal(fmt.to_numpy(frames.column("observation.goal_polar")),
+                                  state[:, 18:20])
+    feats = fmt.frame_features(360, 18)
+    assert feats["observation.state"].shape == (22,)
+    assert feats["observation.state"].names[17:19] == ("range_17", "goal_distance")
+    assert fmt.Info(features=feats).state_beams == 18
