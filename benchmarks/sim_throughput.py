@@ -97,27 +97,29 @@ def bench_batchsim(n: int, worlds, pool, seconds: float) -> dict:
 
 def _irsim_yaml(world: World, start, goal) -> str:
     x0, y0, x1, y1 = world.bounds
+    cfg = SimConfig()
+    r, lid = cfg.robot, cfg.lidar
     lines = [
         "world:",
         f"  height: {y1 - y0 + 2}",
         f"  width: {x1 - x0 + 2}",
-        "  step_time: 0.5",
-        "  sample_time: 0.5",
+        f"  step_time: {cfg.dt}",
+        f"  sample_time: {cfg.dt}",
         f"  offset: [{x0 - 1}, {y0 - 1}]",
         "  collision_mode: 'stop'",
         "robot:",
         "  - kinematics: {name: 'diff'}",
-        "    shape: {name: 'circle', radius: 0.105}",
+        f"    shape: {{name: 'circle', radius: {r.radius}}}",
         f"    state: [{start[0]}, {start[1]}, {start[2]}]",
         f"    goal: [{goal[0]}, {goal[1]}, 0]",
-        "    vel_min: [0, -2.84]",
-        "    vel_max: [0.22, 2.84]",
+        f"    vel_min: [0, {-r.w_max}]",
+        f"    vel_max: [{r.v_max}, {r.w_max}]",
         "    sensors:",
         "      - type: 'lidar2d'",
-        "        range_min: 0.1",
-        "        range_max: 6.5",
+        f"        range_min: {lid.range_min}",
+        f"        range_max: {lid.range_max}",
         "        angle_range: 6.283185307179586",
-        "        number: 360",
+        f"        number: {lid.beams}",
         "obstacle:",
     ]
     for s in world.segments:
@@ -135,6 +137,7 @@ def bench_irsim(world: World, task, seconds: float) -> dict:
 
     logging.getLogger("matplotlib").setLevel(logging.WARNING)
     rng = np.random.default_rng(0)
+    rob = SimConfig().robot
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "house.yaml")
         with open(path, "w") as f:
@@ -143,7 +146,7 @@ def bench_irsim(world: World, task, seconds: float) -> dict:
         steps, resets = 0, 0
         c0, t0 = time.process_time(), time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            a = np.array([[rng.uniform(0, 0.22)], [rng.uniform(-2.84, 2.84)]])
+            a = np.array([[rng.uniform(0, rob.v_max)], [rng.uniform(-rob.w_max, rob.w_max)]])
             env.step(a)
             env.get_lidar_scan()
             steps += 1

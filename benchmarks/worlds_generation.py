@@ -19,7 +19,11 @@ import time
 
 import numpy as np
 
+from navdata.sim.config import RobotConfig
 from navdata.worlds import FAMILIES, generate, inflate, occupancy_grid, sample_tasks
+
+RADIUS = RobotConfig.radius
+"""The robot radius [m] the grids are inflated by."""
 
 
 def _reference_grid(world, res: float, radius: float) -> np.ndarray:
@@ -81,11 +85,11 @@ def main() -> None:
               f"{cir.max()}  size {size.min():.1f}-{size.max():.1f} m  "
               f"sample_tasks(100) {task_ms:.1f} ms")
     w = generate("office", 1)
-    ours = _time(lambda: inflate(occupancy_grid(w, 0.05), 0.105), 5)
+    ours = _time(lambda: inflate(occupancy_grid(w, 0.05), RADIUS), 5)
     try:
-        ref = _time(lambda: _reference_grid(w, 0.05, 0.105), 2)
-        same = bool(np.array_equal(_reference_grid(w, 0.05, 0.105),
-                                   inflate(occupancy_grid(w, 0.05), 0.105).occupied))
+        ref = _time(lambda: _reference_grid(w, 0.05, RADIUS), 2)
+        same = bool(np.array_equal(_reference_grid(w, 0.05, RADIUS),
+                                   inflate(occupancy_grid(w, 0.05), RADIUS).occupied))
     except ImportError:
         ref, same = float("nan"), None
     print(f"grid+inflate office/1 at 0.05 m: navdata {ours * 1e3:.1f} ms, reference "
