@@ -37,13 +37,14 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from navdata.sim.config import CAUSE_NAMES, LidarConfig, SimConfig
+from navdata.sim.config import CAUSE_NAMES, LidarConfig, RobotConfig, SimConfig
 from navdata.sim.config import REWARD_TERMS as SIM_REWARD_TERMS
 
 CODEBASE_VERSION = "v3.0"
 """LeRobot dataset format version written into info.json."""
-NAVDATA_FORMAT_VERSION = "navdata.dataset/1"
-"""Version of navdata's own metadata (meta/navdata.json, extra columns)."""
+NAVDATA_FORMAT_VERSION = "navdata.dataset/2"
+"""Version of navdata's own metadata (meta/navdata.json, extra columns). 2: `next.cause`
+float32 (was int8), per-episode ``stats/*`` columns, feature descriptions and unit names."""
 FPS = round(1.0 / SimConfig.dt)
 """Frames per second: one frame per control period (1 / `SimConfig.dt`, 2 fps)."""
 ROBOT_TYPE = "turtlebot3_burger_2d"
@@ -62,7 +63,8 @@ NAVDATA_PATH = "meta/navdata.json"
 README_PATH = "README.md"
 
 CAUSES = dict(enumerate(CAUSE_NAMES))
-"""`next.cause` int8 codes (navdata.sim.core CAUSE_*); stored in meta/navdata.json too."""
+"""Cause codes (navdata.sim.config CAUSE_*): `next.cause` (float32 in the frames, so Rerun
+reads it) and `navdata/cause` (int8, episodes table); stored in meta/navdata.json too."""
 
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "snappy", "use_dictionary": False}
 """Fixed writer options: with the same pyarrow, same table -> same bytes."""
@@ -84,22 +86,31 @@ class Feature:
     shape: tuple[int, ...]
     """Per-frame shape; (1,) is stored as a scalar column."""
     names: tuple[str, ...] | None = None
-    """Names of the vector components, or None."""
+    """Names of the vector components (with their unit: ``_m``, ``_rad``, ``_mps``,
+    ``_radps``, ``_norm`` for the normalised action), or None."""
+    description: str | None = None
+    """What the feature holds, its units and (for the action) the mapping to physical
+    units; written to info.json as ``description`` (lerobot and Rerun ignore it)."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        d: dict[str, Any] = {
             "dtype": self.dtype,
             "shape": list(self.shape),
             "names": list(self.names) if self.names is not None else None,
         }
+        if self.description is not None:
+            d["description"] = self.description
+        return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Feature:
         names = d.get("names")
+        desc = d.get("description")
         return cls(
             dtype=str(d["dtype"]),
             shape=tuple(int(x) for x in d["shape"]),
             names=tuple(str(n) for n in names) if isinstance(names, list) else None,
+            description=str(desc) if desc is not None else None,
         )
 
     @property
@@ -112,10 +123,34 @@ class Feature:
         return pa.list_(base, self.shape[0])
 
 
+ACTION_MAPPING = (
+    "v = (a[0] + 1) / 2 * v_max [m/s], omega = a[1] * w_max [rad/s], with v_max and w_max "
+    f"from meta/navdata.json sim.robot (defaults {RobotConfig.v_max} m/s, "
+    f"{RobotConfig.w_max} rad/s)"
+)
+"""How the normalised action maps to the commanded velocities."""
+
+FEATURE_DESCRIPTIONS = {
+    "observation.state": (
+        "{k} min-pooled lidar ranges [m] (sector j centred on j*360/{k} deg, CCW from "
+        "heading), goal distance [m], goal bearing [rad, CCW, (-pi, pi]], previous applied "
+        "v [m/s] and omega [rad/s] (physical units, not normalised)"),
+    "observation.scan": "full lidar scan [m], beam k at angle k*2*pi/B CCW from heading",
+    "observation.goal_polar": "goal distance [m] and bearing [rad] (copy of state entries)",
+    "observation.pose": "robot pose in the world frame: x [m], y [m], theta [rad]",
+    "action": "normalised command a in [-1, 1]^2 (not physical units): " + ACTION_MAPPING,
+    "next.reward": "reward of the step: sum of the next.reward.* terms",
+    "next.cause": ("how the step ended, as a number: "
+                   + ", ".join(f"{c} = {n}" for c, n in enumerate(CAUSE_NAMES))
+                   + " (float32 so Rerun's LeRobot reader loads it; exact small integers)"),
+}
+"""info.json ``description`` of the features that need one (units, mappings)."""
+
+
 def state_names(state_beams: int = LidarConfig.state_beams) -> tuple[str, ...]:
     """Names of the state entries: ``range_0`` .. ``range_{K-1}``, then goal and velocity."""
-    return tuple(f"range_{j}" for j in range(state_beams)) + (
-        "goal_distance", "goal_bearing", "prev_v", "prev_w")
+    return tuple(f"range_{j}_m" for j in range(state_beams)) + (
+        "goal_distance_m", "goal_bearing_rad", "prev_v_mps", "prev_w_radps")
 
 
 STATE_NAMES = state_names()
@@ -128,19 +163,23 @@ def frame_features(
     """The frame schema for a lidar of `scan_beams` beams and a state of `state_beams`
     range sectors (`LidarConfig.state_beams`), in column order."""
     f32, f64, scalar = "float32", "float64", (1,)
+    d = FEATURE_DESCRIPTIONS
     feats: dict[str, Feature] = {
-        "observation.state": Feature(f32, (state_beams + 4,), state_names(state_beams)),
-        "observation.scan": Feature(f32, (int(scan_beams),)),
-        "observation.goal_polar": Feature(f32, (2,), ("distance", "bearing")),
-        "observation.pose": Feature(f64, (3,), ("x", "y", "theta")),
-        "action": Feature(f32, (2,), ("v", "w")),
-        "next.reward": Feature(f64, scalar),
+        "observation.state": Feature(f32, (state_beams + 4,), state_names(state_beams),
+                                     d["observation.state"].format(k=state_beams)),
+        "observation.scan": Feature(f32, (int(scan_beams),), None, d["observation.scan"]),
+        "observation.goal_polar": Feature(f32, (2,), ("distance_m", "bearing_rad"),
+                                          d["observation.goal_polar"]),
+        "observation.pose": Feature(f64, (3,), ("x_m", "y_m", "theta_rad"),
+                                    d["observation.pose"]),
+        "action": Feature(f32, (2,), ("v_norm", "w_norm"), d["action"]),
+        "next.reward": Feature(f64, scalar, None, d["next.reward"]),
     }
     for term in REWARD_TERMS:
         feats[f"next.reward.{term}"] = Feature(f64, scalar)
     for flag in ("done", "success", "terminated", "truncated"):
         feats[f"next.{flag}"] = Feature("bool", scalar)
-    feats["next.cause"] = Feature("int8", scalar)
+    feats["next.cause"] = Feature("float32", scalar, None, d["next.cause"])
     feats["timestamp"] = Feature(f32, scalar)
     for idx in ("frame_index", "episode_index", "index", "task_index"):
         feats[idx] = Feature("int64", scalar)
@@ -173,9 +212,26 @@ def episode_columns(features: Mapping[str, Feature]) -> dict[str, pa.DataType]:
         "meta/episodes/chunk_index": pa.int64(),
         "meta/episodes/file_index": pa.int64(),
     }
+    cols.update(episode_stats_columns(features))
     cols.update(EPISODE_NAVDATA_COLUMNS)
     for key in OBSERVATION_KEYS:
         cols[f"final/{key}"] = features[key].arrow_type
+    return cols
+
+
+EPISODE_STATS = ("min", "max", "mean", "std", "count")
+"""Per-episode statistics of every feature, as lerobot's writer stores them."""
+
+
+def episode_stats_columns(features: Mapping[str, Feature]) -> dict[str, pa.DataType]:
+    """``stats/<feature>/<stat>`` columns of the episodes table (lerobot 0.4 layout): min,
+    max, mean, std (population) as list<float64> of the feature's length (1 for scalars,
+    bools as 0/1), count as list<int64> [1] (the episode's frames)."""
+    cols: dict[str, pa.DataType] = {}
+    for key in features:
+        for stat in EPISODE_STATS:
+            cols[f"stats/{key}/{stat}"] = pa.list_(pa.int64() if stat == "count"
+                                                   else pa.float64())
     return cols
 
 

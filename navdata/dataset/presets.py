@@ -88,7 +88,8 @@ class Preset:
 
     def tasks(self) -> list[str]:
         """LeRobot task strings, one per family (task_index = position in families)."""
-        return [f"navigate to the goal in a {fam} world" for fam in self.families]
+        return [f"navigate to the goal in {'an' if fam[0] in 'aeiou' else 'a'} {fam} world"
+                for fam in self.families]
 
 
 _FAMILIES4 = ("corridor", "house", "office", "maze")

@@ -151,7 +151,7 @@ class NavDataset:
             pose=col["observation.pose"], action=col["action"], reward=col["next.reward"],
             reward_terms={t_: col[f"next.reward.{t_}"] for t_ in fmt.REWARD_TERMS},
             terminated=col["next.terminated"], truncated=col["next.truncated"],
-            cause=col["next.cause"],
+            cause=col["next.cause"].astype(np.int8),
             next_state=np.concatenate([col["observation.state"][1:], final_state[None]]),
             final_scan=np.asarray(row["final/observation.scan"], np.float32),
             final_pose=np.asarray(row["final/observation.pose"]),
@@ -180,9 +180,12 @@ class NavDataset:
         return SimConfig.from_dict(self.meta["sim"])
 
     def transitions(self, backend: str = "numpy", *, scan: bool = False) -> dict[str, Any]:
-        """Offline-RL arrays over all frames (M): s (M, 40) f32, a (M, 2) f32, r (M,) f64,
-        s_next (M, 40) f32, terminated (M,) bool, truncated (M,) bool; with `scan`, also
-        scan / scan_next (M, B). backend "numpy" or "torch" (lazy import)."""
+        """Offline-RL arrays over all frames (M): s (M, 40) f32, a (M, 2) f32 (the normalised
+        action in [-1, 1]², see `navdata.policy`), r (M,) f64, s_next (M, 40) f32,
+        terminated (M,) bool, truncated (M,) bool; with `scan`, also scan / scan_next (M, B).
+        The same arrays are also under the D4RL names (CORL, d3rlpy, Minari): observations,
+        actions, rewards, next_observations, terminals, timeouts. backend "numpy" or
+        "torch" (lazy import)."""
         if backend not in ("numpy", "torch"):
             raise ValueError(f"backend must be 'numpy' or 'torch', got {backend!r}")
         cols = ["observation.state", "action", "next.reward", "next.terminated",
@@ -203,13 +206,22 @@ class NavDataset:
             out["scan"] = fmt.to_numpy(t.column("observation.scan"))
             out["scan_next"] = _shift_next(
                 out["scan"], last, fmt.to_numpy(eps.column("final/observation.scan")))
+        out.update({d4rl: out[ours] for d4rl, ours in D4RL_KEYS.items()})
         if backend == "torch":
             from navdata.dataset._optional import require
 
             torch = require("torch", "transitions(backend='torch')")
-            out = {k: torch.from_numpy(v if v.flags.writeable else v.copy())
-                   for k, v in out.items()}
+            tensors = {k: torch.from_numpy(v if v.flags.writeable else v.copy())
+                       for k, v in out.items() if k not in D4RL_KEYS}
+            out = {**tensors, **{d4rl: tensors[ours] for d4rl, ours in D4RL_KEYS.items()}}
         return out
+
+
+D4RL_KEYS = {
+    "observations": "s", "actions": "a", "rewards": "r", "next_observations": "s_next",
+    "terminals": "terminated", "timeouts": "truncated",
+}
+"""D4RL key -> `transitions()` key (the same array object under both names)."""
 
 
 def _shift_next(x: np.ndarray, last: np.ndarray, final: np.ndarray) -> np.ndarray:

@@ -92,6 +92,57 @@ def _block_moments(x):
     return mean, m2, lo, hi
 
 
+@numba.njit(cache=True)
+def _segment_moments(x, starts, lengths):
+    """Per-segment min, max, mean, population std per column (E, D) float64, two-pass.
+    x (N, D) numeric; segment e is rows starts[e] .. starts[e] + lengths[e] (>= 1 row)."""
+    e_n, d = starts.shape[0], x.shape[1]
+    lo = np.empty((e_n, d))
+    hi = np.empty((e_n, d))
+    mean = np.zeros((e_n, d))
+    std = np.zeros((e_n, d))
+    for e in range(e_n):
+        a, n = starts[e], lengths[e]
+        for j in range(d):
+            lo[e, j] = hi[e, j] = float(x[a, j])
+        for i in range(a, a + n):
+            for j in range(d):
+                v = float(x[i, j])
+                mean[e, j] += v
+                lo[e, j] = min(lo[e, j], v)
+                hi[e, j] = max(hi[e, j], v)
+        for j in range(d):
+            mean[e, j] /= n
+        for i in range(a, a + n):
+            for j in range(d):
+                dv = float(x[i, j]) - mean[e, j]
+                std[e, j] += dv * dv
+        for j in range(d):
+            std[e, j] = np.sqrt(std[e, j] / n)
+    return lo, hi, mean, std
+
+
+def _with_episode_stats(episodes: pa.Table, frames: pa.Table, starts: np.ndarray,
+                        lengths: np.ndarray, features: Mapping[str, fmt.Feature]) -> pa.Table:
+    """`episodes` plus the lerobot ``stats/<feature>/{min,max,mean,std,count}`` columns
+    computed from each episode's frames (`fmt.episode_stats_columns`)."""
+    count = pa.array([[int(n)] for n in lengths], pa.list_(pa.int64()))
+    if len(lengths) and lengths.min() < 1:
+        raise fmt.DatasetFormatError("episode of length 0")
+    for key in features:
+        x = np.ascontiguousarray(fmt.to_numpy(frames.column(key)))
+        x = x.reshape(len(x), -1)
+        if x.dtype == np.bool_:
+            x = x.view(np.uint8)
+        stats = _segment_moments(x, starts.astype(np.int64), lengths.astype(np.int64))
+        for name, vals in zip(fmt.EPISODE_STATS[:4], stats, strict=True):
+            arr = pa.FixedSizeListArray.from_arrays(pa.array(vals.reshape(-1)), vals.shape[1])
+            episodes = episodes.append_column(f"stats/{key}/{name}",
+                                              arr.cast(pa.list_(pa.float64())))
+        episodes = episodes.append_column(f"stats/{key}/count", count)
+    return episodes
+
+
 @dataclass
 class _FileBuffer:
     frames: list[pa.Table] = field(default_factory=list)
@@ -174,7 +225,7 @@ def write_dataset(
             buf.frames.append(frames.slice(int(s), int(n)))
             buf.n_frames += int(n)
             files[e] = file_no
-        ep_tables.append(episodes)
+        ep_tables.append(_with_episode_stats(episodes, frames, starts, lengths, features))
         ep_files.append(files)
         total += frames.num_rows
     flush()

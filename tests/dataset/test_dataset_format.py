@@ -22,7 +22,14 @@ def test_info_round_trip_and_self_validation(smoke_dir):
     assert d["data_path"] == "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
     assert d["features"]["observation.state"]["shape"] == [40]
     assert d["features"]["observation.scan"]["shape"] == [360]
-    assert d["features"]["next.cause"]["dtype"] == "int8"
+    assert d["features"]["next.cause"]["dtype"] == "float32"  # Rerun's reader skips ints
+    # the action is normalised, the state physical: names and descriptions say so
+    assert d["features"]["action"]["names"] == ["v_norm", "w_norm"]
+    assert "v = (a[0] + 1) / 2 * v_max [m/s]" in d["features"]["action"]["description"]
+    assert "omega = a[1] * w_max [rad/s]" in d["features"]["action"]["description"]
+    assert d["features"]["observation.state"]["names"][-4:] == [
+        "goal_distance_m", "goal_bearing_rad", "prev_v_mps", "prev_w_radps"]
+    assert "2 = collision" in d["features"]["next.cause"]["description"]
     for bad, msg in [
         ({"codebase_version": "v2.1"}, "codebase_version"),
         ({"fps": 10}, "fps"),
@@ -51,7 +58,7 @@ def test_arrow_schema_vectors_fixed_size_scalars_plain(smoke_dir):
     for k in ("next.reward", "next.reward.distance", "next.reward.arrive"):
         assert s.field(k).type == pa.float64()
     assert s.field("next.done").type == pa.bool_()
-    assert s.field("next.cause").type == pa.int8()
+    assert s.field("next.cause").type == pa.float32()
     assert s.field("timestamp").type == pa.float32()
     for k in ("frame_index", "episode_index", "index", "task_index"):
         assert s.field(k).type == pa.int64()
@@ -74,6 +81,42 @@ def test_tasks_and_episodes_tables_as_lerobot_reads_them(smoke_dir):
     fam = eps.column("navdata/family").to_pylist()
     want = [[f"navigate to the goal in a {f} world"] for f in fam]
     assert eps.column("tasks").to_pylist() == want
+
+
+def test_task_strings_use_the_right_article():
+    from navdata.dataset.presets import get_preset
+
+    tasks = get_preset("universal-expert-v1").tasks()
+    assert "navigate to the goal in an office world" in tasks
+    assert "navigate to the goal in a house world" in tasks
+
+
+def test_episodes_table_has_lerobots_per_episode_stats(smoke_dir):
+    """lerobot 0.4's writer stores stats/<feature>/{min,max,mean,std,count} per episode;
+    its dataset tools (merge, split, delete episodes) aggregate them."""
+    from navdata.dataset import load
+
+    ds = load(smoke_dir)
+    eps = ds.episodes_table
+    frames = ds.read_frames()
+    lo = fmt.to_numpy(eps.column("dataset_from_index"))
+    hi = fmt.to_numpy(eps.column("dataset_to_index"))
+    for key, feat in ds.info.features.items():
+        for stat in fmt.EPISODE_STATS:
+            col = f"stats/{key}/{stat}"
+            assert eps.schema.field(col).type == (
+                pa.list_(pa.int64()) if stat == "count" else pa.list_(pa.float64())), col
+        x = fmt.to_numpy(frames.column(key)).astype(np.float64).reshape(frames.num_rows, -1)
+        for e in (0, len(lo) - 1):
+            seg = x[lo[e]:hi[e]]
+            row = {s: np.asarray(eps.column(f"stats/{key}/{s}")[e].as_py())
+                   for s in fmt.EPISODE_STATS}
+            assert row["count"].tolist() == [hi[e] - lo[e]]
+            assert len(row["min"]) == int(np.prod(feat.shape))
+            np.testing.assert_array_equal(row["min"], seg.min(axis=0))
+            np.testing.assert_array_equal(row["max"], seg.max(axis=0))
+            np.testing.assert_allclose(row["mean"], seg.mean(axis=0), rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(row["std"], seg.std(axis=0), rtol=1e-9, atol=1e-12)
 
 
 def test_stats_match_the_frames(smoke_dir):
@@ -126,6 +169,9 @@ def test_card_has_valid_hf_yaml_and_the_facts(smoke_dir):
     assert f"| frames | {s['frames']} |" in text
     assert "smoke-v1" in text and "corridor (" in text and "maze (" in text
     assert "$" not in text.split("```")[0].replace("$ ", "")  # every placeholder filled
+    robot = meta["sim"]["robot"]
+    assert (f"v_max = {robot['v_max']} m/s and w_max = {robot['w_max']} rad/s" in text)
+    assert "**normalised** command" in text and "stats/<feature>/" in text
 
 
 def test_pyarrow_round_trip_equals_reader(smoke_dir):

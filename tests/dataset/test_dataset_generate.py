@@ -110,6 +110,10 @@ def test_transitions_equal_the_environment_replay(smoke_dir):
     assert np.array_equal(sim["terminated"], t["terminated"])
     assert np.array_equal(sim["truncated"], t["truncated"])
     assert t["s"].dtype == np.float32 and t["r"].dtype == np.float64
+    for d4rl, ours in (("observations", "s"), ("actions", "a"), ("rewards", "r"),
+                       ("next_observations", "s_next"), ("terminals", "terminated"),
+                       ("timeouts", "truncated")):
+        assert t[d4rl] is t[ours]
     frames = ds.read_frames()
     for col, key in (("observation.scan", "scan"), ("observation.pose", "pose"),
                      ("next.cause", "cause"), ("next.reward.collision", "collision")):

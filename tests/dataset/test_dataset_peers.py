@@ -67,7 +67,7 @@ def test_lerobot_datasets_rerun_pyarrow_read_our_values(smoke_dir, tmp_path):
         assert proc.returncode == 0, f"peer check failed: {out[-2000:]}{proc.stderr[-2000:]}"
         for reader in ("lerobot LeRobotDataset + DataLoader ok",
                        "datasets load_dataset(parquet) ok", "rerun LeRobotReader ok",
-                       "pyarrow ok", "all peers ok"):
+                       "pyarrow ok", "lerobot dataset tools ok", "all peers ok"):
             assert reader in out
         assert f"{ds.total_frames} frames" in out
 

@@ -86,6 +86,32 @@ def check_lerobot(root: Path, exp: dict[str, np.ndarray], tasks: list[str]) -> N
     compare("lerobot LeRobotDataset + DataLoader", got, exp)
 
 
+def check_lerobot_tools(root: Path, exp: dict[str, np.ndarray]) -> None:
+    """lerobot's dataset tools (delete, split) work on the dataset: they read the
+    per-episode stats columns and write a loadable dataset with the frames we expect."""
+    import tempfile
+
+    from lerobot.datasets.dataset_tools import delete_episodes, split_dataset
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("navdata/peer-check", root=root)
+    n_ep = ds.num_episodes
+    keep = exp["episode_index"] != 0
+    with tempfile.TemporaryDirectory() as tmp:
+        out = delete_episodes(ds, [0], output_dir=Path(tmp) / "del", repo_id="navdata/del")
+        if out.num_episodes != n_ep - 1 or len(out) != int(keep.sum()):
+            fail(f"lerobot delete_episodes: {out.num_episodes} episodes, {len(out)} frames")
+        got = np.stack([out[i]["observation.state"].numpy() for i in range(len(out))])
+        if not np.array_equal(got, exp["state"][keep]):
+            fail("lerobot delete_episodes: states differ")
+        if out.meta.stats is None or "action" not in out.meta.stats:
+            fail("lerobot delete_episodes: no aggregated stats")
+        parts = split_dataset(ds, splits={"a": 0.5, "b": 0.5}, output_dir=Path(tmp) / "split")
+        if sum(p.num_episodes for p in parts.values()) != n_ep:
+            fail("lerobot split_dataset: episodes lost")
+    print("lerobot dataset tools ok", flush=True)
+
+
 def check_datasets(root: Path, exp: dict[str, np.ndarray]) -> None:
     from datasets import load_dataset
 
@@ -122,7 +148,7 @@ def check_rerun(root: Path, exp: dict[str, np.ndarray]) -> None:
             vals = np.stack([np.asarray(x, dtype=np.float64) for x in col.to_pylist()])
             cols.setdefault(name, []).append(vals[np.argsort(frame)])
     got = {k: np.concatenate(v) for k, v in cols.items()}
-    for k in ("observation.state", "action", "next.reward"):
+    for k in ("observation.state", "action", "next.reward", "next.cause"):
         if k not in got:
             fail(f"rerun: feature {k} not read")
     compare("rerun LeRobotReader", got, exp)
@@ -153,6 +179,7 @@ def main() -> None:
     check_datasets(root, exp)
     check_rerun(root, exp)
     check_lerobot(root, exp, tasks)
+    check_lerobot_tools(root, exp)
     print("all peers ok", flush=True)
 
 
