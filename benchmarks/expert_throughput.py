@@ -23,7 +23,7 @@ from navdata.experts.astar import PlannerConfig, astar_cells, plan, planning_gri
 from navdata.experts.policy import ExpertConfig, ExpertPolicy
 from navdata.sim.config import RobotConfig
 from navdata.sim.core import BatchSim
-from navdata.sim.runner import EpisodeBatch, EpisodeEnds, EpisodeRunner
+from navdata.sim.runner import EpisodeEnds, EpisodeList, EpisodeRunner
 from navdata.worlds import FAMILIES, SEED_SPLITS, generate, sample_tasks
 
 
@@ -38,24 +38,16 @@ def episode_pool(worlds_per_family: int, tasks_per_world: int) -> list[tuple]:
     return pool
 
 
-class PoolSource:
+def pool_source(pool: list[tuple]) -> EpisodeList:
     """Endless episode source: the pool's episodes in turn, recycled."""
-
-    def __init__(self, pool: list[tuple]) -> None:
-        self.pool, self.next = pool, 0
-
-    def take(self, k: int) -> EpisodeBatch:
-        eps = [self.pool[(self.next + j) % len(self.pool)] for j in range(k)]
-        keys = np.arange(self.next, self.next + k, dtype=np.int64)
-        self.next += k
-        return EpisodeBatch(keys, [e[0] for e in eps], np.stack([e[1] for e in eps]),
-                            np.stack([e[2] for e in eps]))
+    return EpisodeList(range(len(pool)), [e[0] for e in pool], np.stack([e[1] for e in pool]),
+                       np.stack([e[2] for e in pool]), cycle=True)
 
 
 def frames_per_s(n: int, steps: int, pool: list[tuple], warmup: int = 10) -> tuple[float, int]:
     """Frames/s over `steps` batched steps with N envs; also returns episodes finished."""
     ends = EpisodeEnds()
-    runner = EpisodeRunner(BatchSim(n), ExpertPolicy(n), PoolSource(pool), [ends])
+    runner = EpisodeRunner(BatchSim(n), ExpertPolicy(n), pool_source(pool), [ends])
     runner.run(max_steps=warmup)
     before = ends.arrays()["key"].size
     t0 = time.perf_counter()

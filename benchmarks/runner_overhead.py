@@ -1,6 +1,7 @@
 """Overhead of `EpisodeRunner` against a hand-written batched loop, in the same run.
 
-Both drive the same policy through the same endless stream of house-world episodes in
+Both drive the same policy through the same endless stream of episodes (4 worlds per
+family, 16 tasks each, recycled; `expert_throughput.episode_pool`) in
 one `BatchSim` of N envs: the reference is the minimal loop the runner replaced
 (observe, act, step, reset the envs that ended); the runner adds action checks, the
 per-episode step limit, hooks and the stop/error machinery. Each variant runs
@@ -23,38 +24,14 @@ import json
 import time
 
 import numpy as np
+from expert_throughput import episode_pool, pool_source  # the sibling script
 
 from navdata.experts.policy import ExpertPolicy
 from navdata.policies import GoalSeekerConfig, GoalSeekerPolicy
 from navdata.policy import policy_observation
 from navdata.sim.config import SimConfig
 from navdata.sim.core import BatchSim
-from navdata.sim.runner import EpisodeBatch, EpisodeEnds, EpisodeRunner, EpisodeStats
-from navdata.worlds import SEED_SPLITS, generate, sample_tasks
-
-
-def episode_pool(n_worlds: int = 16, tasks: int = 16) -> list[tuple]:
-    lo = SEED_SPLITS["train"][0]
-    pool = []
-    for k in range(n_worlds):
-        w = generate("house", lo + k)
-        t = sample_tasks(w, tasks, lo + k)
-        pool += [(w, t.starts[j], t.goals[j]) for j in range(tasks)]
-    return pool
-
-
-class PoolSource:
-    """Endless source: the pool's episodes in turn."""
-
-    def __init__(self, pool: list[tuple]) -> None:
-        self.pool, self.next = pool, 0
-
-    def take(self, k: int) -> EpisodeBatch:
-        eps = [self.pool[(self.next + j) % len(self.pool)] for j in range(k)]
-        keys = np.arange(self.next, self.next + k, dtype=np.int64)
-        self.next += k
-        return EpisodeBatch(keys, [e[0] for e in eps], np.stack([e[1] for e in eps]),
-                            np.stack([e[2] for e in eps]))
+from navdata.sim.runner import EpisodeEnds, EpisodeRunner, EpisodeStats
 
 
 def make_policy(name: str, n: int):
@@ -65,7 +42,7 @@ def make_policy(name: str, n: int):
 
 def reference(name: str, n: int, steps: int, pool: list[tuple]) -> tuple[float, int]:
     """The hand-written loop; returns (seconds per batched step, episodes ended)."""
-    sim, pol, src = BatchSim(n), make_policy(name, n), PoolSource(pool)
+    sim, pol, src = BatchSim(n), make_policy(name, n), pool_source(pool)
 
     def start(ids: np.ndarray) -> None:
         b = src.take(ids.size)
@@ -90,7 +67,7 @@ def runner(name: str, n: int, steps: int, pool: list[tuple], stats: bool) -> tup
     """The same with `EpisodeRunner` (plus `EpisodeStats` when `stats`)."""
     ends = EpisodeEnds()
     hooks = [EpisodeStats(n), ends] if stats else [ends]
-    r = EpisodeRunner(BatchSim(n), make_policy(name, n), PoolSource(pool), hooks)
+    r = EpisodeRunner(BatchSim(n), make_policy(name, n), pool_source(pool), hooks)
     t0 = time.perf_counter()
     r.run(max_steps=steps)
     return (time.perf_counter() - t0) / steps, int(ends.arrays()["key"].size)
@@ -102,7 +79,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100, help="batched steps per run")
     ap.add_argument("--repeats", type=int, default=5, help="interleaved runs per variant")
     args = ap.parse_args()
-    pool = episode_pool()
+    pool = episode_pool(worlds_per_family=4, tasks_per_world=16)
     result = {}
     for name in ("goal-seeker", "expert"):
         reference(name, 4, 3, pool)  # warm-up: numba compile / cache load

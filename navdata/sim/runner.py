@@ -77,11 +77,13 @@ class EpisodeList:
         keys, worlds, starts, goals, seeds, max_steps: as in `EpisodeBatch`, for all
             episodes; `worlds` may also be a callable ``key -> World`` (looked up when the
             episode is taken, e.g. through a cache).
+        cycle: endless: start over after the last episode; the batches' keys are then the
+            running episode count (0, 1, 2, ...), episode i being list entry i mod K.
     """
 
     def __init__(self, keys: Iterable[int], worlds: Sequence[World] | Callable[[int], World],
                  starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray | None = None,
-                 max_steps: np.ndarray | None = None) -> None:
+                 max_steps: np.ndarray | None = None, *, cycle: bool = False) -> None:
         self.keys = np.asarray(list(keys) if not isinstance(keys, np.ndarray) else keys,
                                np.int64)
         k = self.keys.size
@@ -90,25 +92,35 @@ class EpisodeList:
         self.goals = np.asarray(goals, np.float64).reshape(k, 2)
         self.seeds = None if seeds is None else np.asarray(seeds, np.int64).reshape(k)
         self.max_steps = None if max_steps is None else np.asarray(max_steps, np.int64).reshape(k)
+        self.cycle = bool(cycle)
+        if self.cycle and k == 0:
+            raise ValueError("EpisodeList(cycle=True) needs at least one episode")
         self.next = 0
 
     @property
-    def remaining(self) -> int:
-        """Episodes not taken yet."""
-        return int(self.keys.size - self.next)
+    def remaining(self) -> int | None:
+        """Episodes not taken yet (None for an endless, cycling list)."""
+        return None if self.cycle else int(self.keys.size - self.next)
 
     def take(self, k: int) -> EpisodeBatch | None:
+        if self.cycle:
+            run = np.arange(self.next, self.next + max(0, int(k)), dtype=np.int64)
+            self.next += run.size
+            return self._batch(run % self.keys.size, run) if run.size else None
         lo, hi = self.next, min(self.keys.size, self.next + max(0, int(k)))
         if hi <= lo:
             return None
         self.next = hi
-        sl = slice(lo, hi)
+        sl = np.arange(lo, hi)
+        return self._batch(sl, self.keys[sl])
+
+    def _batch(self, sl: np.ndarray, keys: np.ndarray) -> EpisodeBatch:
         if callable(self.worlds):
             worlds = [self.worlds(int(key)) for key in self.keys[sl]]
         else:
-            worlds = list(self.worlds[sl])
+            worlds = [self.worlds[int(i)] for i in sl]
         return EpisodeBatch(
-            self.keys[sl], worlds, self.starts[sl], self.goals[sl],
+            keys, worlds, self.starts[sl], self.goals[sl],
             None if self.seeds is None else self.seeds[sl],
             None if self.max_steps is None else self.max_steps[sl],
         )
@@ -335,6 +347,8 @@ class EpisodeRunner:
     def drop_pending(self, reason: str) -> int:
         """Take every remaining episode from the (finite) source unrun: hooks get
         `on_unrun`. Returns how many. The running episodes are not affected."""
+        if getattr(self.source, "remaining", 0) is None:
+            raise ValueError("drop_pending needs a finite source")
         dropped = 0
         while True:
             batch = self.source.take(max(1, self.n_envs))

@@ -230,5 +230,18 @@ def test_state_beams_is_honoured_end_to_end(tmp_path):
                                   state[:, 18:20])
     feats = fmt.frame_features(360, 18)
     assert feats["observation.state"].shape == (22,)
-    assert feats["observation.state"].names[17:19] == ("range_17", "goal_distance")
+    assert feats["observation.state"].names[17:19] == ("range_17_m", "goal_distance_m")
     assert fmt.Info(features=feats).state_beams == 18
+
+
+def test_cycling_list_is_endless_with_running_keys():
+    w = make_box_world()
+    src = EpisodeList([7, 8, 9], [w] * 3, np.full((3, 3), 2.0), np.arange(6.0).reshape(3, 2),
+                      cycle=True)
+    a, b = src.take(2), src.take(4)
+    assert a.keys.tolist() == [0, 1] and b.keys.tolist() == [2, 3, 4, 5]
+    assert b.goals[:, 0].tolist() == [4.0, 0.0, 2.0, 4.0] and src.remaining is None
+    runner = EpisodeRunner(BatchSim(2, SimConfig(max_steps=5)), GoalSeekerPolicy(), src)
+    assert runner.run(max_steps=12) == 12
+    with pytest.raises(ValueError, match="finite"):
+        runner.drop_pending("x")
