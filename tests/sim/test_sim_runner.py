@@ -245,3 +245,16 @@ def test_cycling_list_is_endless_with_running_keys():
     assert runner.run(max_steps=12) == 12
     with pytest.raises(ValueError, match="finite"):
         runner.drop_pending("x")
+
+
+def test_the_pybullet_backend_runs_under_the_runner():
+    pytest.importorskip("pybullet")
+    from navdata.sim.backends import make_sim
+
+    ends, stats = EpisodeEnds(), EpisodeStats(2)
+    sim = make_sim(2, SimConfig(max_steps=15), backend="pybullet")
+    runner = EpisodeRunner(sim, GoalSeekerPolicy(), _source(3), [stats, ends])
+    runner.run()
+    e = ends.arrays()
+    assert sorted(e["key"].tolist()) == [100, 101, 102] and runner.done
+    assert (e["cause"] != CAUSE_RUNNING).all() and (stats.path_length[:2] > 0).all()
