@@ -22,7 +22,7 @@ import numpy as np
 
 from navdata.worlds.layout import edges_from_labels, segments_from_edges
 from navdata.worlds.obstacles import ObstacleSpec, Placed, finish_world, place_obstacles
-from navdata.worlds.params import MIN_PASSAGE, check_number, check_range
+from navdata.worlds.params import MIN_PASSAGE, ROBOT_RADIUS, check_number, check_range
 from navdata.worlds.world import World
 
 VERSION = "corridor/1"
@@ -81,7 +81,7 @@ class CorridorParams:
     def __post_init__(self) -> None:
         check_range(self, "corridor_width_min", "corridor_width_max", lo=MIN_PASSAGE, hi=6.0)
         check_number(self, "corridor_width_min", lo=MIN_PASSAGE, hi=6.0,
-                     why="2 x robot radius 0.105 m + margin")
+                     why=f"2 x robot radius {ROBOT_RADIUS} m + margin")
         check_range(self, "blocks_x_min", "blocks_x_max", lo=1, hi=10)
         check_range(self, "blocks_y_min", "blocks_y_max", lo=1, hi=10)
         check_range(self, "block_min", "block_max", lo=CELL, hi=20.0)
