@@ -32,6 +32,8 @@ _VERB_MODULES = (
     "navdata.cli.expert",
     "navdata.cli.dataset",
     "navdata.cli.eval",
+    "navdata.cli.view",
+    "navdata.cli.hub",
     "navdata.cli.demo",
 )
 
