@@ -1,11 +1,12 @@
 """Drive a policy through a few episodes and keep every frame, for recordings.
 
 `drive` starts K episodes at once in one `BatchSim` (no refill: recordings are a
-handful of episodes) and steps them until each has ended, calling the policy as the
-harness does (``reset`` with worlds and goals for privileged policies, ``act`` on
-the batched observation, plus ``pose``/``goal`` when privileged). It returns one
-`EpisodeFrames` per episode. A policy error ends the episodes that were running with
-cause "failed" in their `info` (the frames so far are kept).
+handful of episodes) and steps them with the episode runner (`navdata.sim.runner`) until
+each has ended, calling the policy as the harness does (``reset`` with worlds and goals
+for privileged policies, ``act`` on the batched observation, plus ``pose``/``goal`` when
+privileged). It returns one `EpisodeFrames` per episode. A policy error ends the
+episodes that were running with cause "failed" in their `info` (the frames so far are
+kept).
 """
 
 from __future__ import annotations
@@ -17,33 +18,65 @@ from typing import Any
 import numpy as np
 
 from navdata.dataset.format import REWARD_TERMS
-from navdata.policy import check_actions
 from navdata.sim.config import SimConfig
-from navdata.sim.core import CAUSE_TIMEOUT, BatchSim
+from navdata.sim.core import BatchSim
+from navdata.sim.runner import EpisodeBatch, EpisodeList, EpisodeRunner, RunnerHooks, Step, StepLog
 from navdata.viz.frames import EpisodeFrames
 from navdata.worlds.world import World
 
 log = logging.getLogger(__name__)
 
 
-class _Frames:
-    """Per-step lists for K envs."""
+class _Frames(RunnerHooks):
+    """Every frame of the K episodes (batched logs), the end causes and policy failures."""
 
-    def __init__(self, sim: BatchSim) -> None:
-        k = sim.n_envs
-        self.pose: list[list[np.ndarray]] = [[np.array(sim.pose[i])] for i in range(k)]
-        scan = sim.observe()["scan"]
-        self.scan: list[list[np.ndarray]] = [[scan[i].copy()] for i in range(k)]
-        self.vel: list[list[np.ndarray]] = [[] for _ in range(k)]
-        self.terms: list[dict[str, list[float]]] = [{t: [] for t in REWARD_TERMS}
-                                                    for _ in range(k)]
+    def __init__(self, k: int, bar: Any) -> None:
+        self.first = StepLog(lambda step: {})  # add()-only: the start pose and scan
+        self.steps = StepLog(lambda step: {
+            "pose": step.result.pose, "scan": step.result.obs["scan"],
+            "vel": step.result.velocity,
+            **{t: step.result.reward_terms[f"r_{t}"] for t in REWARD_TERMS}})
+        self.cause = np.zeros(k, np.int64)
+        self.failed = [""] * k
+        self.bar = bar
 
-    def add(self, i: int, out: Any) -> None:
-        self.pose[i].append(out.pose[i].copy())
-        self.scan[i].append(out.obs["scan"][i].copy())
-        self.vel[i].append(out.velocity[i].copy())
-        for t in REWARD_TERMS:
-            self.terms[i][t].append(float(out.reward_terms[f"r_{t}"][i]))
+    def on_start(self, runner: EpisodeRunner, envs: np.ndarray, batch: EpisodeBatch) -> None:
+        self.first.add(key=batch.keys, frame=np.full(len(batch), -1, np.int64),
+                       pose=np.array(runner.sim.pose)[envs],
+                       scan=runner.sim.observe()["scan"][envs])
+
+    def on_step(self, runner: EpisodeRunner, step: Step) -> None:
+        self.steps.on_step(runner, step)
+        self.bar.update(1)
+
+    def on_end(self, runner: EpisodeRunner, envs: np.ndarray, step: Step | None,
+               reason: str | None) -> None:
+        if step is not None:
+            self.cause[runner.keys[envs]] = step.cause[envs]
+
+    def on_error(self, runner: EpisodeRunner, e: Exception) -> None:
+        """A policy error ends its episodes (cause stays running), not the recording."""
+        msg = f"{type(e).__name__}: {e}".strip().splitlines()[0][:200]
+        log.warning("policy failed during the recording: %s", msg)
+        for i in np.flatnonzero(runner.active):
+            self.failed[int(runner.keys[i])] = msg
+        runner.stop(np.flatnonzero(runner.active), msg)
+
+    def episodes(self, k: int) -> list[dict[str, np.ndarray]]:
+        """Per episode: pose (T + 1, 3), scan (T + 1, B), vel (T, 2), each term (T,)."""
+        first, log_ = self.first.sorted(), self.steps.sorted()
+        keys = log_.get("key", np.zeros(0, np.int64))
+        bounds = np.searchsorted(keys, np.arange(k + 1))
+        out = []
+        for i in range(k):
+            sl = slice(bounds[i], bounds[i + 1])
+            steps = {n: log_[n][sl] for n in ("pose", "scan", "vel", *REWARD_TERMS)} if log_ else {
+                "pose": np.zeros((0, 3)), "scan": first["scan"][:0], "vel": np.zeros((0, 2)),
+                **{t: np.zeros(0) for t in REWARD_TERMS}}
+            steps["pose"] = np.concatenate([first["pose"][i:i + 1], steps["pose"]])
+            steps["scan"] = np.concatenate([first["scan"][i:i + 1], steps["scan"]])
+            out.append(steps)
+        return out
 
 
 def drive(
@@ -76,53 +109,26 @@ def drive(
     k = len(worlds)
     limit = np.full(k, cfg.max_steps, np.int64) if max_steps is None else np.asarray(
         max_steps, np.int64)
-    sim = BatchSim(k, cfg)
     goals = np.asarray(goals, np.float64).reshape(k, 2)
-    sim.reset(np.arange(k), list(worlds), np.asarray(starts, np.float64).reshape(k, 3), goals,
-              seeds=None if seeds is None else np.asarray(seeds, np.int64))
-    priv = bool(getattr(policy, "privileged", False))
-    policy.reset(np.arange(k, dtype=np.int64), worlds=list(worlds) if priv else None,
-                 goals=goals if priv else None)
-    rec = _Frames(sim)
-    cause = np.zeros(k, np.int64)
-    failed = [""] * k
-    active = np.ones(k, bool)
-    obs = sim.observe()
+    source = EpisodeList(range(k), list(worlds), np.asarray(starts, np.float64).reshape(k, 3),
+                         goals, seeds=None if seeds is None else np.asarray(seeds, np.int64),
+                         max_steps=limit)
     bar = tqdm(total=int(limit.max()), desc="recording", unit="step",
                disable=None if progress else True)
-    while active.any():
-        full = dict(obs)
-        if priv:
-            full.update(pose=np.array(sim.pose), goal=np.array(sim.goal))
-        try:
-            actions = check_actions(policy.act(full), k)
-        except Exception as e:  # noqa: BLE001 - a policy error ends its episodes, not the run
-            msg = f"{type(e).__name__}: {e}".strip().splitlines()[0][:200]
-            log.warning("policy failed during the recording: %s", msg)
-            for i in np.flatnonzero(active):
-                failed[i] = msg
-            break
-        actions[~active] = 0.0
-        out = sim.step(actions, active)
-        for i in np.flatnonzero(active):
-            rec.add(int(i), out)
-        ended = active & (out.terminated | out.truncated | (out.steps >= limit))
-        cause[ended] = np.where(out.cause[ended] == 0, CAUSE_TIMEOUT, out.cause[ended])
-        active &= ~ended
-        obs = out.obs
-        bar.update(1)
+    rec = _Frames(k, bar)
+    EpisodeRunner(BatchSim(k, cfg), policy, source, [rec], on_error=rec.on_error).run()
     bar.close()
-    return [_episode(rec, i, worlds[i], goals[i], cfg, int(cause[i]), failed[i],
+    eps = rec.episodes(k)
+    return [_episode(rec, eps[i], i, worlds[i], goals[i], cfg,
                      labels[i] if labels else f"episode {i}") for i in range(k)]
 
 
-def _episode(rec: _Frames, i: int, world: World, goal: np.ndarray, cfg: SimConfig, cause: int,
-             failed: str, label: str) -> EpisodeFrames:
-    info = {"failure": failed} if failed else {}
-    vel = np.array(rec.vel[i]).reshape(-1, 2)
+def _episode(rec: _Frames, ep: dict[str, np.ndarray], i: int, world: World, goal: np.ndarray,
+             cfg: SimConfig, label: str) -> EpisodeFrames:
+    info = {"failure": rec.failed[i]} if rec.failed[i] else {}
     return EpisodeFrames(
-        world=world, start=rec.pose[i][0].copy(), goal=np.array(goal), pose=np.stack(rec.pose[i]),
-        scan=np.stack(rec.scan[i]), velocity=vel,
-        reward_terms={t: np.array(v, np.float64) for t, v in rec.terms[i].items()},
-        cause=cause, sim=cfg, label=label, info=info,
+        world=world, start=ep["pose"][0].copy(), goal=np.array(goal), pose=ep["pose"],
+        scan=ep["scan"], velocity=ep["vel"].reshape(-1, 2),
+        reward_terms={t: np.asarray(ep[t], np.float64) for t in REWARD_TERMS},
+        cause=int(rec.cause[i]), sim=cfg, label=label, info=info,
     )
