@@ -230,8 +230,8 @@ def episode_stats_columns(features: Mapping[str, Feature]) -> dict[str, pa.DataT
     bools as 0/1), count as list<int64> [1] (the episode's frames)."""
     cols: dict[str, pa.DataType] = {}
     for key in features:
-        for stat in EPISODE_STATS:
-            cols[f"stats/{key}/{stat}"] = pa.list_(pa.int64() if stat == "count"
+        for name in EPISODE_STATS:
+            cols[f"stats/{key}/{name}"] = pa.list_(pa.int64() if name == "count"
                                                    else pa.float64())
     return cols
 
