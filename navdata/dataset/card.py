@@ -31,7 +31,8 @@ def render_card(meta: dict[str, Any], summary: dict[str, Any], template: Path | 
     except OSError as e:
         raise OSError(f"dataset card template {path}: {e.strerror or e}") from None
     preset = meta["preset"]
-    feats = fmt.frame_features(meta["sim"]["lidar"]["beams"])
+    lidar = meta["sim"]["lidar"]
+    feats = fmt.frame_features(lidar["beams"], lidar["state_beams"])
     rows = ["| feature | dtype | shape |", "| --- | --- | --- |"]
     rows += [f"| `{k}` | {f.dtype} | {list(f.shape)} |" for k, f in feats.items()]
     ret = summary.get("return", {"mean": 0.0, "std": 0.0})
@@ -42,7 +43,13 @@ def render_card(meta: dict[str, Any], summary: dict[str, Any], template: Path | 
         "driver": preset["driver"],
         "noise_std": preset["noise_std"],
         "random_prob": preset["random_prob"],
-        "beams": meta["sim"]["lidar"]["beams"],
+        "beams": lidar["beams"],
+        "state_beams": lidar["state_beams"],
+        "state_dim": lidar["state_beams"] + 4,
+        "dt": meta["sim"]["dt"],
+        "fps": fmt.FPS,
+        "v_max": meta["sim"]["robot"]["v_max"],
+        "w_max": meta["sim"]["robot"]["w_max"],
         "episodes": summary["episodes"],
         "frames": summary["frames"],
         "size_category": _size_category(int(summary["frames"])),

@@ -36,6 +36,7 @@ from numba import njit
 
 from navdata.experts.spatial import points_clearance_fast as points_clearance
 from navdata.experts.spatial import segments_clearance_capped
+from navdata.sim.config import RobotConfig
 from navdata.worlds.world import World
 
 log = logging.getLogger(__name__)
@@ -340,7 +341,7 @@ def plan(
     world: World,
     start: np.ndarray,
     goal: np.ndarray,
-    robot_radius: float = 0.105,
+    robot_radius: float = RobotConfig.radius,
     config: PlannerConfig | None = None,
     prune: bool = True,
 ) -> PlanResult:
@@ -495,7 +496,8 @@ def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:
 
 
 def shortest_path_length(
-    world: World, start: np.ndarray, goal: np.ndarray, robot_radius: float = 0.105
+    world: World, start: np.ndarray, goal: np.ndarray,
+    robot_radius: float = RobotConfig.radius,
 ) -> float:
     """Length [m] of the shortest collision-free path for a disc of `robot_radius`.
 
