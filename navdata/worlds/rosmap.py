@@ -47,6 +47,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from navdata.worlds.params import ROBOT_RADIUS
 from navdata.worlds.trace import classify_cells, geometry_of, simplify_loops, trace_loops
 from navdata.worlds.world import World
 
@@ -92,7 +93,7 @@ class ImportConfig:
     fill_pockets: bool = True
     """Fill free components smaller than the robot's footprint (π·robot_radius²):
     they cannot hold the robot, and SLAM speckle would cost 4 segments each."""
-    robot_radius: float = 0.105
+    robot_radius: float = ROBOT_RADIUS
     """Robot disc radius [m] used by `fill_pockets`."""
     max_cells: int = 50_000_000
     """Largest image accepted [pixels] (memory: about 25 bytes per pixel at the peak of an
