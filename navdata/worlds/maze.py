@@ -1,6 +1,6 @@
 """`maze`: a grid maze (random spanning tree of cells) with some loops.
 
-Cells are at least 1 m wide so the robot (`RobotConfig.radius`, 0.105 m) can turn in every cell; walls are
+Cells are at least 1 m wide so the robot (`RobotConfig.radius`) can turn in every cell; walls are
 zero-thickness segments on the cell edges, collinear runs merged. A fraction of
 the walls left by the spanning tree is removed to add loops (more than one way
 round), as zero-shot evaluation mazes usually have.
