@@ -19,11 +19,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev,train,dist,eval,viz]"
 	touch $(STAMP)
 
+# the whole pipeline in miniature (baselines/demo.py); `navdata demo` is its navdata-only part
 demo: setup
-	$(BIN)/navdata demo --out out/demo $(DEMO_ARGS)
+	$(BIN)/python -m baselines.demo --out out/demo $(DEMO_ARGS)
 
 demo-small: setup
-	$(BIN)/navdata demo --small --out out/demo-small
+	$(BIN)/python -m baselines.demo --small --out out/demo-small
 
 lerobot-env: setup
 	bash scripts/lerobot_env.sh
