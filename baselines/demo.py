@@ -48,33 +48,33 @@ STAGES = ("navdata", "pretrain", "finetune", "evaluate", "leaderboard", "record"
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """What the pipeline runs (defaults: about 6 minutes of work on a quiet 2-core machine)."""
+    """What the pipeline runs (defaults: about 4-5 minutes on a shared 2-core machine)."""
 
     out: Path = Path("out/demo")
     """Output directory (created)."""
     preset: str = "corridor-expert-v1"
     """Expert dataset preset (the online envs are corridor worlds, like the preset's)."""
-    episodes: int = 120
+    episodes: int = 200
     """Dataset episodes [count]."""
     workers: int = 2
     """Dataset generation processes [count]."""
     suite: str = "navdata-v1-val"
     """Suite every policy is scored on (never the test suite in a demo)."""
-    tasks_per_family: int = 10
+    tasks_per_family: int = 100
     """First N tasks of each family of `suite` scored [count] (100: the whole v1 suite)."""
     policies: tuple[str, ...] = ("expert", "goal-seeker", "random")
     """Reference policies scored beside the learned one."""
-    bc_updates: int = 2000
+    bc_updates: int = 12_000
     """Offline imitation updates (TD3+BC, alpha 0) [gradient updates]."""
-    online_env_steps: int = 2400
+    online_env_steps: int = 9_600
     """Online fine-tuning budget (pretrain-per) [env steps]."""
     num_envs: int = 16
     """Training envs stepped together [envs]."""
     batch_size: int = 256
     """Transitions per gradient update."""
-    train_eval_tasks: int = 10
+    train_eval_tasks: int = 25
     """Corridor tasks of `suite` in each periodic evaluation during training [count]."""
-    eval_every: int = 50
+    eval_every: int = 100
     """Online iterations (vector steps) between periodic evaluations."""
     record_episodes: int = 8
     """Learned-policy evaluation rollouts recorded, failed first [episodes]."""
@@ -302,7 +302,7 @@ def format_report(report: dict[str, Any]) -> str:
     lines = ["stages: " + ", ".join(f"{k} {v} s" for k, v in report["stages"].items()),
              f"dataset: {d['episodes']} episodes, {d['frames']} frames, validated",
              f"pretrain: {pt['updates']} BC updates, corridor success {pt['final_success']}",
-             f"finetune: {ft['env_steps']} env steps, {ft['updates']} updates in total, "
+             f"finetune: {ft['env_steps']} env steps, {ft['updates']} updates, "
              f"corridor success {ft['final_success']} (periodic eval subset)",
              f"scores on {report['evaluate']['suite']} ({report['evaluate']['tasks']} tasks):",
              format_scores(report["scores"]), "paths:"]
