@@ -1,7 +1,8 @@
-"""The main job, in miniature: worlds → expert → dataset → benchmark → leaderboard.
+"""The main job's navdata part: worlds → expert → dataset → benchmark → leaderboard.
 
-`navdata demo` (and `make demo`) runs `run_demo(DemoConfig())`; `--small` runs
-`DemoConfig.small()`, the smallest setting (CI runs it). Everything is written
+`navdata demo` runs `run_demo(DemoConfig())` (`make demo` runs `baselines.demo`, which
+calls this first, then pre-trains, fine-tunes and scores the learner); `--small` runs
+`DemoConfig.small()`, the smallest setting. Everything is written
 under `DemoConfig.out`:
 
     worlds/<family>.json, worlds/expert_runs.png   one world per family, an expert episode in each
@@ -28,8 +29,9 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """What the demo runs (defaults: about a minute on a 2-core machine; the later stages of
-    the pipeline, pre-training and fine-tuning, will grow it toward ten)."""
+    """What the demo runs (defaults: about a minute on a 2-core machine). This is the
+    navdata-only part of `make demo`: `python -m baselines.demo` runs it, then trains,
+    evaluates and records the learner (navdata never imports `baselines`)."""
 
     out: Path = Path("out/demo")
     """Output directory (created)."""

@@ -21,10 +21,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         return f"default: {getattr(full, field)}; {getattr(small, field)} with --small"
 
     p = subparsers.add_parser(
-        "demo", help="the whole pipeline in miniature: worlds, expert, dataset, benchmark"
+        "demo", help="the navdata part of the demo: worlds, expert, dataset, benchmark "
+        "(make demo adds the learner)"
     )
     p.add_argument("--out", type=Path, default=None, help=f"output directory ({default('out')})")
-    p.add_argument("--small", action="store_true", help="smallest setting (what CI runs)")
+    p.add_argument("--small", action="store_true", help="smallest setting")
     p.add_argument("--episodes", type=int, default=None,
                    help=f"dataset episodes [count], 1 to {MAX_EPISODES:,} ({default('episodes')})")
     p.add_argument("--tasks-per-family", type=int, default=None,
