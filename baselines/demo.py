@@ -88,7 +88,7 @@ class PipelineConfig:
     @classmethod
     def small(cls, out: Path = Path("out/demo-small")) -> PipelineConfig:
         """The smallest setting that still runs every stage (CI: `make demo-small`)."""
-        return cls(out=out, episodes=4, tasks_per_family=2, bc_updates=100,
+        return cls(out=out, episodes=4, tasks_per_family=2, bc_updates=300,
                    online_env_steps=256, num_envs=8, batch_size=64, train_eval_tasks=2,
                    eval_every=1000, record_episodes=2, view_episodes=1)
 

@@ -50,8 +50,8 @@ def test_every_stage_ran_and_is_reported(small):
     out, rep, stdout = small
     assert list(rep["stages"]) == list(STAGES)
     assert all(s >= 0 for s in rep["stages"].values())
-    assert rep["config"]["episodes"] == 3 and rep["config"]["bc_updates"] == 100
-    assert rep["pretrain"]["updates"] == 100
+    assert rep["config"]["episodes"] == 3 and rep["config"]["bc_updates"] == 300
+    assert rep["pretrain"]["updates"] == 300
     assert rep["finetune"]["env_steps"] > 0 and rep["finetune"]["updates"] > 0
     for name in ("td3-pretrain-per-demo", "expert", "goal-seeker", "random"):
         assert name in rep["scores"]
