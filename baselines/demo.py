@@ -106,6 +106,7 @@ class PipelineConfig:
 def run_pipeline(cfg: PipelineConfig) -> dict[str, Any]:
     """Run every stage; return the report (also written to ``cfg.out / "demo.json"``)."""
     cfg.check()
+    _require_extras()
     out = Path(cfg.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} exists and is not a directory")
@@ -134,6 +135,19 @@ def run_pipeline(cfg: PipelineConfig) -> dict[str, Any]:
     report["seconds"] = round(time.perf_counter() - t0, 1)
     (out / "demo.json").write_text(json.dumps(report, indent=1, default=str) + "\n")
     return report
+
+
+def _require_extras() -> None:
+    """Fail in the first second, not after the training, when an extra is missing."""
+    import importlib.util
+
+    from navdata.viz.record import require_rerun
+
+    require_rerun()
+    for mod in ("torch", "safetensors"):
+        if importlib.util.find_spec(mod) is None:
+            raise ImportError(f"the learner needs {mod}: pip install 'navdata[train]'",
+                              name=mod)
 
 
 def _navdata_stage(cfg: PipelineConfig, out: Path) -> dict[str, Any]:
@@ -333,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
         if over.get("seed", 0) < 0:
             raise ValueError(f"seed must be >= 0, got {over['seed']}")
         report = run_pipeline(dataclasses.replace(cfg, **over))
-    except ValueError as e:  # includes TrainError and the navdata errors of bad settings
+    except (ValueError, ImportError) as e:  # TrainError, bad settings, a missing extra
         print(f"baselines.demo: error: {e}", file=sys.stderr)
         return 2
     print(format_report(report))

@@ -119,3 +119,16 @@ def test_bad_settings_are_one_line_errors(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("baselines.demo: error: episodes must be >= 1") and "\n" == err[-1]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_missing_extra_stops_before_any_stage(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "safetensors" else real(name, *a))
+    assert demo.main(["--small", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err == "baselines.demo: error: the learner needs safetensors: pip install " \
+        "'navdata[train]'\n"
+    assert not (tmp_path / "o").exists()
