@@ -183,6 +183,57 @@ class Critics(nn.Module):
         ps = [self.w_in, self.b_in, self.w_h, self.b_h, self.w_q, self.b_q]
         return ps + ([self.ln1, self.ln1_b, self.ln2, self.ln2_b] if self.layer_norm else [])
 
+    @torch.no_grad()
+    def td_backward(self, s: torch.Tensor, a: torch.Tensor, y: torch.Tensor,
+                    weight: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The critic loss ``sum_k mean_i w_i (Q_k(s_i, a_i) - y_i)^2`` and its gradient,
+        written into every parameter's ``.grad`` by hand (no autograd graph).
+
+        Shapes: s (B, S), a (B, A), y (B,), weight (B,) -> (loss (), td = Q - y (K, B)).
+        The same gradient as ``loss.backward()`` through `forward` (tests/baselines), at
+        fewer kernels: ReLU masks via ``threshold_backward``, the gradients written in
+        place with ``out=``. Without LayerNorm only (`TD3` uses autograd otherwise).
+        """
+        w_in, b_in, w_h, b_h, w_q, b_q = self._stacked()
+        k, b = self.k, s.shape[0]
+        x = torch.cat([self.norm(s), a], dim=-1).unsqueeze(0).expand(k, b, -1)
+        h1 = torch.baddbmm(b_in, x, w_in * self.mask).relu_()
+        h2 = torch.baddbmm(b_h, h1, w_h).relu_()
+        td = torch.baddbmm(b_q, h2, w_q).squeeze(-1).sub_(y)  # (K, B)
+        wtd = td * weight
+        loss = (wtd * td).mean(1).sum()
+        dq = wtd.mul_(2.0 / b).unsqueeze(-1)  # (K, B, 1)
+        g = [p.grad if p.grad is not None else torch.empty_like(p) for p in self._stacked()]
+        torch.bmm(h2.transpose(1, 2), dq, out=g[4])
+        torch.sum(dq, 1, keepdim=True, out=g[5])
+        dh = torch.ops.aten.threshold_backward(torch.bmm(dq, w_q.transpose(1, 2)), h2, 0)
+        torch.bmm(h1.transpose(1, 2), dh, out=g[2])
+        torch.sum(dh, 1, keepdim=True, out=g[3])
+        dh = torch.ops.aten.threshold_backward(torch.bmm(dh, w_h.transpose(1, 2)), h1, 0)
+        torch.bmm(x.transpose(1, 2), dh, out=g[0]).mul_(self.mask)
+        torch.sum(dh, 1, keepdim=True, out=g[1])
+        for p, gp in zip(self._stacked(), g, strict=True):
+            p.grad = gp
+        return loss, td
+
+    @torch.no_grad()
+    def q1_action_grad(self, s: torch.Tensor, a: torch.Tensor, coef: float | torch.Tensor
+                       ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Q_1(s, a) (B,) and ``coef * dQ_1/da`` (B, A), by hand (no weight gradients).
+
+        What the actor step needs: ``d(coef * sum_i Q_1(s_i, a_i))/da``. Without LayerNorm.
+        """
+        w_in, b_in, w_h, b_h, w_q, b_q = (t[0] for t in self._stacked())
+        x = torch.cat([self.norm(s), a], dim=-1)
+        w_in = w_in * self.mask[0]
+        h1 = torch.addmm(b_in, x, w_in).relu_()
+        h2 = torch.addmm(b_h, h1, w_h).relu_()
+        q = torch.addmm(b_q, h2, w_q).squeeze(-1)
+        dh = torch.ops.aten.threshold_backward(
+            (w_q.t() * coef).expand(h2.shape[0], -1), h2, 0)
+        dh = torch.ops.aten.threshold_backward(dh @ w_h.t(), h1, 0)
+        return q, dh @ w_in[self.state_dim:].t()
+
     def branches(self, k: int) -> tuple[torch.Tensor, ...]:
         """Critic k's (Ws (S, 128), bs, Wa (A, 128), ba) as separate layers."""
         s, h = self.state_dim, STATE_HIDDEN

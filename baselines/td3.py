@@ -75,6 +75,7 @@ class TD3:
         self._target = [*self.actor_target.parameters(), *self.critics_target.parameters()]
         self._actor_params = list(self.actor.parameters())
         self.n_updates = 0
+        self._manual = not layer_norm  # hand-written critic gradients (Critics.td_backward)
         self._actor_loss = torch.zeros(())
 
     def set_normalizer(self, mean: Any, std: Any) -> None:
@@ -95,11 +96,16 @@ class TD3:
                 a_next = (a_next + noise).clamp_(-1.0, 1.0)
             q_next = self.critics_target(b["s_next"], a_next).amin(0)
             y = b["r"] + self.gamma * (1.0 - b["terminated"]) * q_next
-        q = self.critics(b["s"], b["a"])  # (K, B)
-        td = q - y
-        critic_loss = (td.square() * b["weight"]).mean(1).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
+        if self._manual:
+            critic_loss, td = self.critics.td_backward(b["s"], b["a"], y, b["weight"])
+            q0 = td[0] + y
+        else:
+            q = self.critics(b["s"], b["a"])  # (K, B)
+            td = q - y
+            critic_loss = (td.square() * b["weight"]).mean(1).sum()
+            self.critic_opt.zero_grad(set_to_none=True)
+            critic_loss.backward()
+            q0 = q[0]
         self.critic_opt.step()
         if self.n_updates % self.policy_freq == 0:  # the first update includes the actor
             self._actor_loss = self._actor_step(b).detach()
@@ -107,10 +113,12 @@ class TD3:
                 torch._foreach_lerp_(self._target, self._online, self.tau)
         self.n_updates += 1
         return {"critic_loss": critic_loss.detach(), "actor_loss": self._actor_loss,
-                "q": q[0].detach().mean(), "td": td.detach().abs().mean(0)}
+                "q": q0.detach().mean(), "td": td.detach().abs().mean(0)}
 
     def _actor_step(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
         pi = self.actor(b["s"])
+        if self._manual:  # dLoss/dpi through Q_1 by hand, then autograd through the actor
+            return self._actor_step_manual(b, pi)
         q_pi = self.critics(b["s"], pi, first=1)[0]  # Q_1 only
         if self.variant == "td3bc":
             lmbda = self.args.bc_alpha / q_pi.abs().mean().detach()
@@ -119,6 +127,25 @@ class TD3:
             loss = -q_pi.mean()
         self.actor_opt.zero_grad(set_to_none=True)
         loss.backward(inputs=self._actor_params)  # no gradients for the critics' weights
+        self.actor_opt.step()
+        return loss
+
+    def _actor_step_manual(self, b: dict[str, torch.Tensor], pi: torch.Tensor
+                           ) -> torch.Tensor:
+        n = pi.shape[0]
+        with torch.no_grad():
+            if self.variant == "td3bc":
+                q_pi, g = self.critics.q1_action_grad(b["s"], pi, 1.0)
+                lmbda = self.args.bc_alpha / q_pi.abs().mean()
+                g.mul_(-lmbda / n)
+                bc = pi - b["a"]
+                loss = -lmbda * q_pi.mean() + bc.square().mean()
+                g.add_(bc, alpha=2.0 / bc.numel())
+            else:
+                q_pi, g = self.critics.q1_action_grad(b["s"], pi, -1.0 / n)
+                loss = -q_pi.mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        pi.backward(g)
         self.actor_opt.step()
         return loss
 

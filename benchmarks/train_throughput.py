@@ -236,6 +236,8 @@ def main() -> None:
             torch.stack([p["critic_loss"] for p in pending]).numpy()
             pending.clear()
 
+    autograd = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005)
+    autograd._manual = False  # the previous path: critic gradients through autograd
     plain = PlainTD3(data)
     compiled, compile_s = None, None
     if not args.no_compile:
@@ -248,8 +250,9 @@ def main() -> None:
             compiled.update(sample())
         compile_s = time.perf_counter() - t0
     rounds: dict[str, list[float]] = {"ours": [], "plain": [], "ceiling": [], "gflops": [],
-                                      "compiled": []}
-    fns = {"plain": plain.update, "ours": ours_update}
+                                      "compiled": [], "autograd": []}
+    fns = {"plain": plain.update, "ours": ours_update,
+           "autograd": lambda: autograd.update(sample())}
     if compiled is not None:
         fns["compiled"] = lambda: compiled.update(sample())
     for _ in range(args.rounds):
@@ -266,6 +269,10 @@ def main() -> None:
         "speedup_per_round": [round(o / p, 3) for o, p in zip(rounds["ours"], rounds["plain"],
                                                                strict=True)],
         "fraction_of_ceiling": round(med["ours"] / med["ceiling"], 3),
+        "autograd_updates_per_s": round(med["autograd"], 1),
+        "autograd_speedup_vs_plain": round(med["autograd"] / med["plain"], 3),
+        "autograd_speedup_per_round": [round(o / p, 3) for o, p in zip(
+            rounds["autograd"], rounds["plain"], strict=True)],
         "compiled_updates_per_s": med["compiled"] and round(med["compiled"], 1),
         "compiled_speedup_vs_plain": med["compiled"] and round(med["compiled"] / med["plain"], 3),
         "compile_s": compile_s and round(compile_s, 1),

@@ -63,3 +63,54 @@ def test_batched_critics_equal_each_critic_computed_alone():
         q.sum().backward()
         off = c.w_in.grad * (1 - c.mask)  # the block-diagonal layer's unused blocks
         assert off.abs().max() == 0 and c.w_in.grad.abs().max() > 0
+
+
+def test_hand_written_critic_gradients_equal_autograd():
+    torch.manual_seed(3)
+    rng = np.random.default_rng(3)
+    c = Critics(40, n_critics=2)
+    c.norm.set(*_stats(rng))
+    s, a = torch.randn(64, 40) * 3, torch.rand(64, 2) * 2 - 1
+    y, w = torch.randn(64), torch.rand(64) + 0.5
+    td = c(s, a) - y
+    want_loss = (td.square() * w).mean(1).sum()
+    want_loss.backward()
+    want = [p.grad.clone() for p in c.parameters()]
+    c.zero_grad(set_to_none=False)  # td_backward overwrites existing .grad buffers
+    loss, td_hand = c.td_backward(s, a, y, w)
+    torch.testing.assert_close(loss, want_loss.detach())
+    torch.testing.assert_close(td_hand, td.detach())
+    for p, g in zip(c.parameters(), want, strict=True):
+        torch.testing.assert_close(p.grad, g, rtol=1e-5, atol=1e-6)
+    # the actor's view: Q_1 and coef * dQ_1/da
+    a_req = a.clone().requires_grad_(True)
+    q1 = c(s, a_req, first=1)[0]
+    (-0.25 * q1.sum()).backward(inputs=[a_req])
+    q_hand, g_hand = c.q1_action_grad(s, a, -0.25)
+    torch.testing.assert_close(q_hand, q1.detach())
+    torch.testing.assert_close(g_hand, a_req.grad, rtol=1e-5, atol=1e-6)
+
+
+def test_td3_update_hand_written_equals_autograd_path():
+    from baselines.td3 import TD3, Args
+
+    batch = {"s": torch.randn(32, 40), "a": torch.rand(32, 2) * 2 - 1, "r": torch.randn(32),
+             "s_next": torch.randn(32, 40), "terminated": (torch.rand(32) < 0.2).float(),
+             "weight": torch.rand(32) + 0.5}
+    for variant in ("td3", "td3bc", "ddpg"):
+        agents = []
+        for manual in (True, False):
+            torch.manual_seed(4)
+            agent = TD3(variant, Args(), 40, actor_lr=1e-3, critic_lr=1e-3, gamma=0.99,
+                        tau=0.005)
+            agent._manual = manual
+            outs = [agent.update(batch) for _ in range(3)]
+            agents.append((agent, outs))
+        (m, mo), (r, ro) = agents
+        for x, y in zip(mo, ro, strict=True):
+            for k in x:
+                torch.testing.assert_close(x[k], y[k], rtol=1e-4, atol=1e-5)
+        for p, q in zip(m.actor.parameters(), r.actor.parameters(), strict=True):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=2e-5)
+        for p, q in zip(m.critics.parameters(), r.critics.parameters(), strict=True):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=2e-5)
