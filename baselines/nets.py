@@ -76,6 +76,32 @@ class Actor(nn.Module):
         """(weight (out, in), bias) per layer with the normalisation folded into layer 0."""
         return fold_normalizer(self.layers, self.norm, ACTION_DIM)
 
+    @torch.no_grad()
+    def forward_saved(self, s: torch.Tensor) -> list[torch.Tensor]:
+        """[normalised s (B, S), hidden ReLU outputs (B, 256)..., action (B, 2)]: `forward`
+        keeping what `backward_by_hand` needs."""
+        xs = [self.norm(s)]
+        for layer in self.layers[:-1]:
+            xs.append(torch.addmm(layer.bias, xs[-1], layer.weight.t()).relu_())
+        last = self.layers[-1]
+        xs.append(torch.addmm(last.bias, xs[-1], last.weight.t()).tanh_())
+        return xs
+
+    @torch.no_grad()
+    def backward_by_hand(self, xs: list[torch.Tensor], d_action: torch.Tensor) -> None:
+        """Write d(loss)/d(parameters) into ``.grad`` given d(loss)/d(action) (B, 2) and
+        `forward_saved`'s activations (the same gradient as autograd; tests/baselines)."""
+        d = d_action * (1.0 - xs[-1].square())  # through tanh
+        for i in range(len(self.layers) - 1, -1, -1):
+            layer = self.layers[i]
+            for p in (layer.weight, layer.bias):
+                if p.grad is None:
+                    p.grad = torch.empty_like(p)
+            torch.mm(d.t(), xs[i], out=layer.weight.grad)
+            torch.sum(d, 0, out=layer.bias.grad)
+            if i:
+                d = torch.ops.aten.threshold_backward(d @ layer.weight, xs[i], 0)
+
     @property
     def layer_sizes(self) -> list[int]:
         return [self.state_dim] + [m.out_features for m in self.layers[:-1]] + [ACTION_DIM]
@@ -206,7 +232,7 @@ class Critics(nn.Module):
         g = [p.grad if p.grad is not None else torch.empty_like(p) for p in self._stacked()]
         torch.bmm(h2.transpose(1, 2), dq, out=g[4])
         torch.sum(dq, 1, keepdim=True, out=g[5])
-        dh = torch.ops.aten.threshold_backward(torch.bmm(dq, w_q.transpose(1, 2)), h2, 0)
+        dh = torch.ops.aten.threshold_backward(dq * w_q.transpose(1, 2), h2, 0)  # outer
         torch.bmm(h1.transpose(1, 2), dh, out=g[2])
         torch.sum(dh, 1, keepdim=True, out=g[3])
         dh = torch.ops.aten.threshold_backward(torch.bmm(dh, w_h.transpose(1, 2)), h1, 0)

@@ -51,6 +51,29 @@ def _adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
         return torch.optim.Adam(params, lr=lr, foreach=True)
 
 
+def adam_step(opt: torch.optim.Adam) -> None:
+    """`opt.step()` for a one-group fused CPU Adam, without `Optimizer.step`'s Python
+    (hooks, grouping, checks): the same two kernels (step += 1, `_fused_adam_`) on the
+    optimiser's own state, so its `state_dict` is unchanged. Anything else (first step,
+    missing gradients, amsgrad, tensor lr, ...) goes through `opt.step()`."""
+    g = opt.param_groups[0]
+    ps = g["params"]
+    st = [opt.state.get(p) for p in ps]
+    if (len(opt.param_groups) != 1 or not g.get("fused") or g["amsgrad"] or g["maximize"]
+            or g.get("decoupled_weight_decay") or g.get("differentiable")
+            or isinstance(g["lr"], torch.Tensor)
+            or not all(st) or any(p.grad is None for p in ps)):
+        opt.step()
+        return
+    steps = [s["step"] for s in st]
+    torch._foreach_add_(steps, 1)
+    torch._fused_adam_(ps, [p.grad for p in ps], [s["exp_avg"] for s in st],
+                       [s["exp_avg_sq"] for s in st], [], steps, amsgrad=False, lr=g["lr"],
+                       beta1=g["betas"][0], beta2=g["betas"][1],
+                       weight_decay=g["weight_decay"], eps=g["eps"], maximize=False,
+                       grad_scale=None, found_inf=None)
+
+
 class TD3:
     """The TD3 family's networks, optimisers and update."""
 
@@ -99,6 +122,7 @@ class TD3:
         if self._manual:
             critic_loss, td = self.critics.td_backward(b["s"], b["a"], y, b["weight"])
             q0 = td[0] + y
+            adam_step(self.critic_opt)
         else:
             q = self.critics(b["s"], b["a"])  # (K, B)
             td = q - y
@@ -106,7 +130,7 @@ class TD3:
             self.critic_opt.zero_grad(set_to_none=True)
             critic_loss.backward()
             q0 = q[0]
-        self.critic_opt.step()
+            self.critic_opt.step()
         if self.n_updates % self.policy_freq == 0:  # the first update includes the actor
             self._actor_loss = self._actor_step(b).detach()
             with torch.no_grad():
@@ -116,9 +140,9 @@ class TD3:
                 "q": q0.detach().mean(), "td": td.detach().abs().mean(0)}
 
     def _actor_step(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        if self._manual:  # dLoss/dpi through Q_1, then through the actor, by hand
+            return self._actor_step_manual(b)
         pi = self.actor(b["s"])
-        if self._manual:  # dLoss/dpi through Q_1 by hand, then autograd through the actor
-            return self._actor_step_manual(b, pi)
         q_pi = self.critics(b["s"], pi, first=1)[0]  # Q_1 only
         if self.variant == "td3bc":
             lmbda = self.args.bc_alpha / q_pi.abs().mean().detach()
@@ -130,23 +154,23 @@ class TD3:
         self.actor_opt.step()
         return loss
 
-    def _actor_step_manual(self, b: dict[str, torch.Tensor], pi: torch.Tensor
-                           ) -> torch.Tensor:
+    @torch.no_grad()
+    def _actor_step_manual(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        xs = self.actor.forward_saved(b["s"])
+        pi = xs[-1]
         n = pi.shape[0]
-        with torch.no_grad():
-            if self.variant == "td3bc":
-                q_pi, g = self.critics.q1_action_grad(b["s"], pi, 1.0)
-                lmbda = self.args.bc_alpha / q_pi.abs().mean()
-                g.mul_(-lmbda / n)
-                bc = pi - b["a"]
-                loss = -lmbda * q_pi.mean() + bc.square().mean()
-                g.add_(bc, alpha=2.0 / bc.numel())
-            else:
-                q_pi, g = self.critics.q1_action_grad(b["s"], pi, -1.0 / n)
-                loss = -q_pi.mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        pi.backward(g)
-        self.actor_opt.step()
+        if self.variant == "td3bc":
+            q_pi, g = self.critics.q1_action_grad(b["s"], pi, 1.0)
+            lmbda = self.args.bc_alpha / q_pi.abs().mean()
+            g.mul_(-lmbda / n)
+            bc = pi - b["a"]
+            loss = -lmbda * q_pi.mean() + bc.square().mean()
+            g.add_(bc, alpha=2.0 / bc.numel())
+        else:
+            q_pi, g = self.critics.q1_action_grad(b["s"], pi, -1.0 / n)
+            loss = -q_pi.mean()
+        self.actor.backward_by_hand(xs, g)
+        adam_step(self.actor_opt)
         return loss
 
     @torch.no_grad()

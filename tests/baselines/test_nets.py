@@ -114,3 +114,38 @@ def test_td3_update_hand_written_equals_autograd_path():
             torch.testing.assert_close(p, q, rtol=1e-4, atol=2e-5)
         for p, q in zip(m.critics.parameters(), r.critics.parameters(), strict=True):
             torch.testing.assert_close(p, q, rtol=1e-4, atol=2e-5)
+
+
+def test_hand_written_actor_gradients_equal_autograd():
+    torch.manual_seed(5)
+    actor = Actor(40)
+    actor.norm.set(*_stats(np.random.default_rng(5)))
+    s, d = torch.randn(64, 40) * 3, torch.randn(64, 2)
+    pi = actor(s)
+    (pi * d).sum().backward()
+    want = [p.grad.clone() for p in actor.parameters()]
+    xs = actor.forward_saved(s)
+    torch.testing.assert_close(xs[-1], pi.detach())
+    actor.backward_by_hand(xs, d)
+    for p, g in zip(actor.parameters(), want, strict=True):
+        torch.testing.assert_close(p.grad, g, rtol=1e-5, atol=1e-6)
+
+
+def test_adam_step_is_bitwise_the_optimizer_step():
+    from baselines.td3 import _adam, adam_step
+
+    torch.manual_seed(6)
+    nets = [Actor(40), Actor(40)]
+    nets[1].load_state_dict(nets[0].state_dict())
+    opts = [_adam(list(n.parameters()), 1e-3) for n in nets]
+    for i in range(4):
+        grads = [torch.randn_like(p) for p in nets[0].parameters()]
+        for net, opt, fast in zip(nets, opts, (True, False), strict=True):
+            for p, g in zip(net.parameters(), grads, strict=True):
+                p.grad = g.clone()
+            adam_step(opt) if fast else opt.step()
+        for p, q in zip(nets[0].parameters(), nets[1].parameters(), strict=True):
+            assert torch.equal(p, q), i
+    sd = [o.state_dict()["state"] for o in opts]
+    for k in sd[1]:
+        assert all(torch.equal(sd[0][k][n], sd[1][k][n]) for n in sd[1][k])
