@@ -6,13 +6,17 @@ All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2-
 256, 256, 1) at batch 256, on synthetic transitions (200,000 rows), in one process:
 
 - ours: `baselines.td3.TD3` fed by `baselines.loop.offline_sampler` (stacked twin critics,
-  fused Adam, one foreach Polyak step, actor backward restricted to the actor, indices
-  drawn in bulk, no host sync per update);
+  hand-written critic and actor gradients (`Critics.td_backward`, `Critics.q1_action_grad`,
+  `Actor.backward_by_hand`), the fused Adam kernel called directly (`td3.adam_step`), one
+  foreach Polyak step, indices drawn in bulk, no host sync per update);
+- autograd: the same agent with ``_manual = False``: the previous path (gradients through
+  autograd, `Optimizer.step`), kept to measure what the hand-written gradients give;
 - plain: the straightforward loop as people write it (cleanrl's td3_continuous_action.py
   structure): two separate critic modules, `torch.optim.Adam` defaults, a per-parameter
   Polyak loop, a numpy index draw and tensor copy per batch, `.item()` logging every 100;
 - compiled: the same as ours with every network's forward `torch.compile`d
-  (`--compile true` in the trainer; compile time reported, not counted);
+  (`--compile true` in the trainer; compile time reported, not counted; with the
+  hand-written gradients only the target networks' forwards still go through `forward`);
 - ceiling: 1 / (time of every matmul of one update, timed back to back with preallocated
   outputs at the networks' own shapes), i.e. what this machine allows if everything but
   the matmuls were free. Also reported: the measured float32 GFLOP/s at 256^3 and the
