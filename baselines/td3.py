@@ -11,9 +11,12 @@ One update (`TD3.update`), read top to bottom:
    then Polyak-average the targets: theta' <- theta' + tau (theta - theta').
 
 Speed (see docs/bench/train.md): both critics are one stacked module (one `baddbmm` per
-layer for both), the optimisers are fused Adam, the Polyak step is one `_foreach_lerp_`,
-the actor's backward stops at the actor's parameters (no critic weight gradients), and
-`update` returns tensors (no `.item()`), so the caller syncs only when it logs.
+layer for both); without LayerNorm the critic loss gradient, the actor's dQ_1/da and the
+actor's backward are written by hand (`Critics.td_backward`, `Critics.q1_action_grad`,
+`Actor.backward_by_hand`: no autograd graph, no critic weight gradients in the actor step)
+and the fused Adam kernel is called directly (`adam_step`); the Polyak step is one
+`_foreach_lerp_`, and `update` returns tensors (no `.item()`), so the caller syncs only
+when it logs. ``_manual = False`` (LayerNorm) takes the autograd path, same algorithm.
 """
 
 from __future__ import annotations
