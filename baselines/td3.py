@@ -113,6 +113,12 @@ class TD3:
 
         Returns detached tensors: critic_loss, actor_loss (the last actor step's), q (mean
         Q_1), td (B,) mean |Q_k - y| over critics (the new priorities)."""
+        if self._manual:  # no autograd anywhere: inference mode skips its bookkeeping
+            with torch.inference_mode():
+                return self._update(b)
+        return self._update(b)
+
+    def _update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         a_args = self.args
         with torch.no_grad():
             a_next = self.actor_target(b["s_next"])
