@@ -102,6 +102,8 @@ class TD3:
         self._actor_params = list(self.actor.parameters())
         self.n_updates = 0
         self._manual = not layer_norm  # hand-written critic gradients (Critics.td_backward)
+        for p in self._online:  # the buffers the hand-written gradients are written into
+            p.grad = torch.zeros_like(p)
         self._actor_loss = torch.zeros(())
 
     def set_normalizer(self, mean: Any, std: Any) -> None:
@@ -113,7 +115,10 @@ class TD3:
 
         Returns detached tensors: critic_loss, actor_loss (the last actor step's), q (mean
         Q_1), td (B,) mean |Q_k - y| over critics (the new priorities)."""
-        if self._manual:  # no autograd anywhere: inference mode skips its bookkeeping
+        # No autograd in the hand-written update: inference mode skips its bookkeeping. The
+        # first update runs under no_grad, so that the optimiser state it creates consists
+        # of normal tensors (inference tensors could not be updated outside this mode).
+        if self._manual and self.critic_opt.state and self.actor_opt.state:
             with torch.inference_mode():
                 return self._update(b)
         return self._update(b)

@@ -114,6 +114,10 @@ def test_td3_update_hand_written_equals_autograd_path():
             torch.testing.assert_close(p, q, rtol=1e-4, atol=2e-5)
         for p, q in zip(m.critics.parameters(), r.critics.parameters(), strict=True):
             torch.testing.assert_close(p, q, rtol=1e-4, atol=2e-5)
+        # the updates ran in inference mode; grads and optimiser state stay normal tensors
+        m.critics.td_backward(batch["s"], batch["a"], batch["r"], batch["weight"])
+        m.critic_opt.zero_grad(set_to_none=False)
+        m.critic_opt.step()
 
 
 def test_hand_written_actor_gradients_equal_autograd():
