@@ -11,9 +11,12 @@ One update (`TD3.update`), read top to bottom:
    then Polyak-average the targets: theta' <- theta' + tau (theta - theta').
 
 Speed (see docs/bench/train.md): both critics are one stacked module (one `baddbmm` per
-layer for both), the optimisers are fused Adam, the Polyak step is one `_foreach_lerp_`,
-the actor's backward stops at the actor's parameters (no critic weight gradients), and
-`update` returns tensors (no `.item()`), so the caller syncs only when it logs.
+layer for both); without LayerNorm the critic loss gradient, the actor's dQ_1/da and the
+actor's backward are written by hand (`Critics.td_backward`, `Critics.q1_action_grad`,
+`Actor.backward_by_hand`: no autograd graph, no critic weight gradients in the actor step)
+and the fused Adam kernel is called directly (`adam_step`); the Polyak step is one
+`_foreach_lerp_`, and `update` returns tensors (no `.item()`), so the caller syncs only
+when it logs. ``_manual = False`` (LayerNorm) takes the autograd path, same algorithm.
 """
 
 from __future__ import annotations
@@ -51,6 +54,29 @@ def _adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
         return torch.optim.Adam(params, lr=lr, foreach=True)
 
 
+def adam_step(opt: torch.optim.Adam) -> None:
+    """`opt.step()` for a one-group fused CPU Adam, without `Optimizer.step`'s Python
+    (hooks, grouping, checks): the same two kernels (step += 1, `_fused_adam_`) on the
+    optimiser's own state, so its `state_dict` is unchanged. Anything else (first step,
+    missing gradients, amsgrad, tensor lr, ...) goes through `opt.step()`."""
+    g = opt.param_groups[0]
+    ps = g["params"]
+    st = [opt.state.get(p) for p in ps]
+    if (len(opt.param_groups) != 1 or not g.get("fused") or g["amsgrad"] or g["maximize"]
+            or g.get("decoupled_weight_decay") or g.get("differentiable")
+            or isinstance(g["lr"], torch.Tensor)
+            or not all(st) or any(p.grad is None for p in ps)):
+        opt.step()
+        return
+    steps = [s["step"] for s in st]
+    torch._foreach_add_(steps, 1)
+    torch._fused_adam_(ps, [p.grad for p in ps], [s["exp_avg"] for s in st],
+                       [s["exp_avg_sq"] for s in st], [], steps, amsgrad=False, lr=g["lr"],
+                       beta1=g["betas"][0], beta2=g["betas"][1],
+                       weight_decay=g["weight_decay"], eps=g["eps"], maximize=False,
+                       grad_scale=None, found_inf=None)
+
+
 class TD3:
     """The TD3 family's networks, optimisers and update."""
 
@@ -75,6 +101,9 @@ class TD3:
         self._target = [*self.actor_target.parameters(), *self.critics_target.parameters()]
         self._actor_params = list(self.actor.parameters())
         self.n_updates = 0
+        self._manual = not layer_norm  # hand-written critic gradients (Critics.td_backward)
+        for p in self._online:  # the buffers the hand-written gradients are written into
+            p.grad = torch.zeros_like(p)
         self._actor_loss = torch.zeros(())
 
     def set_normalizer(self, mean: Any, std: Any) -> None:
@@ -86,6 +115,15 @@ class TD3:
 
         Returns detached tensors: critic_loss, actor_loss (the last actor step's), q (mean
         Q_1), td (B,) mean |Q_k - y| over critics (the new priorities)."""
+        # No autograd in the hand-written update: inference mode skips its bookkeeping. The
+        # first update runs under no_grad, so that the optimiser state it creates consists
+        # of normal tensors (inference tensors could not be updated outside this mode).
+        if self._manual and self.critic_opt.state and self.actor_opt.state:
+            with torch.inference_mode():
+                return self._update(b)
+        return self._update(b)
+
+    def _update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         a_args = self.args
         with torch.no_grad():
             a_next = self.actor_target(b["s_next"])
@@ -95,21 +133,29 @@ class TD3:
                 a_next = (a_next + noise).clamp_(-1.0, 1.0)
             q_next = self.critics_target(b["s_next"], a_next).amin(0)
             y = b["r"] + self.gamma * (1.0 - b["terminated"]) * q_next
-        q = self.critics(b["s"], b["a"])  # (K, B)
-        td = q - y
-        critic_loss = (td.square() * b["weight"]).mean(1).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_opt.step()
+        if self._manual:
+            critic_loss, td = self.critics.td_backward(b["s"], b["a"], y, b["weight"])
+            q0 = td[0] + y
+            adam_step(self.critic_opt)
+        else:
+            q = self.critics(b["s"], b["a"])  # (K, B)
+            td = q - y
+            critic_loss = (td.square() * b["weight"]).mean(1).sum()
+            self.critic_opt.zero_grad(set_to_none=True)
+            critic_loss.backward()
+            q0 = q[0]
+            self.critic_opt.step()
         if self.n_updates % self.policy_freq == 0:  # the first update includes the actor
             self._actor_loss = self._actor_step(b).detach()
             with torch.no_grad():
                 torch._foreach_lerp_(self._target, self._online, self.tau)
         self.n_updates += 1
         return {"critic_loss": critic_loss.detach(), "actor_loss": self._actor_loss,
-                "q": q[0].detach().mean(), "td": td.detach().abs().mean(0)}
+                "q": q0.detach().mean(), "td": td.detach().abs().mean(0)}
 
     def _actor_step(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        if self._manual:  # dLoss/dpi through Q_1, then through the actor, by hand
+            return self._actor_step_manual(b)
         pi = self.actor(b["s"])
         q_pi = self.critics(b["s"], pi, first=1)[0]  # Q_1 only
         if self.variant == "td3bc":
@@ -120,6 +166,25 @@ class TD3:
         self.actor_opt.zero_grad(set_to_none=True)
         loss.backward(inputs=self._actor_params)  # no gradients for the critics' weights
         self.actor_opt.step()
+        return loss
+
+    @torch.no_grad()
+    def _actor_step_manual(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        xs = self.actor.forward_saved(b["s"])
+        pi = xs[-1]
+        n = pi.shape[0]
+        if self.variant == "td3bc":
+            q_pi, g = self.critics.q1_action_grad(b["s"], pi, 1.0)
+            lmbda = self.args.bc_alpha / q_pi.abs().mean()
+            g.mul_(-lmbda / n)
+            bc = pi - b["a"]
+            loss = -lmbda * q_pi.mean() + bc.square().mean()
+            g.add_(bc, alpha=2.0 / bc.numel())
+        else:
+            q_pi, g = self.critics.q1_action_grad(b["s"], pi, -1.0 / n)
+            loss = -q_pi.mean()
+        self.actor.backward_by_hand(xs, g)
+        adam_step(self.actor_opt)
         return loss
 
     @torch.no_grad()

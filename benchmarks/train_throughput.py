@@ -6,13 +6,17 @@ All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2-
 256, 256, 1) at batch 256, on synthetic transitions (200,000 rows), in one process:
 
 - ours: `baselines.td3.TD3` fed by `baselines.loop.offline_sampler` (stacked twin critics,
-  fused Adam, one foreach Polyak step, actor backward restricted to the actor, indices
-  drawn in bulk, no host sync per update);
+  hand-written critic and actor gradients (`Critics.td_backward`, `Critics.q1_action_grad`,
+  `Actor.backward_by_hand`), the fused Adam kernel called directly (`td3.adam_step`), one
+  foreach Polyak step, indices drawn in bulk, no host sync per update);
+- autograd: the same agent with ``_manual = False``: the previous path (gradients through
+  autograd, `Optimizer.step`), kept to measure what the hand-written gradients give;
 - plain: the straightforward loop as people write it (cleanrl's td3_continuous_action.py
   structure): two separate critic modules, `torch.optim.Adam` defaults, a per-parameter
   Polyak loop, a numpy index draw and tensor copy per batch, `.item()` logging every 100;
 - compiled: the same as ours with every network's forward `torch.compile`d
-  (`--compile true` in the trainer; compile time reported, not counted);
+  (`--compile true` in the trainer; compile time reported, not counted; with the
+  hand-written gradients only the target networks' forwards still go through `forward`);
 - ceiling: 1 / (time of every matmul of one update, timed back to back with preallocated
   outputs at the networks' own shapes), i.e. what this machine allows if everything but
   the matmuls were free. Also reported: the measured float32 GFLOP/s at 256^3 and the
@@ -236,6 +240,8 @@ def main() -> None:
             torch.stack([p["critic_loss"] for p in pending]).numpy()
             pending.clear()
 
+    autograd = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005)
+    autograd._manual = False  # the previous path: critic gradients through autograd
     plain = PlainTD3(data)
     compiled, compile_s = None, None
     if not args.no_compile:
@@ -248,8 +254,9 @@ def main() -> None:
             compiled.update(sample())
         compile_s = time.perf_counter() - t0
     rounds: dict[str, list[float]] = {"ours": [], "plain": [], "ceiling": [], "gflops": [],
-                                      "compiled": []}
-    fns = {"plain": plain.update, "ours": ours_update}
+                                      "compiled": [], "autograd": []}
+    fns = {"plain": plain.update, "ours": ours_update,
+           "autograd": lambda: autograd.update(sample())}
     if compiled is not None:
         fns["compiled"] = lambda: compiled.update(sample())
     for _ in range(args.rounds):
@@ -266,6 +273,10 @@ def main() -> None:
         "speedup_per_round": [round(o / p, 3) for o, p in zip(rounds["ours"], rounds["plain"],
                                                                strict=True)],
         "fraction_of_ceiling": round(med["ours"] / med["ceiling"], 3),
+        "autograd_updates_per_s": round(med["autograd"], 1),
+        "autograd_speedup_vs_plain": round(med["autograd"] / med["plain"], 3),
+        "autograd_speedup_per_round": [round(o / p, 3) for o, p in zip(
+            rounds["autograd"], rounds["plain"], strict=True)],
         "compiled_updates_per_s": med["compiled"] and round(med["compiled"], 1),
         "compiled_speedup_vs_plain": med["compiled"] and round(med["compiled"] / med["plain"], 3),
         "compile_s": compile_s and round(compile_s, 1),
