@@ -19,6 +19,26 @@ DEFAULT_SUITE = "navdata-v1-val"
 MAX_SEED = 2**32 - 1
 
 
+def add_backend_option(p: argparse.ArgumentParser) -> None:
+    """The `--backend` option of every verb that drives episodes."""
+    p.add_argument("--backend", default="kinematic",
+                   help="simulator backend: kinematic (exact, the default) | pybullet (a "
+                   "wheeled TurtleBot3's rigid-body dynamics, ~500x slower; needs "
+                   "navdata[physics])")
+
+
+def checked_backend(name: object) -> str:
+    """The backend's canonical name, after checking it can run (one-line errors)."""
+    from navdata.sim.backends import check_backend
+
+    backend = check_backend(name)
+    if backend == "pybullet":
+        from navdata.sim.physics import require_pybullet
+
+        require_pybullet()
+    return backend
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("suite", help="build, check, show or seal benchmark suites")
     sub = p.add_subparsers(dest="suite_command", metavar="SUITE_COMMAND")
@@ -73,6 +93,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--sim-config", type=Path, default=None,
                    help="SimConfig JSON (e.g. lidar noise) instead of the defaults; "
                    "recorded in the result")
+    add_backend_option(e)
     e.add_argument("--seed", default="0", help=f"base seed of the lidar noise streams "
                    f"[0, {MAX_SEED}]")
     e.add_argument("--json", action="store_true", help="print the summary JSON")
@@ -204,9 +225,13 @@ def _eval(args: argparse.Namespace) -> int:
     workers = int(_number(args.workers, "--workers", 1, 256, integer=True))
     batch = int(_number(args.batch_size, "--batch-size", 1, MAX_BATCH, integer=True))
     seed = int(_number(args.seed, "--seed", 0, MAX_SEED, integer=True))
+    backend = checked_backend(args.backend)
     sandbox = _sandbox_config(args)
     if args.out is not None:
         check_out_dir(args.out)
+    if args.record is not None and backend != "kinematic":
+        raise ValueError("--record re-simulates on the kinematic backend only: drop it with "
+                         f"--backend {backend}")
     if args.record is not None:
         from navdata.cli.view import recording_file
         from navdata.viz.record import require_rerun
@@ -234,7 +259,7 @@ def _eval(args: argparse.Namespace) -> int:
         client = Client(args.dask)
     try:
         result = evaluate(sub, suite, sim_config=_sim_config(args.sim_config),
-                          config=EvalConfig(batch_size=batch, seed=seed),
+                          config=EvalConfig(batch_size=batch, seed=seed, backend=backend),
                           workers=workers, executor=client, progress=not args.no_progress)
     finally:
         if client is not None:
@@ -252,7 +277,8 @@ def _eval(args: argparse.Namespace) -> int:
     if args.json:
         sys.stdout.write(summary_json(result))
     else:
-        print(f"{sub.policy_id} on {suite.name}: success {o['success']:.3f}, spl {o['spl']:.3f}, "
+        on = "" if backend == "kinematic" else f" ({backend})"
+        print(f"{sub.policy_id} on {suite.name}{on}: success {o['success']:.3f}, spl {o['spl']:.3f}, "
               f"collision {o['collision']:.3f}, timeout {o['timeout']:.3f}, failed "
               f"{o['failed']:.3f} ({o['episodes']} episodes, {result.seconds:.1f} s)")
     return 0

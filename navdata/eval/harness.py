@@ -74,9 +74,22 @@ class EvalConfig:
     start_method: str = "fork"
     """multiprocessing start method of `workers > 1` (fork reuses the parent's compiled
     numba kernels; use spawn for policies holding threads, e.g. torch)."""
+    backend: str = "kinematic"
+    """Simulator backend (`navdata.sim.backends.BACKENDS`): "kinematic" (exact, the
+    reference) or "pybullet" (a wheeled TurtleBot3's rigid-body dynamics)."""
+
+    def __post_init__(self) -> None:
+        from navdata.sim.backends import check_backend
+
+        object.__setattr__(self, "backend", check_backend(self.backend))
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The recorded config; `backend` only when not the default kinematic one, so the
+        results written before backends existed keep their bytes."""
+        d = dataclasses.asdict(self)
+        if d["backend"] == "kinematic":
+            del d["backend"]
+        return d
 
 
 @dataclass(eq=False)
@@ -207,7 +220,7 @@ def run_tasks(policy: Any, suite: Suite, indices: Sequence[int], sim_config: Sim
               ) -> tuple[dict[int, dict[str, Any]], int]:
     """Run the tasks `indices` of `suite`; return ({task index: episode row}, env steps).
     `on_episode()` is called after every finished (or abandoned) episode."""
-    from navdata.sim.core import BatchSim
+    from navdata.sim.backends import make_sim
 
     n = max(1, min(config.batch_size, len(indices)))
     tasks = suite.tasks
@@ -218,10 +231,14 @@ def run_tasks(policy: Any, suite: Suite, indices: Sequence[int], sim_config: Sim
         np.array([tasks[i].goal for i in idx]), seeds=config.seed * 1_000_003 + idx,
         max_steps=np.array([tasks[i].max_steps for i in idx], np.int64))
     rows = _Rows(n, suite, cfg.dt, cfg.robot.v_max, on_episode)
-    runner = EpisodeRunner(BatchSim(n, config=cfg, seed=config.seed), policy, source,
-                           [rows.stats, rows],
-                           on_error=_Failures(policy, config.max_policy_failures))
-    runner.run()
+    sim = make_sim(n, cfg, config.seed, config.backend)
+    try:
+        runner = EpisodeRunner(sim, policy, source, [rows.stats, rows],
+                               on_error=_Failures(policy, config.max_policy_failures))
+        runner.run()
+    finally:
+        if hasattr(sim, "close"):
+            sim.close()
     return rows.rows, runner.env_steps
 
 

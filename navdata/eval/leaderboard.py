@@ -5,9 +5,13 @@ one row per policy, ranked by overall success then SPL: per-family success / SPL
 overall success with its 95% Wilson interval, SPL, BARN score, collision and timeout
 rates. When private results exist, a first table puts each policy's public and private
 scores side by side, ranked by the private ones (public suites can be memorised).
+Results on another simulator backend than the exact kinematic one (``"backend":
+"pybullet"`` in the summary; none recorded reads as kinematic) get their own section
+per suite, and a "physics transfer" table per suite puts each policy's kinematic and
+pybullet success side by side with the gap.
 
 Integrity: every summary must be well-formed (`read_summary`); two result files for
-the same policy name and suite are refused (`ResultFileError` naming both); the
+the same policy name, suite and backend are refused (`ResultFileError` naming both); the
 reference names (``expert``, ``goal-seeker``, ``random``) belong to the built-in
 reference policies only; names and paths are sanitised before they reach Markdown.
 """
@@ -18,7 +22,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from navdata.eval.results import ResultFileError, read_summary
+from navdata.eval.results import ResultFileError, read_summary, result_backend
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +114,9 @@ def _side_by_side(groups: dict[tuple[str, str], list]) -> list[str]:
     """Public vs private scores per policy (only when private results exist)."""
     public: dict[str, tuple[str, dict]] = {}
     private: dict[str, tuple[str, dict]] = {}
-    for (suite, _), group in sorted(groups.items()):
+    for (suite, _, backend), group in sorted(groups.items()):
+        if backend != "kinematic":
+            continue
         for _, d in group:
             side = private if d.get("private") else public
             side.setdefault(d["policy"], (suite, d["overall"]))
@@ -132,19 +138,66 @@ def _side_by_side(groups: dict[tuple[str, str], list]) -> list[str]:
     return [*lines, ""]
 
 
+def _gap(kin: dict[str, Any] | None, phys: dict[str, Any] | None) -> str:
+    a = None if kin is None else kin.get("success")
+    b = None if phys is None else phys.get("success")
+    if not isinstance(a, (int, float)) or not isinstance(b, (int, float)):
+        return "–"
+    return f"{b - a:+.2f}"
+
+
+def _transfer(groups: dict[tuple[str, str, str], list]) -> list[str]:
+    """Per suite with non-kinematic results: each policy's kinematic and physics success."""
+    suites = sorted({(s, h) for s, h, b in groups if b != "kinematic"})
+    if not suites:
+        return []
+    lines = ["## Physics transfer (sim-to-sim)\n",
+             "The same policy and tasks on the exact kinematic simulator and on the pybullet "
+             "backend (a wheeled TurtleBot3 with rigid-body dynamics, `--backend pybullet`); "
+             "gap = pybullet success − kinematic success. See docs/physics.md.\n"]
+    for suite, shash in suites:
+        backends = sorted({b for s, h, b in groups if (s, h) == (suite, shash)} - {"kinematic"})
+        by: dict[str, dict[str, dict[str, Any]]] = {}
+        for b in ("kinematic", *backends):
+            for _, d in groups.get((suite, shash, b), []):
+                by.setdefault(d["policy"], {})[b] = d["overall"]
+        lines.append(f"### {_md(suite)} (hash `{_md(shash[:12])}`)\n")
+        head = ["#", "policy", "kinematic success / SPL"]
+        for b in backends:
+            head += [f"{_md(b, 16)} success / SPL", f"gap ({_md(b, 16)})"]
+        lines += ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
+        first = backends[0]
+        names = sorted(by, key=lambda n: (-((by[n].get(first) or {}).get("success") or 0.0),
+                                          -((by[n].get("kinematic") or {}).get("success")
+                                            or 0.0), n))
+        for rank, n in enumerate(names, 1):
+            kin = by[n].get("kinematic")
+            cells = [str(rank), f"`{_md(n)}`", _score_cells(("", kin) if kin else None)[1]]
+            for b in backends:
+                phys = by[n].get(b)
+                cells += [_score_cells(("", phys) if phys else None)[1], _gap(kin, phys)]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
 def render(entries: list[tuple[Path, dict[str, Any]]], base: Path | None = None) -> str:
     """The Markdown text of the leaderboard for these result summaries."""
     lines = [HEADER, "# navdata leaderboard\n", *INTRO]
-    by_suite: dict[tuple[str, str], list] = {}
+    by_suite: dict[tuple[str, str, str], list] = {}
     for p, d in entries:
-        by_suite.setdefault((d["suite"], d["suite_hash"]), []).append((p, d))
+        key = (d["suite"], d["suite_hash"], result_backend(d))
+        by_suite.setdefault(key, []).append((p, d))
     if not by_suite:
         lines.append("_No results yet._\n")
     lines += _side_by_side(by_suite)
-    for (suite, shash), group in sorted(by_suite.items()):
+    lines += _transfer(by_suite)
+    for (suite, shash, backend), group in sorted(by_suite.items()):
         rows = _rows(group)
         version = _md(rows[0].get("suite_version") or "?", 16)
         private = " — private" if any(r.get("private") for r in rows) else ""
+        if backend != "kinematic":
+            private += f" — {_md(backend, 16)} backend"
         fams = _family_order({_md(f, 32) for r in rows for f in r["families"]})
         lines.append(f"## {_md(suite)} (suite version {version}, hash `{_md(shash[:12])}`"
                      f"{private})\n")

@@ -59,7 +59,22 @@ def summary_dict(result: EvalResult) -> dict[str, Any]:
         "env_steps": int(result.env_steps),
         "overall": result.summary["overall"],
         "families": result.summary["families"],
-    } | ({"private": True} if result.extra.get("private") else {})
+    } | ({"private": True} if result.extra.get("private") else {}) | _backend_field(result)
+
+
+def _backend_field(result: EvalResult) -> dict[str, str]:
+    """``{"backend": NAME}`` for a non-kinematic result; nothing for a kinematic one (results
+    without the field read as kinematic: `result_backend`)."""
+    backend = result.eval_config.get("backend", "kinematic")
+    return {} if backend == "kinematic" else {"backend": backend}
+
+
+def result_backend(summary: dict[str, Any]) -> str:
+    """The simulator backend a summary was evaluated on ("kinematic" when not recorded)."""
+    backend = summary.get("backend")
+    if backend is None:
+        backend = (summary.get("eval_config") or {}).get("backend", "kinematic")
+    return str(backend)
 
 
 def summary_json(result: EvalResult) -> str:
@@ -161,6 +176,8 @@ def read_summary(path: str | Path) -> dict[str, Any]:
         raise ResultFileError(f"{p}: field 'families' is not an object")
     for name, g in d["families"].items():
         _check_group(p, f"families.{name}", g)
+    if not isinstance(d.get("backend", "kinematic"), str):
+        raise ResultFileError(f"{p}: field 'backend' is not a string")
     if not isinstance(d.get("private", False), bool):
         raise ResultFileError(f"{p}: field 'private' is not true/false")
     return d

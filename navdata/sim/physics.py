@@ -90,6 +90,12 @@ class PhysicsConfig:
             raise ValueError("PhysicsConfig.lidar_height must be below wall_height")
 
 
+def require_pybullet() -> None:
+    """Check that the pybullet backend can run, else a one-line ImportError naming the extra
+    (for command lines: fail before any work is done)."""
+    _pybullet()
+
+
 def _pybullet() -> Any:
     try:
         import pybullet
