@@ -34,6 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--world-file", default=None, metavar="FILE",
                    help="drive every episode in this world file (navdata world, hand-written "
                    "world or map_server YAML) instead of the preset's generated worlds")
+    from navdata.cli.eval import add_backend_option
+
+    add_backend_option(g)
     _executor_options(g, "workers")
     g.set_defaults(func=_generate)
 
@@ -77,8 +80,9 @@ def _dask_level(args: argparse.Namespace) -> str:
 
 
 def _generate(args: argparse.Namespace) -> int:
+    from navdata.cli.eval import checked_backend
     from navdata.dataset.generate import generate
-    from navdata.dataset.presets import get_preset, with_world_file
+    from navdata.dataset.presets import get_preset, with_backend, with_world_file
 
     if args.episodes > MAX_EPISODES:
         raise CLIError(f"--episodes must be at most {MAX_EPISODES:,}, got {args.episodes}")
@@ -87,6 +91,9 @@ def _generate(args: argparse.Namespace) -> int:
     preset = get_preset(args.preset)
     if args.world_file is not None:
         preset = with_world_file(preset, args.world_file)
+    backend = checked_backend(args.backend)
+    if backend != preset.backend:
+        preset = with_backend(preset, backend)
     out = generate(
         preset, args.episodes, args.out, workers=args.workers, executor=args.executor,
         scheduler=args.scheduler, shard_size=args.shard_size, progress=not args.no_progress,

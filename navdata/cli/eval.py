@@ -278,9 +278,10 @@ def _eval(args: argparse.Namespace) -> int:
         sys.stdout.write(summary_json(result))
     else:
         on = "" if backend == "kinematic" else f" ({backend})"
-        print(f"{sub.policy_id} on {suite.name}{on}: success {o['success']:.3f}, spl {o['spl']:.3f}, "
-              f"collision {o['collision']:.3f}, timeout {o['timeout']:.3f}, failed "
-              f"{o['failed']:.3f} ({o['episodes']} episodes, {result.seconds:.1f} s)")
+        print(f"{sub.policy_id} on {suite.name}{on}: success {o['success']:.3f}, "
+              f"spl {o['spl']:.3f}, collision {o['collision']:.3f}, "
+              f"timeout {o['timeout']:.3f}, failed {o['failed']:.3f} "
+              f"({o['episodes']} episodes, {result.seconds:.1f} s)")
     return 0
 
 

@@ -73,7 +73,7 @@ def next_scan(cols: Mapping[str, np.ndarray], last: np.ndarray,
 
 
 def check_frames(cols: dict[str, np.ndarray], eps: dict[str, np.ndarray], sim: Any,
-                 n_tasks: int) -> str | None:
+                 n_tasks: int, exact_motion: bool = True) -> str | None:
     """First semantic problem of one data file's frames, or None.
 
     Args:
@@ -81,9 +81,13 @@ def check_frames(cols: dict[str, np.ndarray], eps: dict[str, np.ndarray], sim: A
         eps: the episodes table's columns, restricted to this file's episodes.
         sim: the dataset's `SimConfig` (meta/navdata.json).
         n_tasks: rows of tasks.parquet.
+        exact_motion: the kinematic backend's exact motion (poses move at most v_max·dt a
+            step, the next observation's velocity is the action's command); False for a
+            physics backend, whose velocity is the measured one.
     """
+    motion = _check_motion if exact_motion else _check_motion_start
     for check in (_check_codes, _check_reward_sum, _check_time_and_task, _check_scan_state,
-                  _check_motion, _check_final, _check_terms):
+                  motion, _check_final, _check_terms):
         msg = check(cols, eps, sim, n_tasks)
         if msg:
             return msg
@@ -177,7 +181,12 @@ def _check_goal(ref, pose, goal, state, field) -> str | None:
     return None
 
 
-def _check_motion(cols, eps, sim, n_tasks) -> str | None:
+def _check_motion_start(cols, eps, sim, n_tasks) -> str | None:
+    """What holds on every backend: the first pose is the start, the goal features agree."""
+    return _check_motion(cols, eps, sim, n_tasks, exact=False)
+
+
+def _check_motion(cols, eps, sim, n_tasks, exact: bool = True) -> str | None:
     lengths = eps["length"]
     first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
     pose, state = cols["observation.pose"], cols["observation.state"]
@@ -192,7 +201,7 @@ def _check_motion(cols, eps, sim, n_tasks) -> str | None:
     step = np.hypot(*(pose[1:, :2] - pose[:-1, :2]).T)
     reach = sim.robot.v_max * sim.dt * (1 + 1e-9) + 1e-12
     bad = np.zeros(len(pose), bool)
-    bad[1:] = (step > reach) & (ep_row[1:] == ep_row[:-1])
+    bad[1:] = (step > reach) & (ep_row[1:] == ep_row[:-1]) & exact
     if bad.any():
         r = int(np.flatnonzero(bad)[0])
         return _at(cols, bad, "observation.pose", f"moved {step[r - 1]:.3f} m in one step "
@@ -208,7 +217,7 @@ def _check_motion(cols, eps, sim, n_tasks) -> str | None:
     if bad.any():
         return _at(cols, bad, "observation.state", "previous velocity (prev_v, prev_w) of the "
                    "first frame is not (0, 0)")
-    if sim.robot.acc_lim_v is None and sim.robot.acc_lim_w is None:
+    if exact and sim.robot.acc_lim_v is None and sim.robot.acc_lim_w is None:
         # without acceleration limits the applied velocity is the command of the action
         last = np.cumsum(lengths) - 1
         after = np.empty_like(prev)

@@ -247,6 +247,8 @@ def _finalize(p: Preset, episodes: int, shards: list, partial: Path, final: Path
         "transitions": "s'_t is observation.* of frame t+1 in the same episode; after an "
         "episode's last frame it is the final/observation.* columns of meta/episodes",
     }
+    if p.backend != "kinematic":  # kinematic datasets keep the metadata of before backends
+        meta["backend"] = p.backend
 
     def card(summary: dict[str, Any]) -> str:
         return render_card(meta, summary)

@@ -74,6 +74,9 @@ class Preset:
     seeds are -1 (`with_world_file`). None: generated worlds."""
     world_hash: str | None = None
     """The content hash `world_file` must have (checked wherever it is loaded)."""
+    backend: str = "kinematic"
+    """Simulator backend of every episode (`navdata.sim.backends.BACKENDS`; `with_backend`).
+    Only kinematic datasets replay bit for bit."""
 
     def __post_init__(self) -> None:
         if self.driver not in DRIVERS:
@@ -84,6 +87,9 @@ class Preset:
             raise ValueError(f"preset {self.name}: no families")
         if not (0.0 <= self.random_prob <= 1.0) or self.noise_std < 0:
             raise ValueError(f"preset {self.name}: need 0 <= random_prob <= 1 and noise_std >= 0")
+        from navdata.sim.backends import check_backend
+
+        object.__setattr__(self, "backend", check_backend(self.backend))
         for name in ("tasks_per_world", "shard_size", "batch_envs"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"preset {self.name}: {name} must be >= 1")
@@ -93,6 +99,8 @@ class Preset:
         d["families"] = list(self.families)
         if self.world_file is None:  # generated worlds: the metadata of before world files
             del d["world_file"], d["world_hash"]
+        if self.backend == "kinematic":  # the metadata of before backends
+            del d["backend"]
         return d
 
     def tasks(self) -> list[str]:
@@ -228,6 +236,11 @@ def with_world_file(preset: Preset, path: str | Path) -> Preset:
     return dataclasses.replace(preset, families=(world.family,),
                                world_file=str(Path(path).resolve()),
                                world_hash=world.content_hash)
+
+
+def with_backend(preset: Preset, backend: str) -> Preset:
+    """`preset` simulated on `backend` (recorded in the preset and the dataset metadata)."""
+    return dataclasses.replace(preset, backend=backend)
 
 
 def load_preset_world(preset: Preset) -> Any:

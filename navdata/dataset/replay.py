@@ -130,8 +130,15 @@ def replay(ds: NavDataset, episodes: Sequence[int] | None = None) -> dict[str, n
     Returns (M,)-leading arrays over the episodes' frames in order: state, scan, pose,
     action, reward, distance, collision, velocity, arrive, terminated, truncated, done,
     cause, episode_index, frame_index, task_index, next_state (obs after the step).
-    Raises ValueError if the simulator ends an episode at another step than stored.
+    Raises ValueError if the simulator ends an episode at another step than stored, or
+    for a dataset of another backend than the kinematic one (not bit-exact).
     """
+    from navdata.dataset.validate import dataset_backend
+
+    backend = dataset_backend(ds.meta)
+    if backend != "kinematic":
+        raise ValueError(f"this dataset was generated on the {backend} backend: replay is "
+                         "bit-exact only for the kinematic backend")
     eps = np.arange(len(ds)) if episodes is None else np.asarray(sorted(episodes), np.int64)
     et = ds.episodes_table
     lo = fmt.to_numpy(et.column("dataset_from_index"))[eps]

@@ -83,7 +83,7 @@ def run_episodes(preset: Preset, episodes: Sequence[int]) -> tuple[pa.Table, pa.
     within this result; the writer renumbers it); the episodes table has one row per
     episode, in the order of `episodes` sorted.
     """
-    from navdata.sim.core import BatchSim
+    from navdata.sim.backends import make_sim
 
     order = np.sort(np.asarray(episodes, dtype=np.int64))
     cache = WorldCache(preset)
@@ -97,8 +97,13 @@ def run_episodes(preset: Preset, episodes: Sequence[int]) -> tuple[pa.Table, pa.
         seeds=(episode_key(preset, order) >> np.uint64(1)).astype(np.int64),
     )
     rec = _Recorder(preset)
-    EpisodeRunner(BatchSim(n, config=preset.sim), make_driver(preset, n), source, [rec],
-                  action_filter=rec.perturb).run()
+    sim = make_sim(n, preset.sim, 0, preset.backend)
+    try:
+        EpisodeRunner(sim, make_driver(preset, n), source, [rec],
+                      action_filter=rec.perturb).run()
+    finally:
+        if hasattr(sim, "close"):
+            sim.close()
     hashes = {s.index: cache.world(s.world_index).content_hash for s in specs.values()}
     versions = {s.index: cache.world(s.world_index).generator_version for s in specs.values()}
     steps = {("ep" if k == "key" else k): v for k, v in rec.frames.stacked().items()}
