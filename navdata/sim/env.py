@@ -99,7 +99,9 @@ class _Episodes:
     """Draws worlds and tasks from per-env streams and resets them in a `BatchSim`."""
 
     def __init__(self, n: int, family: str, config: SimConfig | None, world: World | None,
-                 world_seeds: tuple[int, int] | None, task_kwargs: Mapping[str, Any] | None):
+                 world_seeds: tuple[int, int] | None, task_kwargs: Mapping[str, Any] | None,
+                 backend: str = "kinematic"):
+        from navdata.sim.backends import make_sim
         from navdata.worlds import FAMILIES
 
         if family not in FAMILIES:
@@ -111,7 +113,8 @@ class _Episodes:
         self.world = world
         self.world_seeds = _check_seed_range(world_seeds)
         self.task_kwargs = {"robot_radius": self.config.robot.radius, **dict(task_kwargs or {})}
-        self.sim = BatchSim(n, self.config)
+        self.backend = backend
+        self.sim = make_sim(n, self.config, 0, backend)
         self.world_seed = np.full(n, -1, np.int64)
         self.world_hash = np.array([""] * n, dtype=object)
 
@@ -225,6 +228,8 @@ class NavVectorEnv(VectorEnv):
         render_mode: None, "rgb_array" (`render()` -> tuple of N (H, W, 3) uint8 frames)
             or "human" (env 0 in a window).
         render_config: frame size and layers (default `RenderConfig()`).
+        backend: simulator backend, "kinematic" (default) or "pybullet" (a wheeled
+            TurtleBot3's rigid-body dynamics; needs navdata[physics]).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": RENDER_MODES,
@@ -233,8 +238,8 @@ class NavVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, *, family: str, config: SimConfig | None = None,
                  world: World | None = None, world_seeds: tuple[int, int] | None = None,
                  task_kwargs: Mapping[str, Any] | None = None, render_mode: str | None = None,
-                 render_config: RenderConfig | None = None):
-        self._ep = _Episodes(num_envs, family, config, world, world_seeds, task_kwargs)
+                 render_config: RenderConfig | None = None, backend: str = "kinematic"):
+        self._ep = _Episodes(num_envs, family, config, world, world_seeds, task_kwargs, backend)
         self.num_envs = num_envs
         self.config = self._ep.config
         self._render = _Rendering(render_mode, num_envs, self.config, render_config)
@@ -302,6 +307,7 @@ class NavVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._render.close()
+        _close_sim(self.sim)
 
 
 class NavEnv(gymnasium.Env):
@@ -313,8 +319,8 @@ class NavEnv(gymnasium.Env):
     def __init__(self, *, family: str, config: SimConfig | None = None,
                  world: World | None = None, world_seeds: tuple[int, int] | None = None,
                  task_kwargs: Mapping[str, Any] | None = None, render_mode: str | None = None,
-                 render_config: RenderConfig | None = None):
-        self._ep = _Episodes(1, family, config, world, world_seeds, task_kwargs)
+                 render_config: RenderConfig | None = None, backend: str = "kinematic"):
+        self._ep = _Episodes(1, family, config, world, world_seeds, task_kwargs, backend)
         self.config = self._ep.config
         self._render = _Rendering(render_mode, 1, self.config, render_config)
         self.metadata = _metadata(type(self).metadata, self.config)
@@ -371,7 +377,14 @@ class NavEnv(gymnasium.Env):
 
     def close(self) -> None:
         self._render.close()
+        _close_sim(self.sim)
         super().close()
+
+
+def _close_sim(sim: Any) -> None:
+    """Release a backend's resources (the pybullet clients); BatchSim holds none."""
+    if hasattr(sim, "close"):
+        sim.close()
 
 
 _ONE = np.ones(1, bool)

@@ -229,8 +229,12 @@ class _Env:
         return np.clip(frac * rmax, rmin, rmax)
 
     def close(self) -> None:
+        """Disconnect once (a client id can be reused by a later client: never twice)."""
+        cid, self.cid = self.cid, -1
+        if cid < 0:
+            return
         try:
-            self.pb.disconnect(physicsClientId=self.cid)
+            self.pb.disconnect(physicsClientId=cid)
         except Exception:  # noqa: BLE001  (already gone at interpreter exit)
             pass
 
