@@ -29,6 +29,9 @@ def register(subparsers: Any) -> None:
     r.add_argument("--record", default=None, metavar="OUT.rrd",
                    help="also write a Rerun recording with the A* path and the DWA candidates "
                    "coloured by score (needs navdata[viz]; default: none)")
+    from navdata.cli.eval import add_backend_option
+
+    add_backend_option(r)
     r.set_defaults(func=_run)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -44,6 +47,12 @@ def _run(args: argparse.Namespace) -> int:
     task_seed = seed if args.task_seed is None else int_arg(args.task_seed, "--task-seed", 0)
     max_steps = int_arg(args.max_steps, "--max-steps", 1, MAX_STEPS)
     out_path = None if args.out is None else image_file(args.out)
+    from navdata.cli.eval import checked_backend
+
+    backend = checked_backend(args.backend)
+    if args.record is not None and backend != "kinematic":
+        raise ValueError("--record re-simulates on the kinematic backend only: drop it with "
+                         f"--backend {backend}")
     if args.record is not None:
         from navdata.cli.view import recording_file
         from navdata.viz.record import require_rerun
@@ -55,10 +64,11 @@ def _run(args: argparse.Namespace) -> int:
     sim_config = SimConfig(max_steps=max_steps)
     policy = ExpertPolicy(1, sim_config)
     ep = Episode(world, tasks.starts[0], tasks.goals[0])
-    out = run_episodes([ep], n_envs=1, record=True, policy=policy)[0]
+    out = run_episodes([ep], n_envs=1, record=True, policy=policy, backend=backend)[0]
     shortest = shortest_path_length(world, ep.start[:2], ep.goal)
     print(f"world {world.family} seed {world.seed} ({world.content_hash[:12]}), task seed "
-          f"{task_seed}: start {ep.start.round(3).tolist()} goal {ep.goal.round(3).tolist()}")
+          f"{task_seed}: start {ep.start.round(3).tolist()} goal {ep.goal.round(3).tolist()}"
+          + ("" if backend == "kinematic" else f" ({backend} backend)"))
     print(f"outcome: {out.cause_name} after {out.steps} steps; path length "
           f"{out.path_length:.2f} m (shortest {shortest:.2f} m); return {out.ret:.1f}; "
           f"replans {out.replans}")

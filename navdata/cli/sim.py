@@ -33,19 +33,25 @@ def register(subparsers: Any) -> None:
     r.add_argument("--policy", default="goal-seeker", help=f"one of {', '.join(POLICIES)}")
     r.add_argument("--max-steps", default="500",
                    help=f"step limit per episode, 1 to {MAX_STEPS}")
+    from navdata.cli.eval import add_backend_option
+
+    add_backend_option(r)
     r.set_defaults(func=_run)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
 def _run(args: argparse.Namespace) -> int:
+    from navdata.cli.eval import checked_backend
+    from navdata.sim.backends import make_sim
     from navdata.sim.config import SimConfig
-    from navdata.sim.core import CAUSE_NAMES, BatchSim
+    from navdata.sim.core import CAUSE_NAMES
     from navdata.worlds import sample_tasks
 
     seed = int_arg(args.seed, "--seed", 0)
     n = int_arg(args.envs, "--envs", 1, MAX_ENVS)
     max_steps = int_arg(args.max_steps, "--max-steps", 1, MAX_STEPS)
     args.policy = _policy_name(args.policy)
+    backend = checked_backend(args.backend)
     world = load_world_source(args, seed)
     cfg = SimConfig(max_steps=max_steps)
     tasks = sample_tasks(world, n, seed, robot_radius=cfg.robot.radius)
@@ -59,7 +65,12 @@ def _run(args: argparse.Namespace) -> int:
     }[args.policy]()
     stats, ends = EpisodeStats(n), EpisodeEnds()
     source = EpisodeList(range(n), [world] * n, tasks.starts, tasks.goals)
-    EpisodeRunner(BatchSim(n, cfg, seed=seed), policy, source, [stats, ends]).run()
+    sim = make_sim(n, cfg, seed, backend)
+    try:
+        EpisodeRunner(sim, policy, source, [stats, ends]).run()
+    finally:
+        if hasattr(sim, "close"):
+            sim.close()
     end = ends.arrays()
     cause, steps = np.zeros(n, np.int8), np.zeros(n, np.int64)
     cause[end["key"]], steps[end["key"]] = end["cause"], end["steps"]
@@ -68,6 +79,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"env {i}: {CAUSE_NAMES[cause[i]]} after {steps[i]} steps, return {ret[i]:.1f}")
     summary = {
         "world": world.content_hash, "family": world.family, "policy": args.policy,
+        **({} if backend == "kinematic" else {"backend": backend}),
         "episodes": n, "causes": {c: int((cause == k).sum()) for k, c in enumerate(CAUSE_NAMES)},
         "mean_return": float(ret.mean()), "mean_steps": float(steps.mean()),
     }

@@ -22,7 +22,6 @@ from navdata.sim.core import (
     CAUSE_NAMES,
     CAUSE_SUCCESS,
     CAUSE_TIMEOUT,
-    BatchSim,
 )
 from navdata.sim.runner import (
     EpisodeBatch,
@@ -118,6 +117,7 @@ def run_episodes(
     expert_config: ExpertConfig | None = None,
     record: bool = False,
     policy: ExpertPolicy | None = None,
+    backend: str = "kinematic",
 ) -> list[EpisodeOutcome]:
     """Run every episode to its end with the expert; outcomes in episode order.
 
@@ -128,6 +128,7 @@ def run_episodes(
         expert_config: expert config (default `ExpertConfig()`).
         record: keep each episode's (steps + 1, 3) pose trajectory.
         policy: an existing ExpertPolicy over n_envs envs (its configs win).
+        backend: simulator backend (`navdata.sim.backends.BACKENDS`).
     """
     if not episodes:
         return []
@@ -136,14 +137,20 @@ def run_episodes(
     pol = policy or ExpertPolicy(n, sim_config, expert_config)
     if pol.n_envs != n:
         raise ValueError(f"policy has {pol.n_envs} envs, run_episodes uses {n}")
-    sim = BatchSim(n, pol.sim_config)
+    from navdata.sim.backends import make_sim
+
+    sim = make_sim(n, pol.sim_config, 0, backend)
     source = EpisodeList(
         range(len(episodes)), [e.world for e in episodes],
         np.stack([np.asarray(e.start, float) for e in episodes]),
         np.stack([np.asarray(e.goal, float)[:2] for e in episodes]),
     )
     rec = _Outcomes(n, len(episodes), pol, record)
-    EpisodeRunner(sim, pol, source, [rec.stats, rec]).run()
+    try:
+        EpisodeRunner(sim, pol, source, [rec.stats, rec]).run()
+    finally:
+        if hasattr(sim, "close"):
+            sim.close()
     return rec.outcomes()
 
 
