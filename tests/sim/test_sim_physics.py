@@ -8,6 +8,7 @@ beam and 2.5 cm at the 95th percentile (walls are 4 mm thick boxes there, lines 
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 
@@ -146,3 +147,60 @@ def test_missing_pybullet_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "pybullet", None)
     with pytest.raises(ImportError, match=r"navdata\[physics\]"):
         PybulletSim(1)
+
+
+# --- everything above the sim takes backend="pybullet" -----------------------------------
+
+
+def test_gym_env_on_pybullet_passes_the_env_checker():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import navdata.envs  # noqa: F401  (registers navdata/*-v0)
+
+    env = gym.make("navdata/House-v0", backend="pybullet", config=SimConfig(max_steps=8))
+    try:
+        assert isinstance(env.unwrapped.sim, PybulletSim)
+        check_env(env.unwrapped, skip_render_check=True)
+        obs, _ = env.reset(seed=3)
+        obs2, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert np.isfinite(reward) and obs2["state"].shape == obs["state"].shape
+    finally:
+        env.close()
+
+
+def test_vector_env_on_pybullet_steps():
+    from navdata.sim.env import NavVectorEnv
+
+    env = NavVectorEnv(2, family="corridor", backend="pybullet",
+                       config=SimConfig(max_steps=5))
+    try:
+        obs, _ = env.reset(seed=0)
+        for _ in range(6):  # past the step limit: NEXT_STEP autoreset
+            obs, reward, terminated, truncated, _ = env.step(np.zeros((2, 2), np.float32))
+        assert obs["state"].shape[0] == 2 and np.isfinite(reward).all()
+    finally:
+        env.close()
+
+
+def test_env_bad_backend():
+    from navdata.sim.env import NavEnv
+
+    with pytest.raises(ValueError, match="unknown simulator backend 'mujoco'"):
+        NavEnv(family="corridor", backend="mujoco")
+
+
+def test_sim_and_expert_cli_take_the_backend(capsys):
+    from navdata.cli import main
+
+    assert main(["sim", "run", "--family", "corridor", "--envs", "2", "--max-steps", "5",
+                 "--backend", "pybullet"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["backend"] == "pybullet" and summary["episodes"] == 2
+    assert main(["expert", "run", "--family", "corridor", "--max-steps", "5",
+                 "--backend", "pybullet"]) in (0, 1)
+    assert "(pybullet backend)" in capsys.readouterr().out
+    for verb in (["sim", "run"], ["expert", "run"]):
+        assert main([*verb, "--family", "corridor", "--backend", "ode"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("navdata: error:") and "unknown simulator backend" in err
