@@ -131,15 +131,18 @@ class _Rows(RunnerHooks):
             out = step.result
             gdist = np.hypot(out.goal[envs, 0] - out.pose[envs, 0],
                              out.goal[envs, 1] - out.pose[envs, 1])
+        errors = getattr(runner.sim, "errors", None)  # a physics backend's blow-ups
         for j, s in enumerate(envs):
-            task_index = int(runner.keys[s])
+            task_index, why = int(runner.keys[s]), reason or ""
             if step is None:
                 cause, goal_dist = "failed", math.nan
             else:
                 cause, goal_dist = CAUSE_NAMES[int(step.cause[s])], float(gdist[j])
+                if errors is not None and errors[s]:
+                    cause, why = "failed", errors[s]
             self.rows[task_index] = _finish_row(
                 self.stats, int(s), task_index, self.suite.tasks[task_index], cause,
-                int(steps[s]), self.dt, self.v_max, goal_dist, reason or "")
+                int(steps[s]), self.dt, self.v_max, goal_dist, why)
             if self.on_row is not None:
                 self.on_row()
 

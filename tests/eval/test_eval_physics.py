@@ -4,6 +4,7 @@ kinematic-vs-physics table, and the one-line errors of a bad backend."""
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -102,3 +103,28 @@ def test_no_transfer_table_without_physics_results(physics_results):
     root, out = physics_results
     text = render([(p, d) for p, d in collect(root) if result_backend(d) == "kinematic"])
     assert "Physics transfer" not in text and "pybullet" not in text
+
+
+def test_physics_blow_up_is_a_failed_episode(tiny_suite, monkeypatch):
+    """A non-finite pose ends the episode; the harness records it as failed, with the
+    reason, and the other episodes go on."""
+    pytest.importorskip("pybullet")
+    import numpy as np
+
+    from navdata.sim import physics
+
+    real = physics._Env.pose
+    calls = {"n": 0}
+
+    def pose(self):
+        calls["n"] += 1
+        x, y, th = real(self)
+        return (math.nan, y, th) if calls["n"] == 30 else (x, y, th)
+
+    monkeypatch.setattr(physics._Env, "pose", pose)
+    res = evaluate("goal-seeker", tiny_suite.subset(1), config=EvalConfig(backend="pybullet"))
+    failed = np.flatnonzero(res.episodes["failed"])
+    assert len(failed) == 1, res.episodes["failure_reason"]
+    assert "physics blow-up" in res.episodes["failure_reason"][failed[0]]
+    assert res.summary["overall"]["episodes"] == 4
+    assert res.episodes["steps"][[i for i in range(4) if i != failed[0]]].min() > 0
