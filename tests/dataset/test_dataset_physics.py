@@ -42,6 +42,8 @@ def test_generate_pybullet_dataset(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("navdata: error:") and "\n" not in err
     assert "bit-exact replay holds only for the kinematic backend" in err
+    assert main(["info", str(out)]) == 0
+    assert "backend      pybullet" in capsys.readouterr().out
     from navdata.dataset import load
     from navdata.dataset.replay import replay
 
