@@ -90,6 +90,12 @@ class PhysicsConfig:
             raise ValueError("PhysicsConfig.lidar_height must be below wall_height")
 
 
+def require_pybullet() -> None:
+    """Check that the pybullet backend can run, else a one-line ImportError naming the extra
+    (for command lines: fail before any work is done)."""
+    _pybullet()
+
+
 def _pybullet() -> Any:
     try:
         import pybullet
@@ -223,8 +229,12 @@ class _Env:
         return np.clip(frac * rmax, rmin, rmax)
 
     def close(self) -> None:
+        """Disconnect once (a client id can be reused by a later client: never twice)."""
+        cid, self.cid = self.cid, -1
+        if cid < 0:
+            return
         try:
-            self.pb.disconnect(physicsClientId=self.cid)
+            self.pb.disconnect(physicsClientId=cid)
         except Exception:  # noqa: BLE001  (already gone at interpreter exit)
             pass
 
