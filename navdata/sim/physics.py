@@ -25,8 +25,11 @@ pybullet is the `physics` extra (`pip install 'navdata[physics]'`).
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Sequence
+import os
+import sys
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -98,11 +101,32 @@ def require_pybullet() -> None:
 
 def _pybullet() -> Any:
     try:
-        import pybullet
+        with _banner_silenced():
+            import pybullet
     except ImportError:
         raise ImportError("the pybullet backend needs pybullet: "
                           "pip install 'navdata[physics]'") from None
     return pybullet
+
+
+@contextlib.contextmanager
+def _banner_silenced() -> Iterator[None]:
+    """Send what C code writes to stderr meanwhile to /dev/null: importing pybullet writes
+    its "pybullet build time" banner there, which would clutter every command's output."""
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
 
 
 class _Env:
