@@ -296,7 +296,7 @@ class PybulletSim(SimBase):
         self._ended = np.zeros(n, bool)
         self._clear = np.zeros(n)
         self._scan = np.zeros((n, b), np.float32)
-        self._state = np.zeros((n, 4 + cfg.lidar.state_beams), np.float32)
+        self._state = np.zeros((n, cfg.state_dim), np.float32)
         self._episodes = np.zeros(n, np.int64)
         self._worlds: list[World | None] = [None] * n
         self._rngs: list[np.random.Generator | None] = [None] * n
