@@ -182,6 +182,26 @@ class SimBase:
     config: SimConfig
     seed: int
 
+    def _init_state(self, n_envs: int, config: SimConfig | None, seed: int) -> None:
+        """Check `n_envs` and allocate the per-env arrays every backend keeps."""
+        if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
+        self.n_envs = n = int(n_envs)
+        self.config = cfg = config if config is not None else SimConfig()
+        self.seed = int(seed)
+        self._pose = np.zeros((n, 3))
+        self._goal = np.zeros((n, 2))
+        self._vel = np.zeros((n, 2))
+        self._steps = np.zeros(n, np.int64)
+        self._dist = np.zeros(n)
+        self._ended = np.zeros(n, bool)
+        self._clear = np.zeros(n)
+        self._scan = np.zeros((n, cfg.lidar.beams), np.float32)
+        self._state = np.zeros((n, cfg.state_dim), np.float32)
+        self._episodes = np.zeros(n, np.int64)
+        self._worlds: list[World | None] = [None] * n
+        self._rngs: list[np.random.Generator | None] = [None] * n
+
     # --- read-only views ----------------------------------------------------------------
 
     @property
@@ -278,29 +298,14 @@ class BatchSim(SimBase):
     """
 
     def __init__(self, n_envs: int, config: SimConfig | None = None, seed: int = 0) -> None:
-        if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-            raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
-        self.n_envs = n = int(n_envs)
-        self.config = cfg = config if config is not None else SimConfig()
-        self.seed = int(seed)
+        self._init_state(n_envs, config, seed)
+        n, cfg = self.n_envs, self.config
         b = cfg.lidar.beams
         self._dirs = beam_table(b)
         self._pack = WorldPack()
         self._slot = np.full(n, -1, np.int64)
-        self._pose = np.zeros((n, 3))
-        self._goal = np.zeros((n, 2))
-        self._vel = np.zeros((n, 2))
-        self._steps = np.zeros(n, np.int64)
-        self._dist = np.zeros(n)
-        self._ended = np.zeros(n, bool)
-        self._clear = np.zeros(n)
         self._scan64 = np.zeros((n, b))
-        self._scan = np.zeros((n, b), np.float32)
-        self._state = np.zeros((n, cfg.state_dim), np.float32)
         self._scan_min = np.zeros(n, np.float32)
-        self._episodes = np.zeros(n, np.int64)
-        self._worlds: list[World | None] = [None] * n
-        self._rngs: list[np.random.Generator | None] = [None] * n
         r = cfg.robot
         self._prm = np.array([
             cfg.dt, cfg.substeps, r.radius,

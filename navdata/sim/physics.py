@@ -278,28 +278,12 @@ class PybulletSim(SimBase):
 
     def __init__(self, n_envs: int, config: SimConfig | None = None, seed: int = 0,
                  physics: PhysicsConfig | None = None) -> None:
-        if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-            raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
+        self._init_state(n_envs, config, seed)
         self._pb = _pybullet()
-        self.n_envs = n = int(n_envs)
-        self.config = cfg = config if config is not None else SimConfig()
+        n, cfg = self.n_envs, self.config
         self.physics = physics if physics is not None else PhysicsConfig()
-        self.seed = int(seed)
         self._substeps = max(1, round(cfg.dt * self.physics.rate_hz))
         self._envs = [_Env(self._pb, self.physics) for _ in range(n)]
-        b = cfg.lidar.beams
-        self._pose = np.zeros((n, 3))
-        self._goal = np.zeros((n, 2))
-        self._vel = np.zeros((n, 2))
-        self._steps = np.zeros(n, np.int64)
-        self._dist = np.zeros(n)
-        self._ended = np.zeros(n, bool)
-        self._clear = np.zeros(n)
-        self._scan = np.zeros((n, b), np.float32)
-        self._state = np.zeros((n, cfg.state_dim), np.float32)
-        self._episodes = np.zeros(n, np.int64)
-        self._worlds: list[World | None] = [None] * n
-        self._rngs: list[np.random.Generator | None] = [None] * n
         self.errors: list[str] = [""] * n
         """Per env: why the last episode ended abnormally (a physics blow-up), else ''."""
 
