@@ -229,15 +229,10 @@ def _eval(args: argparse.Namespace) -> int:
     sandbox = _sandbox_config(args)
     if args.out is not None:
         check_out_dir(args.out)
-    if args.record is not None and backend != "kinematic":
-        raise ValueError("--record re-simulates on the kinematic backend only: drop it with "
-                         f"--backend {backend}")
-    if args.record is not None:
-        from navdata.cli.view import recording_file
-        from navdata.viz.record import require_rerun
+    from navdata.cli.view import check_record_option
 
-        require_rerun()
-        recording_file(args.record, "--record")
+    check_record_option(args.record, backend)
+    if args.record is not None:
         args.record_episodes = int(_number(args.record_episodes, "--record-episodes", 1, 1000,
                                            integer=True))
     suite = load_suite(args.suite)

@@ -50,15 +50,9 @@ def _run(args: argparse.Namespace) -> int:
     from navdata.cli.eval import checked_backend
 
     backend = checked_backend(args.backend)
-    if args.record is not None and backend != "kinematic":
-        raise ValueError("--record re-simulates on the kinematic backend only: drop it with "
-                         f"--backend {backend}")
-    if args.record is not None:
-        from navdata.cli.view import recording_file
-        from navdata.viz.record import require_rerun
+    from navdata.cli.view import check_record_option
 
-        require_rerun()
-        recording_file(args.record, "--record")
+    check_record_option(args.record, backend)
     world = load_world_source(args, seed)
     tasks = sample_tasks(world, 1, task_seed)
     sim_config = SimConfig(max_steps=max_steps)

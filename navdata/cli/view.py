@@ -87,6 +87,20 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_record_option(text: str | Path | None, backend: str) -> None:
+    """Fail early on a bad ``--record``: the recording re-simulates on the kinematic
+    backend only, needs rerun, and its output path must be writable."""
+    if text is None:
+        return
+    if backend != "kinematic":
+        raise ValueError("--record re-simulates on the kinematic backend only: drop it with "
+                         f"--backend {backend}")
+    from navdata.viz.record import require_rerun
+
+    require_rerun()
+    recording_file(text, "--record")
+
+
 def recording_file(text: str | Path, option: str) -> Path:
     """An output .rrd path, checked before any work as every output file is
     (`navdata.cli.output_file`: its directory exists, it is no directory or device), and
