@@ -246,6 +246,21 @@ class SimBase:
         """The current observation: `state` (N, 40) float32, `scan` (N, B) float32 (copies)."""
         return {"state": self._state.copy(), "scan": self._scan.copy()}
 
+    def _step_result(self, cause: np.ndarray, active: np.ndarray, reward: np.ndarray,
+                     terms: dict[str, np.ndarray]) -> StepResult:
+        """Truncate the active envs at their step limit, mark the ended ones, and return
+        the step's `StepResult` (`cause` (N,) int8 is updated in place with timeouts)."""
+        terminated = cause != CAUSE_RUNNING
+        truncated = active & ~terminated & (self._steps >= self.config.max_steps)
+        cause[truncated] = CAUSE_TIMEOUT
+        self._ended |= terminated | truncated
+        return StepResult(
+            obs=self.observe(), reward=reward, reward_terms=terms, terminated=terminated,
+            truncated=truncated, cause=cause, pose=self._pose.copy(),
+            velocity=self._vel.copy(), goal=self._goal.copy(), steps=self._steps.copy(),
+            clearance=self._clear - self.config.robot.radius,
+        )
+
     def _check_reset(self, env_ids, worlds, starts, goals):
         ids = np.asarray(env_ids)
         if ids.ndim != 1 or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
@@ -431,23 +446,8 @@ class BatchSim(SimBase):
         terms = np.zeros((4, n))
         _reward_rows(ids, self._pose, self._goal, self._dist, self._scan_min, cmd, cause,
                      self._rprm, terms)
-        terminated = cause != CAUSE_RUNNING
-        truncated = active & ~terminated & (self._steps >= cfg.max_steps)
-        cause[truncated] = CAUSE_TIMEOUT
-        self._ended |= terminated | truncated
-        return StepResult(
-            obs=self.observe(),
-            reward=terms[0] + terms[1] + terms[2] + terms[3],
-            reward_terms=dict(zip(REWARD_TERMS, terms, strict=True)),
-            terminated=terminated,
-            truncated=truncated,
-            cause=cause,
-            pose=self._pose.copy(),
-            velocity=self._vel.copy(),
-            goal=self._goal.copy(),
-            steps=self._steps.copy(),
-            clearance=self._clear - cfg.robot.radius,
-        )
+        return self._step_result(cause, active, terms[0] + terms[1] + terms[2] + terms[3],
+                                 dict(zip(REWARD_TERMS, terms, strict=True)))
 
 
 @numba.njit(cache=True)

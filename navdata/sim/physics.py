@@ -42,7 +42,6 @@ from navdata.sim.core import (
     CAUSE_COLLISION,
     CAUSE_RUNNING,
     CAUSE_SUCCESS,
-    CAUSE_TIMEOUT,
     SimBase,
     StepResult,
     build_state,
@@ -402,15 +401,7 @@ class PybulletSim(SimBase):
         for k in terms:
             terms[k] = np.where(active, terms[k], 0.0)
         self._dist[ids] = dist[ids]
-        terminated = cause != CAUSE_RUNNING
-        truncated = active & ~terminated & (self._steps >= cfg.max_steps)
-        cause[truncated] = CAUSE_TIMEOUT
-        self._ended |= terminated | truncated
-        return StepResult(
-            obs=self.observe(),
-            reward=terms["r_distance"] + terms["r_collision"] + terms["r_velocity"]
-            + terms["r_arrive"],
-            reward_terms=terms, terminated=terminated, truncated=truncated, cause=cause,
-            pose=self._pose.copy(), velocity=self._vel.copy(), goal=self._goal.copy(),
-            steps=self._steps.copy(), clearance=self._clear - cfg.robot.radius)
+        reward = terms["r_distance"] + terms["r_collision"] + terms["r_velocity"] \
+            + terms["r_arrive"]
+        return self._step_result(cause, active, reward, terms)
 
