@@ -31,6 +31,10 @@ PAPER = {"step_ratio": 5.0, "reward_ratio": 2.0,
                    "pre-training + prioritized expert replay needs ~20% of the training steps "
                    "(< 4 h vs > 2 days) and earns ~2x the episode reward"}
 IMG = Path("docs/img")
+LEVELS = (0.5, 0.6, 0.7, 0.8, 0.9)
+"""Val corridor success levels at which the env steps to reach them are reported (the
+target is the last; the lower ones make the paper's step ratio measurable where no regime
+reaches the target within its budget)."""
 
 
 def _read(run: Path) -> tuple[dict[str, Any], dict[str, Any]] | None:
@@ -103,9 +107,31 @@ def _offline_row(res: dict[str, Any], met: dict[str, Any]) -> dict[str, Any]:
                       for r in met["offline"]]}
 
 
+def _learning_curve(met: dict[str, Any]) -> list[dict[str, Any]]:
+    """The online evaluations, preceded by the one at the phase switch (env step 0) when
+    the run had an offline phase."""
+    evals = [e for e in met["evals"] if e["phase"] == "online"]
+    switch = [e for e in met["evals"] if e["phase"] == "offline"][-1:]
+    return switch + evals
+
+
+def steps_to_levels(curve: list[dict[str, Any]], levels: tuple[float, ...] = LEVELS
+                    ) -> dict[str, dict[str, Any]]:
+    """{level: {"env_steps", "wall_s"}} of the first evaluation at or above each level
+    (None where never reached)."""
+    out = {}
+    for lv in levels:
+        hit = next((e for e in curve if e["success"] >= lv - 1e-9), None)
+        out[f"{lv:g}"] = {"env_steps": hit["env_steps"] if hit else None,
+                          "wall_s": hit["wall_s"] if hit else None}
+    return out
+
+
 def _online_row(res: dict[str, Any], met: dict[str, Any]) -> dict[str, Any]:
     evals = [e for e in met["evals"] if e["phase"] == "online"]
-    return {"env_steps_to_target": res.get("env_steps_to_target"),
+    curve = _learning_curve(met)
+    return {"steps_to_level": steps_to_levels(curve),
+            "env_steps_to_target": res.get("env_steps_to_target"),
             "wall_s_to_target": res.get("wall_s_to_target"),
             "final_success": res.get("final_success"), "best_success": res.get("best_success"),
             "budget": res["budget"], "target": res["target"], "train_seconds": res["train_seconds"],
@@ -113,7 +139,7 @@ def _online_row(res: dict[str, Any], met: dict[str, Any]) -> dict[str, Any]:
             "curve": [{"env_steps": e["env_steps"], "success": e["success"],
                        "train_reward": e.get("train_reward"),
                        "train_success": e.get("train_success"), "wall_s": e["wall_s"]}
-                      for e in evals]}
+                      for e in curve]}
 
 
 def _mean(xs: list[Any]) -> float | None:
@@ -158,7 +184,22 @@ def _aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
             "best_success_mean": _mean([r["best_success"] for r in rs]),
             "final_train_reward_mean": _mean([r["final_train_reward"] for r in rs]),
             "budget": rs[0]["budget"],
+            "steps_to_level": _levels_mean(rs),
         }
+    return out
+
+
+def _levels_mean(rs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per level: how many seeds reached it, and the mean env steps / wall seconds when
+    every seed did (else None)."""
+    out = {}
+    for lv in (f"{x:g}" for x in LEVELS):
+        got = [(r.get("steps_to_level") or {}).get(lv, {}) for r in rs]
+        steps = [g.get("env_steps") for g in got]
+        every = bool(got) and all(s is not None for s in steps)
+        out[lv] = {"reached": sum(s is not None for s in steps), "env_steps": steps,
+                   "env_steps_mean": _mean(steps) if every else None,
+                   "wall_s_mean": _mean([g.get("wall_s") for g in got]) if every else None}
     return out
 
 
@@ -177,6 +218,26 @@ def _claims(agg: dict[str, Any]) -> dict[str, Any]:
             ours.get("final_train_reward_mean"), o.get("final_train_reward_mean"))
     out["note"] = ("a ratio is null where a regime did not reach the target within its "
                    "budget in every seed, or a mean reward is not positive")
+    out["levels"] = _level_ratios(agg)
+    return out
+
+
+def _level_ratios(agg: dict[str, Any]) -> dict[str, Any]:
+    """Step ratios other / pretrain-per at every success level both reached in all seeds.
+
+    pretrain-per reaching a level at env step 0 (its offline policy is already there) has
+    no finite ratio: it is reported as ``"inf"`` with the other regime's steps."""
+    ours = (agg.get("pretrain-per") or {}).get("steps_to_level") or {}
+    out: dict[str, Any] = {}
+    for lv, mine in ours.items():
+        row = {"pretrain-per": mine["env_steps_mean"]}
+        for other in ("scratch", "per-expert", "rlpd"):
+            theirs = ((agg.get(other) or {}).get("steps_to_level") or {}).get(lv) or {}
+            a, b = theirs.get("env_steps_mean"), mine["env_steps_mean"]
+            row[other] = a
+            row[f"ratio_{other}"] = (None if a is None or b is None
+                                     else "inf" if b == 0 else a / b)
+        out[lv] = row
     return out
 
 
@@ -239,6 +300,7 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
             f"{_f(a['final_train_reward_mean'], 1)} | "
             f"{_f(b['offline_updates'])}, {_f(b['online_env_steps'])} |")
     c, agg = reg["claims"], reg["regimes"]
+    lines += _levels_section(agg, c)
 
     def steps(r: str) -> str:
         a = agg.get(r)
@@ -271,6 +333,37 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
               "![online success and reward](docs/img/baselines_online.png)", ""]
     lines += _test_section(test or []) + _lr_section(lr)
     path.write_text("\n".join(lines))
+
+
+def _levels_section(agg: dict[str, Any], claims: dict[str, Any]) -> list[str]:
+    """Env steps to every success level per regime, and the step ratios at each level."""
+    levels = [f"{x:g}" for x in LEVELS]
+    out = ["", "### Env steps to each val corridor success level", "",
+           "Mean online env steps over the seeds (seeds that reached it / seeds); `—`: not "
+           "every seed reached it. Env step 0 is the pre-trained policy before any online "
+           "step.", "",
+           "| regime | " + " | ".join(f"{float(lv):.0%}" for lv in levels) + " |",
+           "|---|" + "---:|" * len(levels)]
+    for name, a in agg.items():
+        cells = []
+        for lv in levels:
+            d = (a.get("steps_to_level") or {}).get(lv)
+            if d is None:
+                cells.append("")
+                continue
+            cells.append(f"{_f(d['env_steps_mean'], 0)} ({d['reached']}/{len(a['seeds'])})")
+        out.append(f"| {name} | " + " | ".join(cells) + " |")
+    ratios = claims.get("levels") or {}
+    if ratios:
+        out += ["", "Step ratio other regime / pretrain-per at each level (paper: ~5x; `inf`: "
+                "pretrain-per was there before its first online step):", "",
+                "| level | scratch / pretrain-per | per-expert / pretrain-per | "
+                "rlpd / pretrain-per |", "|---|---:|---:|---:|"]
+        for lv in levels:
+            r = ratios.get(lv) or {}
+            out.append(f"| {float(lv):.0%} | " + " | ".join(
+                _f(r.get(f"ratio_{o}")) for o in ("scratch", "per-expert", "rlpd")) + " |")
+    return out
 
 
 def _test_section(test: list[dict[str, Any]]) -> list[str]:

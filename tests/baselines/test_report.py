@@ -53,3 +53,31 @@ def test_collect_aggregates_seeds_and_states_the_claims(tmp_path):
     assert text.startswith("<!-- GENERATED FILE") and "| pretrain-per | [0, 1] | 2/2 |" in text
     pngs = report.plot(off, reg, tmp_path / "img")
     assert all(p.stat().st_size > 1000 for p in pngs)
+
+
+def test_steps_to_levels_count_the_pretrained_policy_at_env_step_zero(tmp_path):
+    curve = [{"phase": "offline", "env_steps": 0, "success": 0.62, "wall_s": 30.0},
+             {"phase": "online", "env_steps": 800, "success": 0.55, "wall_s": 40.0},
+             {"phase": "online", "env_steps": 1600, "success": 0.81, "wall_s": 50.0}]
+    got = report.steps_to_levels(curve)
+    assert got["0.5"] == {"env_steps": 0, "wall_s": 30.0}  # the pre-trained actor already
+    assert got["0.7"]["env_steps"] == 1600 and got["0.8"]["env_steps"] == 1600
+    assert got["0.9"] == {"env_steps": None, "wall_s": None}
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        _run(runs, f"scratch-s{seed}", "scratch", seed, None, 10.0, 1.0)  # 0.5 at 400, 1 at 800
+        _run(runs, f"pretrain-per-s{seed}", "pretrain-per", seed, None, 10.0, 0.6)  # 0.6 at 800
+    met = json.loads((runs / "pretrain-per-s0" / "metrics.json").read_text())
+    met["evals"].insert(0, {"phase": "offline", "env_steps": 0, "success": 0.5, "wall_s": 1.0})
+    (runs / "pretrain-per-s0" / "metrics.json").write_text(json.dumps(met))
+    _, reg = report.collect(runs)
+    lv = reg["regimes"]["pretrain-per"]["steps_to_level"]
+    assert lv["0.5"]["env_steps"] == [0, 800] and lv["0.5"]["env_steps_mean"] == 400
+    assert lv["0.7"] == {"reached": 0, "env_steps": [None, None], "env_steps_mean": None,
+                         "wall_s_mean": None}
+    ratios = reg["claims"]["levels"]
+    assert ratios["0.5"]["ratio_scratch"] == 400 / 400 and ratios["0.6"]["ratio_scratch"] == 1.0
+    assert ratios["0.7"]["ratio_scratch"] is None  # pretrain-per never got there
+    md = tmp_path / "B.md"
+    report.render(*report.collect(runs), md)
+    assert "### Env steps to each val corridor success level" in md.read_text()
