@@ -44,7 +44,11 @@ class Args:
     exploration_noise: float = 0.1
     """Std of the Gaussian noise added to online actions [action units]."""
     bc_alpha: float = 2.5
-    """TD3+BC's alpha: lambda = alpha / mean|Q| weighs Q against the BC term."""
+    """TD3+BC's alpha: lambda = alpha / mean|Q| weighs Q against the BC term (0: the actor
+    is behaviour cloning, the critics still learn the data's Q)."""
+    online_bc_alpha: float = -1.0
+    """TD3+BC's alpha from the first online step on (negative: keep bc_alpha); e.g. 0 to
+    pre-train by behaviour cloning, then a small alpha to let Q steer fine-tuning."""
 
 
 def _adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
@@ -105,6 +109,12 @@ class TD3:
         for p in self._online:  # the buffers the hand-written gradients are written into
             p.grad = torch.zeros_like(p)
         self._actor_loss = torch.zeros(())
+        self.bc_alpha = args.bc_alpha
+
+    def start_online(self) -> None:
+        """Called at the switch to the online phase: TD3+BC's online alpha takes over."""
+        if self.args.online_bc_alpha >= 0:
+            self.bc_alpha = self.args.online_bc_alpha
 
     def set_normalizer(self, mean: Any, std: Any) -> None:
         for net in (self.actor, self.actor_target, self.critics, self.critics_target):
@@ -159,7 +169,7 @@ class TD3:
         pi = self.actor(b["s"])
         q_pi = self.critics(b["s"], pi, first=1)[0]  # Q_1 only
         if self.variant == "td3bc":
-            lmbda = self.args.bc_alpha / q_pi.abs().mean().detach()
+            lmbda = self.bc_alpha / q_pi.abs().mean().detach()
             loss = -lmbda * q_pi.mean() + (pi - b["a"]).square().mean()
         else:
             loss = -q_pi.mean()
@@ -175,7 +185,7 @@ class TD3:
         n = pi.shape[0]
         if self.variant == "td3bc":
             q_pi, g = self.critics.q1_action_grad(b["s"], pi, 1.0)
-            lmbda = self.args.bc_alpha / q_pi.abs().mean()
+            lmbda = self.bc_alpha / q_pi.abs().mean()
             g.mul_(-lmbda / n)
             bc = pi - b["a"]
             loss = -lmbda * q_pi.mean() + bc.square().mean()

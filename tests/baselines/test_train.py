@@ -89,6 +89,20 @@ def test_bc_term_alone_imitates_the_data(smoke, tmp_path):
     assert after < 0.5 * before, (before, after)
 
 
+def test_online_bc_alpha_takes_over_at_the_phase_switch(smoke, tmp_path):
+    args = train.TrainArgs(algo="td3bc", regime="pretrain-per", dataset=str(smoke["data"]),
+                           out=str(tmp_path / "run"), offline_updates=30, online_env_steps=40,
+                           num_envs=4, eval_every=1000, log_every=10, batch_size=64,
+                           eval_suite=str(smoke["suite"]), eval_family="all",
+                           final_eval_all=False)
+    trainer = train.Trainer(args, Args(bc_alpha=0.0, online_bc_alpha=0.4))
+    seen = []
+    update = trainer.agent.update
+    trainer.agent.update = lambda b: (seen.append(trainer.agent.bc_alpha), update(b))[1]
+    trainer.run()
+    assert seen[:30] == [0.0] * 30 and set(seen[30:]) == {0.4} and len(seen) > 30
+
+
 @pytest.mark.parametrize("regime", ["pretrain-per", "rlpd"])
 def test_online_regimes_step_the_batched_sim_and_resume(smoke, tmp_path, regime):
     out = tmp_path / regime
