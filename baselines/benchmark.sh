@@ -1,36 +1,45 @@
 #!/usr/bin/env bash
 # Reproduces every number in results/baselines/*.json, BASELINES.md and the plots.
-# Budgets are environment variables (the committed results used the defaults below on a
-# shared 2-core machine). Each run is skipped when its result.json exists, so the script
-# resumes where it stopped.
+# Budgets are environment variables (the committed results used the defaults below on
+# the 2-core build machine). Each run is skipped when its result.json exists, so the
+# script resumes where it stopped; two runs go at a time (JOBS).
 #
-#   bash baselines/benchmark.sh            # everything
+#   bash baselines/benchmark.sh            # everything (about 1 h on 2 cores)
 #   STAGES="offline" bash baselines/benchmark.sh
 set -euo pipefail
 PY=${PY:-.venv/bin/python}
 NAVDATA=${NAVDATA:-.venv/bin/navdata}
 DATA=${DATA:-out/data}
 RUNS=${RUNS:-out/runs}
-EPISODES=${EPISODES:-200}                # episodes per generated dataset
-OFFLINE_UPDATES=${OFFLINE_UPDATES:-2000} # updates of every offline-only run
-PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-1000} # offline updates of pretrain-per
-ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-4000}
+EXPERT_EPISODES=${EXPERT_EPISODES:-200}   # corridor-/universal-expert-v1 (the paper's data)
+NOISY_EPISODES=${NOISY_EPISODES:-6000}    # corridor-noisy-v1 (the regimes' data)
+UNIVERSAL_EPISODES=${UNIVERSAL_EPISODES:-2000} # universal-noisy-v1 (all four families)
+OFFLINE_UPDATES=${OFFLINE_UPDATES:-5000}  # updates of every offline-only run (Table I)
+PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-20000} # offline updates of pretrain-per
+ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-30000} # online env steps of every regime
 SEEDS=${SEEDS:-"0 1 2"}
-STAGES=${STAGES:-"data lr offline-corridor regimes offline-universal long bc leaderboard report"}
+JOBS=${JOBS:-2}
+STAGES=${STAGES:-"data lr regimes offline leaderboard report"}
 
-run() {  # run OUT ARGS...: one training run unless it already finished
+run() {  # run OUT ARGS...: one training run unless it already finished (in the background)
   local out=$1; shift
   [ -f "$out/result.json" ] && return 0
-  nice -n 10 "$PY" -m baselines.train --out "$out" "$@"
+  while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n; done
+  mkdir -p "$(dirname "$out")"
+  nice -n 10 "$PY" -m baselines.train --out "$out" "$@" > "$out.log" 2>&1 &
 }
 
 has() { [[ " $STAGES " == *" $1 "* ]]; }
 
 if has data; then
   for preset in corridor-expert-v1 universal-expert-v1; do
-    [ -d "$DATA/$preset" ] || "$NAVDATA" generate --preset "$preset" --episodes "$EPISODES" \
-      --out "$DATA/$preset"
+    [ -d "$DATA/$preset" ] || "$NAVDATA" generate --preset "$preset" \
+      --episodes "$EXPERT_EPISODES" --out "$DATA/$preset"
   done
+  [ -d "$DATA/corridor-noisy-v1" ] || "$NAVDATA" generate --preset corridor-noisy-v1 \
+    --episodes "$NOISY_EPISODES" --workers 2 --out "$DATA/corridor-noisy-v1"
+  [ -d "$DATA/universal-noisy-v1" ] || "$NAVDATA" generate --preset universal-noisy-v1 \
+    --episodes "$UNIVERSAL_EPISODES" --workers 2 --out "$DATA/universal-noisy-v1"
 fi
 
 if has lr; then  # the evidence for the default learning rate
@@ -39,51 +48,46 @@ if has lr; then  # the evidence for the default learning rate
     --out results/baselines/lr_sweep.json
 fi
 
-offline() {  # offline DATASET: Algorithm 1 for every algorithm, then every val family
-  for algo in td3bc td3 ddpg sac; do
-    run "$RUNS/offline-$algo-$1-s0" --algo "$algo" --regime offline --dataset "$DATA/$1" \
-      --offline-updates "$OFFLINE_UPDATES" --log-every 100 \
-      --seed 0
-  done
-}
-
-if has offline-corridor; then
-  offline corridor-expert-v1
-  # ablation: TD3+BC with alpha = 0, i.e. behaviour cloning through the same loop
-  run "$RUNS/offline-bc-corridor-expert-v1-s0" --algo td3bc --bc-alpha 0 --regime offline \
-    --dataset "$DATA/corridor-expert-v1" --offline-updates "$OFFLINE_UPDATES" --log-every 100 \
-    --seed 0
-fi
-
 if has regimes; then
+  # The same learner in every regime (TD3+BC, alpha 0.3: pure TD3 fine-tuning of a
+  # pre-trained actor fell to the scratch level, docs/baselines.md), only the
+  # initialisation and the replay differ; plus plain TD3 from scratch as the paper's
+  # baseline. Data: corridor-noisy-v1 (the expert with D4RL-style action noise).
+  common=(--bc-alpha 0.3 --reward-scale 0.1 --dataset "$DATA/corridor-noisy-v1" --num-envs 16
+          --online-env-steps "$ONLINE_ENV_STEPS" --eval-every 50 --log-every 100
+          --final-eval-all true)
   for seed in $SEEDS; do
-    for regime in pretrain-per per-expert scratch rlpd; do
-      run "$RUNS/$regime-td3-s$seed" --algo td3 --regime "$regime" \
-        --dataset "$DATA/corridor-expert-v1" --offline-updates "$PRETRAIN_UPDATES" \
-        --online-env-steps "$ONLINE_ENV_STEPS" --num-envs 16 --eval-every 50 \
-        --log-every 100 --final-eval-all false --seed "$seed"
+    run "$RUNS/pretrain-per-td3bc-s$seed" --algo td3bc --regime pretrain-per \
+      --offline-updates "$PRETRAIN_UPDATES" "${common[@]}" --seed "$seed"
+    for regime in scratch per-expert rlpd; do
+      run "$RUNS/$regime-td3bc-s$seed" --algo td3bc --regime "$regime" "${common[@]}" \
+        --seed "$seed"
     done
+    run "$RUNS/scratch-td3-s$seed" --algo td3 --regime scratch "${common[@]}" --seed "$seed"
   done
+  wait
 fi
 
-has offline-universal && offline universal-expert-v1
-
-if has long; then  # one pretrain-per run with a 3x / 4x larger budget
-  run "$RUNS/long-pretrain-per-td3-s0" --algo td3 --regime pretrain-per \
-    --dataset "$DATA/corridor-expert-v1" --offline-updates 3000 --online-env-steps 16000 \
-    --num-envs 16 --eval-every 100 --log-every 100 --final-eval-all false --seed 0
-fi
-
-if has bc; then  # longer behaviour cloning, then the method's fine-tuning from it
-  for seed in $SEEDS; do
-    run "$RUNS/offline-bc8k-corridor-expert-v1-s$seed" --algo td3bc --bc-alpha 0 \
-      --regime offline --dataset "$DATA/corridor-expert-v1" --offline-updates 8000 \
-      --log-every 100 --seed "$seed"
-    run "$RUNS/pretrain-per-from-bc8k-td3-s$seed" --algo td3 --regime pretrain-per \
-      --init-from "$RUNS/offline-bc8k-corridor-expert-v1-s$seed/checkpoint" \
-      --dataset "$DATA/corridor-expert-v1" --online-env-steps 8000 --num-envs 16 \
-      --eval-every 50 --log-every 100 --final-eval-all false --seed "$seed"
+if has offline; then  # Algorithm 1 alone, every algorithm on every dataset (paper Table I)
+  for ds in corridor-expert-v1 universal-expert-v1; do
+    for algo in td3 ddpg sac td3bc; do
+      run "$RUNS/offline-$algo-$ds-s0" --algo "$algo" --regime offline --dataset "$DATA/$ds" \
+        --offline-updates "$OFFLINE_UPDATES" --log-every 100 --seed 0
+    done
+    # behaviour cloning through the same loop (TD3+BC with alpha = 0)
+    run "$RUNS/offline-bc-$ds-s0" --algo td3bc --bc-alpha 0 --regime offline \
+      --dataset "$DATA/$ds" --offline-updates "$OFFLINE_UPDATES" --log-every 100 --seed 0
   done
+  # the paper's TD3 on the noisy data (does action coverage fix offline TD3?); the
+  # regimes' pre-training objective (TD3+BC, alpha 0.3) is the pretrain-per runs' offline
+  # phase, evaluated at their switch
+  run "$RUNS/offline-td3-corridor-noisy-v1-s0" --algo td3 --regime offline \
+    --dataset "$DATA/corridor-noisy-v1" --offline-updates "$OFFLINE_UPDATES" --log-every 100 \
+    --seed 0
+  run "$RUNS/offline-td3bc0.3-universal-noisy-v1-s0" --algo td3bc --bc-alpha 0.3 \
+    --regime offline --dataset "$DATA/universal-noisy-v1" --offline-updates "$PRETRAIN_UPDATES" \
+    --log-every 100 --seed 0
+  wait
 fi
 
 if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's results/
@@ -91,9 +95,13 @@ if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's r
     [ -f "results/baselines/test-$1/summary.json" ] || "$NAVDATA" eval --policy "$2" \
       --suite navdata-v1-test --name "$1" --out "results/baselines/test-$1"
   }
-  test_eval td3-pretrain-per-corridor "$RUNS/pretrain-per-td3-s0/checkpoint/actor.safetensors"  # the final fine-tuned actor
+  # the corridor-trained method, its final fine-tuned actor (seed 0)
+  test_eval pretrain-per-td3bc-corridor "$RUNS/pretrain-per-td3bc-s0/checkpoint/actor.safetensors"
+  # the best val-corridor actor of any run, and the actor trained on all four families
   best=$("$PY" -m baselines.report --runs "$RUNS" --print-best)  # RUN/best/actor.safetensors
   test_eval "best-$(basename "$(dirname "$(dirname "$best")")")" "$best"
+  test_eval td3bc-universal-noisy \
+    "$RUNS/offline-td3bc0.3-universal-noisy-v1-s0/checkpoint/actor.safetensors"
 fi
 
 if has report; then
