@@ -9,9 +9,9 @@ Stages (one log line each, with its wall time; `demo.json` records them all):
    in each (``worlds/``), a validated LeRobot v3 expert dataset of `preset`
    (``dataset/``), the reference policies scored on the first `tasks_per_family` tasks
    of each family of `suite` (``results/<policy>/``);
-2. ``pretrain``: imitation pre-training offline (TD3+BC with alpha 0, i.e. behaviour
-   cloning through the learner's loop), ``runs/pretrain/``;
-3. ``finetune``: TD3 `pretrain-per` from the pre-trained networks: online fine-tuning in
+2. ``pretrain``: offline pre-training (Algorithm 1) with TD3+BC, alpha `bc_alpha`: the
+   objective BASELINES.md's regimes use, ``runs/pretrain/``;
+3. ``finetune``: TD3+BC `pretrain-per` from the pre-trained networks: online fine-tuning in
    the batched simulator with the dataset's transitions in a prioritized replay
    buffer, ``runs/finetune/`` (its final ``checkpoint/`` is the learned policy);
 4. ``evaluate``: the learned actor, loaded from its checkpoint like any weights
@@ -52,9 +52,10 @@ class PipelineConfig:
 
     out: Path = Path("out/demo")
     """Output directory (created)."""
-    preset: str = "corridor-expert-v1"
-    """Expert dataset preset (the online envs are corridor worlds, like the preset's)."""
-    episodes: int = 200
+    preset: str = "corridor-noisy-v1"
+    """Dataset preset: the expert with D4RL-style action noise (imitating clean expert
+    data collides, docs/baselines.md); the online envs are corridor worlds, like its."""
+    episodes: int = 1000
     """Dataset episodes [count]."""
     workers: int = 2
     """Dataset generation processes [count]."""
@@ -65,7 +66,11 @@ class PipelineConfig:
     policies: tuple[str, ...] = ("expert", "goal-seeker", "random")
     """Reference policies scored beside the learned one."""
     bc_updates: int = 12_000
-    """Offline imitation updates (TD3+BC, alpha 0) [gradient updates]."""
+    """Offline pre-training updates (TD3+BC) [gradient updates]."""
+    bc_alpha: float = 0.3
+    """TD3+BC's alpha in both phases (lambda = alpha / mean|Q| weighs Q against BC)."""
+    reward_scale: float = 0.1
+    """Multiplies every reward before learning (as in BASELINES.md's regimes)."""
     online_env_steps: int = 9_600
     """Online fine-tuning budget (pretrain-per) [env steps]."""
     num_envs: int = 16
@@ -80,7 +85,7 @@ class PipelineConfig:
     """Learned-policy evaluation rollouts recorded, failed first [episodes]."""
     view_episodes: int = 2
     """Dataset episodes recorded in dataset.rrd [episodes]."""
-    name: str = "td3-pretrain-per-demo"
+    name: str = "td3bc-pretrain-per-demo"
     """Leaderboard row name of the learned policy."""
     seed: int = 0
     """Seed of the learner (networks, sampling, exploration, training envs)."""
@@ -173,7 +178,8 @@ def _train_args(cfg: PipelineConfig, root: Path, report: dict[str, Any], **kw: A
                      batch_size=cfg.batch_size, num_envs=cfg.num_envs,
                      eval_suite=str(root / "runs" / "train-eval.json"), eval_family="corridor",
                      eval_every=cfg.eval_every, final_eval_all=False,
-                     log_every=max(1, min(500, cfg.bc_updates // 4)), **kw)
+                     log_every=max(1, min(500, cfg.bc_updates // 4)),
+                     reward_scale=cfg.reward_scale, **kw)
 
 
 def _train(args: Any, agent_args: Any = None) -> dict[str, Any]:
@@ -190,25 +196,26 @@ def _train(args: Any, agent_args: Any = None) -> dict[str, Any]:
 
 
 def _pretrain_stage(cfg: PipelineConfig, out: Path, report: dict[str, Any]) -> dict[str, Any]:
-    """Behaviour cloning through the learner's loop: TD3+BC with alpha 0, offline."""
+    """Algorithm 1: TD3+BC (alpha `bc_alpha`) on the dataset, offline."""
     from baselines.td3 import Args
 
     args = _train_args(cfg, out, report, algo="td3bc", regime="offline",
                        out=str(out / "runs" / "pretrain"), offline_updates=cfg.bc_updates,
                        checkpoint_every=cfg.bc_updates)
-    return _train(args, Args(bc_alpha=0.0))
+    return _train(args, Args(bc_alpha=cfg.bc_alpha))
 
 
 def _finetune_stage(cfg: PipelineConfig, out: Path, report: dict[str, Any]) -> dict[str, Any]:
-    """TD3 pretrain-per from the pre-trained networks: prioritized expert + online replay."""
+    """TD3+BC pretrain-per from the pre-trained networks: prioritized expert + online replay."""
     from baselines import io
+    from baselines.td3 import Args
 
     init = io.checkpoint_dir(Path(report["pretrain"]["out"]) / "checkpoint")
     iters = -(-cfg.online_env_steps // cfg.num_envs)
-    args = _train_args(cfg, out, report, algo="td3", regime="pretrain-per", init_from=str(init),
-                       out=str(out / "runs" / "finetune"),
+    args = _train_args(cfg, out, report, algo="td3bc", regime="pretrain-per",
+                       init_from=str(init), out=str(out / "runs" / "finetune"),
                        online_env_steps=cfg.online_env_steps, checkpoint_every=iters)
-    return _train(args)
+    return _train(args, Args(bc_alpha=cfg.bc_alpha))
 
 
 def _learned_submission(cfg: PipelineConfig, report: dict[str, Any]) -> Any:
@@ -315,7 +322,7 @@ def format_report(report: dict[str, Any]) -> str:
     d, ft, pt = report["navdata"]["dataset"], report["finetune"], report["pretrain"]
     lines = ["stages: " + ", ".join(f"{k} {v} s" for k, v in report["stages"].items()),
              f"dataset: {d['episodes']} episodes, {d['frames']} frames, validated",
-             f"pretrain: {pt['updates']} BC updates, corridor success {pt['final_success']}",
+             f"pretrain: {pt['updates']} offline updates, corridor success {pt['final_success']}",
              f"finetune: {ft['env_steps']} env steps, {ft['updates']} updates, "
              f"corridor success {ft['final_success']} (periodic eval subset)",
              f"scores on {report['evaluate']['suite']} ({report['evaluate']['tasks']} tasks):",

@@ -53,7 +53,7 @@ def test_every_stage_ran_and_is_reported(small):
     assert rep["config"]["episodes"] == 3 and rep["config"]["bc_updates"] == 300
     assert rep["pretrain"]["updates"] == 300
     assert rep["finetune"]["env_steps"] > 0 and rep["finetune"]["updates"] > 0
-    for name in ("td3-pretrain-per-demo", "expert", "goal-seeker", "random"):
+    for name in ("td3bc-pretrain-per-demo", "expert", "goal-seeker", "random"):
         assert name in rep["scores"]
         assert f"\n{name} " in stdout  # the printed score table has its row
     for key in ("success", "collision", "timeout", "spl"):
@@ -87,12 +87,12 @@ def test_learned_row_in_results_and_leaderboard(small):
     out, rep, _ = small
     from navdata.eval.results import read_summary
 
-    s = read_summary(out / "results" / "td3-pretrain-per-demo")
-    assert s["policy"] == "td3-pretrain-per-demo"
+    s = read_summary(out / "results" / "td3bc-pretrain-per-demo")
+    assert s["policy"] == "td3bc-pretrain-per-demo"
     assert s["overall"]["episodes"] == 4  # one task of each of the four families
-    assert rep["scores"]["td3-pretrain-per-demo"]["overall"] == s["overall"]
+    assert rep["scores"]["td3bc-pretrain-per-demo"]["overall"] == s["overall"]
     board = (out / "LEADERBOARD.md").read_text()
-    for name in ("td3-pretrain-per-demo", "expert", "goal-seeker", "random"):
+    for name in ("td3bc-pretrain-per-demo", "expert", "goal-seeker", "random"):
         assert name in board
 
 
@@ -104,7 +104,7 @@ def test_recordings_are_readable_rrds(small):
     assert {"/map/robot", "/map/world/walls", "/map/goal", "/info"} <= set(learned)
     docs = _texts(learned, "/info")
     assert rep["record"]["learned_episodes"] == len(docs) == 2
-    ids = set(read_episodes(out / "results" / "td3-pretrain-per-demo")["task_id"])
+    ids = set(read_episodes(out / "results" / "td3bc-pretrain-per-demo")["task_id"])
     assert all(any(t in d.splitlines()[0] for t in ids) for d in docs)
     view = _read(out / "dataset.rrd")
     assert {"/map/robot", "/map/world/walls", "/map/scan"} <= set(view)
