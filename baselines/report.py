@@ -147,24 +147,33 @@ def _mean(xs: list[Any]) -> float | None:
     return statistics.fmean(xs) if xs else None
 
 
-def _budget(r: dict[str, Any]) -> tuple[int, int, str]:
+def _budget(r: dict[str, Any]) -> tuple[str, int, int, str]:
     init = r["train"].get("init_from") or ""
     name = re.sub(r"-s\d+$", "-s*", Path(init).parent.name) if init else ""  # seeds together
-    return r["budget"]["offline_updates"], r["budget"]["online_env_steps"], name
+    return r["algo"], r["budget"]["offline_updates"], r["budget"]["online_env_steps"], name
 
 
 def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, list[dict[str, Any]]]]:
-    """(label, runs) per regime and budget: the regime's most common budget is labelled
-    with the regime's name, any other budget as ``regime (offline+online)``."""
+    """(label, runs) per regime, algorithm and budget. The comparison's learner is the
+    algorithm of most pretrain-per runs; each regime's group with that algorithm and its
+    most common budget is labelled with the regime's name, any other as
+    ``regime [algo] (offline+online)`` (or ``(init: RUN, +online)``)."""
+    algos = [r["algo"] for r in rows if r["regime"] == "pretrain-per"] or [r["algo"]
+                                                                            for r in rows]
+    main_algo = max(sorted(set(algos)), key=algos.count) if algos else ""
     out = []
     for regime in REGIMES:
         rs = [r for r in rows if r["regime"] == regime]
         budgets = sorted({_budget(r) for r in rs},
-                         key=lambda b: -sum(_budget(r) == b for r in rs))
+                         key=lambda b: (b[0] != main_algo, -sum(_budget(r) == b for r in rs),
+                                        b))
         for i, b in enumerate(budgets):
-            label = regime if i == 0 else f"{regime} ({b[0]}+{b[1]})"
-            if b[2]:
-                label = f"{regime} (init: {b[2]}, +{b[1]})"
+            tag = "" if b[0] == main_algo else f" [{b[0]}]"
+            label = regime + tag if i == 0 or b[0] != main_algo else f"{regime} ({b[1]}+{b[2]})"
+            if b[3]:
+                label = f"{regime}{tag} (init: {b[3]}, +{b[2]})"
+            elif i and b[0] != main_algo and any(x[0] == b[0] for x in budgets[:i]):
+                label = f"{regime}{tag} ({b[1]}+{b[2]})"
             out.append((label, [r for r in rs if _budget(r) == b]))
     return out
 
@@ -231,7 +240,7 @@ def _level_ratios(agg: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for lv, mine in ours.items():
         row = {"pretrain-per": mine["env_steps_mean"]}
-        for other in ("scratch", "per-expert", "rlpd"):
+        for other in (k for k in agg if not k.startswith("pretrain-per")):
             theirs = ((agg.get(other) or {}).get("steps_to_level") or {}).get(lv) or {}
             a, b = theirs.get("env_steps_mean"), mine["env_steps_mean"]
             row[other] = a
@@ -354,15 +363,17 @@ def _levels_section(agg: dict[str, Any], claims: dict[str, Any]) -> list[str]:
             cells.append(f"{_f(d['env_steps_mean'], 0)} ({d['reached']}/{len(a['seeds'])})")
         out.append(f"| {name} | " + " | ".join(cells) + " |")
     ratios = claims.get("levels") or {}
-    if ratios:
+    others = [k for k in agg if not k.startswith("pretrain-per")]
+    if ratios and others:
         out += ["", "Step ratio other regime / pretrain-per at each level (paper: ~5x; `inf`: "
-                "pretrain-per was there before its first online step):", "",
-                "| level | scratch / pretrain-per | per-expert / pretrain-per | "
-                "rlpd / pretrain-per |", "|---|---:|---:|---:|"]
+                "pretrain-per was there before its first online step; `—`: one of the two "
+                "did not reach it in every seed):", "",
+                "| level | " + " | ".join(f"{o} / pretrain-per" for o in others) + " |",
+                "|---|" + "---:|" * len(others)]
         for lv in levels:
             r = ratios.get(lv) or {}
             out.append(f"| {float(lv):.0%} | " + " | ".join(
-                _f(r.get(f"ratio_{o}")) for o in ("scratch", "per-expert", "rlpd")) + " |")
+                _f(r.get(f"ratio_{o}")) for o in others) + " |")
     return out
 
 

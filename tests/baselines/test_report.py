@@ -81,3 +81,21 @@ def test_steps_to_levels_count_the_pretrained_policy_at_env_step_zero(tmp_path):
     md = tmp_path / "B.md"
     report.render(*report.collect(runs), md)
     assert "### Env steps to each val corridor success level" in md.read_text()
+
+
+def test_regimes_of_another_algorithm_are_their_own_group(tmp_path):
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        _run(runs, f"pretrain-per-s{seed}", "pretrain-per", seed, 400, 60.0, 0.95)
+        _run(runs, f"scratch-s{seed}", "scratch", seed, None, 20.0, 0.3)
+        _run(runs, f"scratch-td3-s{seed}", "scratch", seed, 2400, 20.0, 0.9)
+    for seed in (0, 1):  # the comparison's learner is pretrain-per's algorithm
+        for name in (f"pretrain-per-s{seed}", f"scratch-s{seed}"):
+            res = json.loads((runs / name / "result.json").read_text())
+            res["config"]["train"]["algo"] = "td3bc"
+            (runs / name / "result.json").write_text(json.dumps(res))
+    _, reg = report.collect(runs)
+    assert list(reg["regimes"]) == ["scratch", "scratch [td3]", "pretrain-per"]
+    assert reg["regimes"]["scratch"]["reached"] == 0
+    assert reg["regimes"]["scratch [td3]"]["env_steps_to_target_mean"] == 2400
+    assert reg["claims"]["step_ratio_scratch_over_pretrain_per"] is None  # same learner only
