@@ -25,6 +25,8 @@ def add_world_import(sub: Any) -> None:
                    help="what unknown cells are (default obstacle)")
     p.add_argument("--tolerance", type=float, default=0.5,
                    help="largest wall displacement [cells], in (0, 0.5] (default 0.5)")
+    p.add_argument("--keep-cells", action="store_true",
+                   help="keep every cell centre on its side (more segments on noisy maps)")
     p.add_argument("--keep-pockets", action="store_true",
                    help="keep free pockets too small for the robot (default: filled)")
     p.add_argument("--max-cells", default="50000000",
@@ -38,7 +40,7 @@ def _import(args: argparse.Namespace) -> int:
 
     out = output_file(args.out, suffixes=(".json",), force=args.force)
     cfg = ImportConfig(unknown=args.unknown, tolerance=args.tolerance,
-                       fill_pockets=not args.keep_pockets,
+                       keep_cells=args.keep_cells, fill_pockets=not args.keep_pockets,
                        max_cells=int_arg(args.max_cells, "--max-cells", 1))
     world = import_map(args.map, cfg)
     path = world.save(out)

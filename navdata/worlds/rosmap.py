@@ -27,8 +27,10 @@ outside the image is an obstacle.
 Geometry: the boundary between free and blocked cells is traced into closed
 loops (free space on the left, 4-connected free space, so two free cells that
 touch only at a corner stay apart), and each loop is cut into maximal straight
-segments that stay within ``tolerance`` cells of the traced cell boundary (never
-more than half a cell, so every cell centre keeps its side). Free pockets too
+segments such that every point of the traced cell boundary lies within
+``tolerance`` cells of them and every point of them within ``tolerance`` of the
+boundary (never more than half a cell; checked by `boundary_deviation`; with
+``keep_cells`` every cell centre also keeps its side). Free pockets too
 small to hold the robot's disc are filled first (``fill_pockets``); the inside of
 blocked regions deeper than the robot's radius is covered with discs (`solid_cover`)
 so that task sampling and planning never mistake it for free space. See
@@ -48,7 +50,13 @@ import numba
 import numpy as np
 
 from navdata.worlds.params import ROBOT_RADIUS
-from navdata.worlds.trace import classify_cells, geometry_of, simplify_loops, trace_loops
+from navdata.worlds.trace import (
+    boundary_deviation,
+    classify_cells,
+    geometry_of,
+    simplify_loops,
+    trace_loops,
+)
 from navdata.worlds.world import World
 
 log = logging.getLogger(__name__)
@@ -65,13 +73,16 @@ __all__ = [
     "trace_loops",
     "simplify_loops",
     "classify_cells",
+    "boundary_deviation",
     "cells_to_segments",
     "cells_to_world",
     "solid_cover",
     "import_map",
 ]
 
-VERSION = "rosmap/1"
+VERSION = "rosmap/2"
+"""rosmap/2: walls within half a cell of the cell boundary both ways (cells on a jittered
+wall face may change side; rosmap/1 kept every cell centre on its side, now `keep_cells`)."""
 MODES = ("trinary", "scale", "raw")
 OCCUPIED, FREE, UNKNOWN = 100, 0, -1
 
@@ -88,8 +99,11 @@ class ImportConfig:
     """What unknown cells are: ``obstacle`` (default; the outside of a SLAM map is
     unknown) or ``free``."""
     tolerance: float = 0.5
-    """Largest distance a segment may lie from the traced cell boundary [cells];
-    0 < tolerance <= 0.5 (never more than half a cell)."""
+    """Largest distance a segment may lie from the traced cell boundary, and the boundary
+    from the segments [cells]; 0 < tolerance <= 0.5 (never more than half a cell)."""
+    keep_cells: bool = False
+    """Also keep every cell centre strictly on its side (more segments on noisy maps: a
+    wall face jittered by a pixel then cannot be straightened along its midline)."""
     fill_pockets: bool = True
     """Fill free components smaller than the robot's footprint (π·robot_radius²):
     they cannot hold the robot, and SLAM speckle would cost 4 segments each."""
@@ -403,7 +417,7 @@ def import_map(path: str | Path, config: ImportConfig | None = None) -> World:
         if blocked.all():
             raise MapImportError(f"{meta.yaml_path.name}: no free region of the map is large "
                                  f"enough for a robot of radius {cfg.robot_radius} m")
-    seg_cells = geometry_of(blocked, cfg.tolerance)
+    seg_cells = geometry_of(blocked, cfg.tolerance, cfg.keep_cells)
     segments = cells_to_segments(seg_cells, meta.resolution, meta.origin)
     discs = solid_cover(blocked, meta.resolution, cfg.robot_radius, cfg.tolerance)
     circles = np.concatenate([cells_to_world(discs[:, :2], meta.resolution, meta.origin),

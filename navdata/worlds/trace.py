@@ -19,7 +19,8 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["trace_loops", "simplify_loops", "classify_cells", "geometry_of"]
+__all__ = ["trace_loops", "simplify_loops", "classify_cells", "boundary_deviation",
+           "geometry_of"]
 
 _SIDE_EPS = 1e-9
 """Cell centres must lie this far [cells] on their side of a chord."""
@@ -106,15 +107,17 @@ def _dist_to_chord(px, py, ax, ay, bx, by):
 
 
 @numba.njit(cache=True)
-def _chord_ok(qx, qy, tx, ty, i, j, tol):
-    """Chord q[i] -> q[j]: every point strictly between within `tol`, and every test
-    cell centre of the half-runs i..j-1 on its side (free left, blocked right)."""
+def _chord_ok(qx, qy, tx, ty, i, j, tol, cells):
+    """Chord q[i] -> q[j]: every point strictly between within `tol`, and (if `cells`)
+    every test cell centre of the half-runs i..j-1 on its side (free left, blocked right)."""
     ax, ay, bx, by = qx[i], qy[i], qx[j], qy[j]
     ex, ey = bx - ax, by - ay
     norm = math.sqrt(ex * ex + ey * ey)
     for k in range(i + 1, j):
         if _dist_to_chord(qx[k], qy[k], ax, ay, bx, by) > tol:
             return False
+    if not cells:
+        return True
     for e in range(i, j):
         for t in range(4):  # 0, 1 free; 2, 3 blocked
             cross = (ex * (ty[e, t] - ay) - ey * (tx[e, t] - ax)) / norm
@@ -153,15 +156,16 @@ def _loop_points(xs, ys, a, n):
 
 
 @numba.njit(cache=True)
-def _reach(qx, qy, tx, ty, i, end, tol, lookahead, midpoint_only):
+def _reach(qx, qy, tx, ty, i, end, tol, lookahead, mid_parity, cells):
     """Farthest j in (i, end] with a valid chord i -> j (scanning `lookahead` points past
-    the last valid one); only odd j (run midpoints) if `midpoint_only`; i if none."""
+    the last valid one); only j of parity `mid_parity` (run midpoints) if that is >= 0;
+    i if none."""
     best = i
     last = i + 1
     j = i + 1
     while j <= end and j - last <= lookahead:
-        if (not midpoint_only or j % 2 == 1) and (j == i + 1 or
-                                                   _chord_ok(qx, qy, tx, ty, i, j, tol)):
+        if (mid_parity < 0 or j % 2 == mid_parity) and (
+                j == i + 1 or _chord_ok(qx, qy, tx, ty, i, j, tol, cells)):
             best = j
             last = j
         j += 1
@@ -169,33 +173,67 @@ def _reach(qx, qy, tx, ty, i, end, tol, lookahead, midpoint_only):
 
 
 @numba.njit(cache=True)
-def _simplify(xs, ys, starts, tol, lookahead):
-    """Greedy maximal chords with one step of lookahead over each loop's corners and run
-    midpoints (see `simplify_loops`); returns (S, 4) float64 segments in cell units."""
+def _chain(qx, qy, tx, ty, tol, lookahead, cells, mid_parity):
+    """Breakpoints (K + 1,) of the greedy chords over closed points q[0..end] (q[end] =
+    q[0]): from each breakpoint the farthest valid chord, or the farthest one ending on a
+    run midpoint (points of parity `mid_parity`) when the chord after it reaches farther
+    (a corner off a slanted wall's midline would cut every following chord short)."""
+    end = qx.shape[0] - 1
+    out = [0]
+    i = 0
+    while i < end:
+        far = _reach(qx, qy, tx, ty, i, end, tol, lookahead, -1, cells)
+        mid = _reach(qx, qy, tx, ty, i, end, tol, lookahead, mid_parity, cells)
+        best = far
+        if mid != far and mid > i and far < end:
+            if _reach(qx, qy, tx, ty, mid, end, tol, lookahead, -1, cells) > \
+                    _reach(qx, qy, tx, ty, far, end, tol, lookahead, -1, cells):
+                best = mid
+        out.append(best)
+        i = best
+    return np.array(out, np.int64)
+
+
+@numba.njit(cache=True)
+def _rotated(qx, qy, tx, ty, k):
+    """The closed point sequence (and half-run cell tests) started at point k."""
+    m = qx.shape[0] - 1
+    rx, ry = np.empty(m + 1), np.empty(m + 1)
+    sx, sy = np.empty_like(tx), np.empty_like(ty)
+    for i in range(m):
+        rx[i], ry[i] = qx[(i + k) % m], qy[(i + k) % m]
+        sx[i], sy[i] = tx[(i + k) % m], ty[(i + k) % m]
+    rx[m], ry[m] = rx[0], ry[0]
+    return rx, ry, sx, sy
+
+
+@numba.njit(cache=True)
+def _simplify(xs, ys, starts, tol, lookahead, cells, small):
+    """Greedy maximal chords over each loop's corners and run midpoints (see
+    `simplify_loops`); loops of at most `small` corners are tried from every start point
+    and keep the fewest chords (the first start on a tie). Returns (S, 4) float64
+    segments in cell units."""
     out = np.empty((max(xs.shape[0], 1), 4))
     m = 0
     for li in range(starts.shape[0] - 1):
         a, n = starts[li], starts[li + 1] - starts[li]
         qx, qy, tx, ty = _loop_points(xs, ys, a, n)
-        end = 2 * n
-        i = 0
-        while i < end:
-            far = _reach(qx, qy, tx, ty, i, end, tol, lookahead, False)
-            mid = _reach(qx, qy, tx, ty, i, end, tol, lookahead, True)
-            best = far
-            if mid != far and mid > i and far < end:
-                # land where the next chord reaches farther (a corner off a slanted wall's
-                # midline would cut every following chord short)
-                if _reach(qx, qy, tx, ty, mid, end, tol, lookahead, False) > \
-                        _reach(qx, qy, tx, ty, far, end, tol, lookahead, False):
-                    best = mid
-            if m == out.shape[0]:
-                grown = np.empty((2 * m, 4))
-                grown[:m] = out[:m]
-                out = grown
-            out[m, 0], out[m, 1], out[m, 2], out[m, 3] = qx[i], qy[i], qx[best], qy[best]
+        bx, by = qx, qy
+        brk = _chain(qx, qy, tx, ty, tol, lookahead, cells, 1)
+        if n <= small:
+            for k in range(1, 2 * n):
+                rx, ry, sx, sy = _rotated(qx, qy, tx, ty, k)
+                cand = _chain(rx, ry, sx, sy, tol, lookahead, cells, (k + 1) % 2)
+                if cand.shape[0] < brk.shape[0]:
+                    brk, bx, by = cand, rx, ry
+        if m + brk.shape[0] > out.shape[0]:
+            grown = np.empty((2 * (m + brk.shape[0]), 4))
+            grown[:m] = out[:m]
+            out = grown
+        for c in range(brk.shape[0] - 1):
+            i, j = brk[c], brk[c + 1]
+            out[m, 0], out[m, 1], out[m, 2], out[m, 3] = bx[i], by[i], bx[j], by[j]
             m += 1
-            i = best
     return out[:m].copy()
 
 
@@ -208,12 +246,14 @@ def trace_loops(blocked: np.ndarray) -> list[np.ndarray]:
                                                                 strict=True)]
 
 
-def simplify_loops(blocked: np.ndarray, tolerance: float = 0.5, lookahead: int = 16
-                   ) -> np.ndarray:
+def simplify_loops(blocked: np.ndarray, tolerance: float = 0.5, lookahead: int = 16,
+                   keep_cells: bool = False, small: int = 8) -> np.ndarray:
     """Trace `blocked` (see `trace_loops`) and cut every loop into maximal straight
     segments: from each breakpoint the farthest point (a corner or the midpoint of a
     boundary run, scanning `lookahead` points past the last that fits) whose chord keeps
-    every corner and run midpoint in between within `tolerance` [cells] of it.
+    every corner and run midpoint in between within `tolerance` [cells] of it. With
+    `keep_cells`, a chord must also keep the centres of the cells along the boundary
+    strictly on their side.
 
     Returns (S, 4) float64 segments (x0, y0, x1, y1) in cell units (x = column, y = row).
     """
@@ -221,7 +261,7 @@ def simplify_loops(blocked: np.ndarray, tolerance: float = 0.5, lookahead: int =
     if xs.shape[0] == 0:
         return np.zeros((0, 4))
     return _simplify(xs.astype(np.float64), ys.astype(np.float64), starts, float(tolerance),
-                     int(lookahead))
+                     int(lookahead), bool(keep_cells), int(small))
 
 
 @numba.njit(cache=True)
@@ -257,13 +297,110 @@ def classify_cells(seg_cells: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return _classify(seg, int(shape[0]), int(shape[1]))
 
 
-def geometry_of(blocked: np.ndarray, tolerance: float = 0.5) -> np.ndarray:
-    """Cell-unit segments reproducing `blocked` (see `simplify_loops`), verified cell by
-    cell with `classify_cells`; a stricter tolerance is used if a cell would change side
-    (0 = the exact traced boundary, which always reproduces the grid)."""
+@numba.njit(cache=True)
+def _point_seg(px, py, seg, k):
+    return _dist_to_chord(px, py, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3])
+
+
+@numba.njit(cache=True)
+def _to_segments(b, seg, tol, step):
+    """Largest distance [cells] from points every `step` along the free/blocked cell edges
+    of `b` to the nearest segment, exact up to `tol` (farther reads > tol)."""
+    h, w = b.shape
+    size = 4.0
+    nbx, nby = int(w / size) + 2, int(h / size) + 2
+    count = np.zeros(nbx * nby + 1, np.int64)
+    for pass_ in range(2):  # bucket the segments (bounding box grown by tol)
+        if pass_ == 1:
+            for i in range(nbx * nby):
+                count[i + 1] += count[i]
+            fill = count[:-1].copy()
+            idx = np.empty(count[-1], np.int64)
+        for k in range(seg.shape[0]):
+            x0 = max(int((min(seg[k, 0], seg[k, 2]) - tol) / size), 0)
+            x1 = min(int((max(seg[k, 0], seg[k, 2]) + tol) / size), nbx - 1)
+            y0 = max(int((min(seg[k, 1], seg[k, 3]) - tol) / size), 0)
+            y1 = min(int((max(seg[k, 1], seg[k, 3]) + tol) / size), nby - 1)
+            for bx in range(x0, x1 + 1):
+                for by in range(y0, y1 + 1):
+                    if pass_ == 0:
+                        count[by * nbx + bx + 1] += 1
+                    else:
+                        idx[fill[by * nbx + bx]] = k
+                        fill[by * nbx + bx] += 1
+    worst = 0.0
+    n = int(round(1.0 / step))
+    for r in range(-1, h + 1):
+        for c in range(-1, w + 1):
+            here = _blocked(b, r, c)
+            for d in range(2):  # the edge to the right (d 0) and above (d 1) of the cell
+                if here == (_blocked(b, r, c + 1) if d == 0 else _blocked(b, r + 1, c)):
+                    continue
+                for t in range(n + 1):
+                    px = c + 1.0 if d == 0 else c + t / n
+                    py = r + t / n if d == 0 else r + 1.0
+                    bk = min(max(int(py / size), 0), nby - 1) * nbx + \
+                        min(max(int(px / size), 0), nbx - 1)
+                    best = np.inf
+                    for j in range(count[bk], count[bk + 1]):
+                        best = min(best, _point_seg(px, py, seg, idx[j]))
+                    worst = max(worst, best)
+    return worst
+
+
+@numba.njit(cache=True)
+def _to_boundary(b, seg, step):
+    """Largest distance [cells] from points every `step` along the segments to the
+    nearest free/blocked cell edge of `b`, exact up to 1 cell (farther reads >= 1)."""
+    worst = 0.0
+    for k in range(seg.shape[0]):
+        length = math.hypot(seg[k, 2] - seg[k, 0], seg[k, 3] - seg[k, 1])
+        n = max(int(math.ceil(length / step)), 1)
+        for t in range(n + 1):
+            px = seg[k, 0] + (seg[k, 2] - seg[k, 0]) * t / n
+            py = seg[k, 1] + (seg[k, 3] - seg[k, 1]) * t / n
+            pc, pr = int(math.floor(px)), int(math.floor(py))
+            best = 1.0
+            for r in range(pr - 1, pr + 2):
+                for c in range(pc - 1, pc + 2):
+                    here = _blocked(b, r, c)
+                    if here != _blocked(b, r, c + 1):  # edge x = c + 1, y in [r, r + 1]
+                        best = min(best, _dist_to_chord(px, py, c + 1.0, r, c + 1.0, r + 1.0))
+                    if here != _blocked(b, r + 1, c):  # edge y = r + 1, x in [c, c + 1]
+                        best = min(best, _dist_to_chord(px, py, c, r + 1.0, c + 1.0, r + 1.0))
+            worst = max(worst, best)
+    return worst
+
+
+def boundary_deviation(blocked: np.ndarray, seg_cells: np.ndarray, step: float = 0.1
+                       ) -> tuple[float, float]:
+    """How far the cell-unit segments (S, 4) lie from the free/blocked cell boundary of
+    `blocked` (outside the map blocked), both ways [cells]: the largest distance from a
+    point of the boundary to the nearest segment, and from a point of a segment to the
+    nearest boundary edge, over points every `step` cells (so each is exact to within
+    step / 2). Values above 0.5 cell read as "more than 0.5" (up to 1 or inf)."""
+    b = np.ascontiguousarray(blocked, dtype=np.bool_)
+    seg = np.ascontiguousarray(np.asarray(seg_cells, dtype=np.float64).reshape(-1, 4))
+    if not (0.0 < step <= 0.5):
+        raise ValueError(f"step must be in (0, 0.5] cells, got {step!r}")
+    return float(_to_segments(b, seg, 0.5, step)), float(_to_boundary(b, seg, step))
+
+
+def geometry_of(blocked: np.ndarray, tolerance: float = 0.5, keep_cells: bool = False
+                ) -> np.ndarray:
+    """Cell-unit segments (S, 4) for `blocked` (see `simplify_loops`), verified: every
+    point of the cell boundary within `tolerance` of a segment and every point of a
+    segment within `tolerance` of the cell boundary (`boundary_deviation`, 1e-9 cell of
+    rounding allowed). With `keep_cells` every cell centre must also keep its side
+    (`classify_cells`). A stricter tolerance is used if a check fails (0 = the exact
+    traced boundary, which passes both)."""
     for tol in (tolerance, 0.5 * tolerance, 0.0):
-        seg = simplify_loops(blocked, tol)
-        if np.array_equal(classify_cells(seg, blocked.shape), blocked):
+        seg = simplify_loops(blocked, tol, keep_cells=keep_cells)
+        fwd, back = boundary_deviation(blocked, seg, 0.25)
+        ok = max(fwd, back) <= tol + 1e-9
+        if ok and keep_cells:
+            ok = np.array_equal(classify_cells(seg, blocked.shape), blocked)
+        if ok:
             return seg
-        log.warning("map geometry at tolerance %.3f cells changes a cell; retrying", tol)
+        log.warning("map geometry at tolerance %.3f cells fails its check; retrying", tol)
     raise AssertionError("traced boundary does not reproduce the grid")  # pragma: no cover

@@ -93,9 +93,9 @@ def inside_mask(seg_cells: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return (crossings % 2 == 0).reshape(h, w)
 
 
-def boundary_distance(points: np.ndarray, blocked: np.ndarray) -> np.ndarray:
-    """Distance [cells] of points (P, 2) to the nearest free/blocked cell edge (outside
-    the grid blocked)."""
+def boundary_edges(blocked: np.ndarray) -> np.ndarray:
+    """(E, 4) unit cell edges (x0, y0, x1, y1) [cells] between a free and a blocked cell
+    (outside the grid blocked)."""
     p = np.pad(blocked, 1, constant_values=True)
     edges = []
     h, w = blocked.shape
@@ -105,8 +105,44 @@ def boundary_distance(points: np.ndarray, blocked: np.ndarray) -> np.ndarray:
                 edges.append((c, r - 1, c, r))  # vertical edge at x = c (unpadded), rows r-1
             if r + 1 < h + 2 and p[r, c] != p[r + 1, c]:
                 edges.append((c - 1, r, c, r))
-    e = np.array(edges, float)
-    a, d = e[None, :, :2], e[None, :, 2:] - e[None, :, :2]
-    ap = points[:, None, :] - a
-    t = np.clip((ap * d).sum(-1) / (d * d).sum(-1), 0, 1)
-    return np.hypot(*(ap - t[..., None] * d).transpose(2, 0, 1)).min(axis=1)
+    return np.array(edges, float)
+
+
+def segment_distance(points: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """Distance (P,) of points (P, 2) to the nearest of segments (S, 4) (numpy, brute)."""
+    out = []
+    for chunk in np.array_split(points, max(1, len(points) // 2000)):
+        a, d = seg[None, :, :2], seg[None, :, 2:] - seg[None, :, :2]
+        ap = chunk[:, None, :] - a
+        ll = (d * d).sum(-1)
+        t = np.clip((ap * d).sum(-1) / np.where(ll > 0, ll, 1.0), 0, 1)
+        out.append(np.hypot(*(ap - t[..., None] * d).transpose(2, 0, 1)).min(axis=1))
+    return np.concatenate(out)
+
+
+def boundary_distance(points: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+    """Distance [cells] of points (P, 2) to the nearest free/blocked cell edge (outside
+    the grid blocked)."""
+    return segment_distance(points, boundary_edges(blocked))
+
+
+def along(seg: np.ndarray, step: float = 0.05) -> np.ndarray:
+    """Points (P, 2) every <= `step` cells along segments (S, 4), ends included."""
+    n = np.maximum(np.ceil(np.hypot(*(seg[:, 2:] - seg[:, :2]).T) / step), 1).astype(int)
+    return np.concatenate([seg[i, :2] + np.linspace(0, 1, k + 1)[:, None] * (seg[i, 2:] -
+                           seg[i, :2]) for i, k in enumerate(n)])
+
+
+def check_half_cell(seg: np.ndarray, blocked: np.ndarray) -> None:
+    """The issue's guarantee, checked independently of the importer: no point of the cell
+    boundary is more than half a cell from the segments and no point of a segment more
+    than half a cell from the cell boundary; every cell centre farther than half a cell
+    from the boundary (not touching it) stays on its side."""
+    edges = boundary_edges(blocked)
+    assert segment_distance(along(edges), seg).max() <= 0.5 + 1e-9
+    assert segment_distance(along(seg), edges).max() <= 0.5 + 1e-9
+    h, w = blocked.shape
+    yy, xx = np.mgrid[0:h, 0:w] + 0.5
+    centres = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    far = (segment_distance(centres, edges) > 0.5 + 1e-9).reshape(h, w)
+    np.testing.assert_array_equal(inside_mask(seg, blocked.shape)[far], blocked[far])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from navdata.cli import main
-from navdata.worlds import generate, sample_tasks
+from navdata.worlds import generate, rosmap, sample_tasks
 from navdata.worlds.rosmap import import_map
 from navdata.worlds.world import World, WorldFileError
 from navdata.worlds.worldfile import load_world_file, world_from_spec
@@ -188,7 +188,7 @@ def test_generate_dataset_in_a_world_file(tmp_path, capsys, mh):
     assert ds.meta["preset"]["world_hash"] == world.content_hash
     assert ds.world(0) == world
     eps = ds.episodes_table.to_pydict()
-    assert set(eps["navdata/world_generator_version"]) == {"rosmap/1"}
+    assert set(eps["navdata/world_generator_version"]) == {rosmap.VERSION}
     capsys.readouterr()
     _err(capsys, ["generate", "--preset", "smoke-v1", "--episodes", "2", "--out",
                   str(tmp_path / "x"), "--world-file", str(tmp_path / "nope.json")], "not found")

@@ -11,6 +11,7 @@ from navdata.cli import main
 from navdata.worlds.rosmap import (
     ImportConfig,
     MapImportError,
+    boundary_deviation,
     classify_cells,
     import_map,
     load_occupancy,
@@ -23,14 +24,13 @@ from navdata.worlds.worldfile import load_world_file
 RES = 0.05
 
 
-def _check_world_matches(mh, world: World, blocked: np.ndarray, res: float, origin) -> None:
+def _check_world_matches(mh, world: World, blocked: np.ndarray, res: float, origin,
+                         keep_cells: bool = False) -> None:
     seg = mh.to_map_frame(world.segments.reshape(-1, 2), res, origin).reshape(-1, 4)
-    # every cell centre on its side (an even-odd test independent of the importer's)
-    np.testing.assert_array_equal(mh.inside_mask(seg, blocked.shape), blocked)
-    # no wall moved by more than half a cell: points along every segment
-    t = np.linspace(0, 1, 9)[:, None, None]
-    pts = (seg[None, :, :2] * (1 - t) + seg[None, :, 2:] * t).reshape(-1, 2)
-    assert mh.boundary_distance(pts, blocked).max() <= 0.5 + 1e-9
+    # no wall moved by more than half a cell, both ways; cells off the boundary keep their side
+    mh.check_half_cell(seg, blocked)
+    if keep_cells:  # every cell centre on its side (an even-odd test independent of the importer's)
+        np.testing.assert_array_equal(mh.inside_mask(seg, blocked.shape), blocked)
     b = world.bounds
     corners = np.array([[0, 0], [blocked.shape[1], 0], [0, blocked.shape[0]],
                         blocked.shape[::-1]], float) * res
@@ -60,6 +60,8 @@ def test_modes_reproduce_the_cells(tmp_path, mode, negate, mh):
         assert (vals[unknown] == -1).all() and set(np.unique(vals[~unknown])) <= {0, 100}
     free = import_map(tmp_path / "map.yaml", ImportConfig(unknown="free"))
     _check_world_matches(mh, free, blocked, RES, origin)
+    exact = import_map(tmp_path / "map.yaml", ImportConfig(keep_cells=True))
+    _check_world_matches(mh, exact, blocked | unknown, RES, origin, keep_cells=True)
 
 
 def test_yaw_and_origin_place_the_map(tmp_path, mh):
@@ -78,9 +80,13 @@ def test_geometry_is_small_and_exact_on_noisy_grids(mh):
     rng = np.random.default_rng(0)
     for _ in range(40):
         b = rng.random(rng.integers(3, 25, 2)) < rng.uniform(0.1, 0.6)
-        seg = simplify_loops(b, 0.5)
+        seg = simplify_loops(b, 0.5, keep_cells=True)
         np.testing.assert_array_equal(classify_cells(seg, b.shape), b)
         np.testing.assert_array_equal(mh.inside_mask(seg, b.shape), b)
+        seg = simplify_loops(b, 0.5)
+        mh.check_half_cell(seg, b)
+        assert boundary_deviation(b, seg, 0.05) <= (0.5, 0.5)
+        np.testing.assert_array_equal(simplify_loops(b.copy(), 0.5), seg)  # deterministic
     # a rectangle room is four walls; a 45-degree wall is one segment, not a staircase
     room = np.ones((30, 40), bool)
     room[5:25, 5:35] = False
@@ -215,3 +221,59 @@ def test_no_reachable_pair_is_a_one_line_error(tmp_path, capsys, mh):
     capsys.readouterr()
     _cli_error(capsys, ["suite", "sample", str(tmp_path / "w.json"), "--tasks", "5",
                         "--out", str(tmp_path / "s.json")], "found only 0 of")
+
+
+def _jittered(mh, seed: int = 3) -> np.ndarray:
+    """two_rooms(3) with SLAM-like wall faces: edge cells flipped by one cell in runs,
+    both into the wall and out of it, and speckle."""
+    rng = np.random.default_rng(seed)
+    b = mh.two_rooms(3)
+    free = ~b
+    near_free = np.roll(free, 1, 0) | np.roll(free, -1, 0) | np.roll(free, 1, 1) | \
+        np.roll(free, -1, 1)
+    near_wall = np.roll(b, 1, 0) | np.roll(b, -1, 0) | np.roll(b, 1, 1) | np.roll(b, -1, 1)
+    run = np.repeat(rng.random(b.size // 6 + 1) < 0.15, 6)[: b.size].reshape(b.shape)
+    out = b.copy()
+    out[b & near_free & run & (rng.random(b.shape) < 0.7)] = False
+    out[free & near_wall & np.roll(run, 3) & (rng.random(b.shape) < 0.7)] = True
+    out[free & (rng.random(b.shape) < 0.002)] = True
+    out[[0, -1]], out[:, [0, -1]] = True, True
+    return out
+
+
+def test_jittered_wall_face_is_straightened_along_its_midline(mh):
+    room = np.ones((30, 60), bool)
+    room[5:25, 5:55] = False
+    room[24, 10:50:2] = True  # the top face alternates between y = 24 and y = 25
+    seg = simplify_loops(room)
+    mh.check_half_cell(seg, room)
+    top = seg[(np.abs(seg[:, 1] - 24.5) < 1e-12) & (np.abs(seg[:, 3] - 24.5) < 1e-12)]
+    assert len(top) == 1 and abs(top[0, 0] - top[0, 2]) >= 38  # one midline segment
+    assert len(seg) <= 8
+    assert len(simplify_loops(room, keep_cells=True)) > 40  # every bump kept when cells must
+    # a one-cell speck becomes a closed pair of segments through its middle
+    speck = np.zeros((9, 9), bool)
+    speck[[0, -1]], speck[:, [0, -1]], speck[4, 4] = True, True, True
+    s = simplify_loops(speck)
+    assert len(s) == 6
+    mh.check_half_cell(s, speck)
+
+
+def test_noisy_map_half_cell_guarantee_fewer_segments_and_exact_round_trip(tmp_path, mh):
+    blocked = _jittered(mh)
+    px, pil = mh.encode(blocked, "trinary")
+    y = mh.write_map(tmp_path, px, pil, origin=(-0.7, 0.3, 0.2))
+    world = import_map(y, ImportConfig(fill_pockets=False))
+    _check_world_matches(mh, world, blocked, RES, (-0.7, 0.3, 0.2))
+    exact = import_map(y, ImportConfig(fill_pockets=False, keep_cells=True))
+    _check_world_matches(mh, exact, blocked, RES, (-0.7, 0.3, 0.2), keep_cells=True)
+    traced = len(simplify_loops(blocked, 0.0))
+    assert len(world.segments) < 0.75 * len(exact.segments) < 0.75 * traced
+    # deterministic, and import -> world file -> reload is exact (bit for bit)
+    again = World.load(world.save(tmp_path / "w.json"))
+    assert again == world and again.content_hash == world.content_hash
+    np.testing.assert_array_equal(again.segments, world.segments)
+    np.testing.assert_array_equal(again.circles, world.circles)
+    assert import_map(y, ImportConfig(fill_pockets=False)).content_hash == world.content_hash
+    assert world.content_hash != exact.content_hash
+    assert world.params["import"]["keep_cells"] is False
