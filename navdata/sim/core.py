@@ -48,7 +48,12 @@ from navdata.sim.config import (  # noqa: F401 - the cause codes are re-exported
     SimConfig,
 )
 from navdata.sim.geometry import WorldPack, drop_stale_numba_cache, grid_min_distance
-from navdata.sim.lidar import _scan_batch, _scan_batch_serial, beam_table, scan_env_culled
+from navdata.sim.lidar import (
+    _scan_batch_culled,
+    _scan_batch_culled_serial,
+    beam_table,
+    scan_env_culled,
+)
 from navdata.worlds.world import World
 
 drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
@@ -350,13 +355,14 @@ class BatchSim(SimBase):
         """
         ids, worlds, starts, goals = self._check_reset(env_ids, worlds, starts, goals)
         slots = np.array([self._pack.acquire(w) for w in worlds], np.int64)
-        seg, cir, _, _, meta, _ = self._pack.arrays()
+        seg, cir, cs, items, meta, origin = self._pack.arrays()
         scan = np.empty((len(ids), self.config.lidar.beams))
         clear = np.empty(len(ids))
         lid = self.config.lidar
-        scan_batch = _scan_batch if len(ids) >= PARALLEL_MIN_ENVS else _scan_batch_serial
-        scan_batch(seg, cir, meta, slots, starts, self._dirs, lid.range_min, lid.range_max,
-                   scan, clear)
+        scan_batch = _scan_batch_culled if len(ids) >= PARALLEL_MIN_ENVS else \
+            _scan_batch_culled_serial
+        scan_batch(seg, cir, cs, items, meta, origin, slots, starts, self._dirs, lid.range_min,
+                   lid.range_max, scan, clear)
         bad = np.flatnonzero(clear < self.config.robot.radius)
         if bad.size:
             for s in slots:

@@ -120,6 +120,23 @@ def _segment_beams(ax, ay, bx, by, beams):
     return _wrap_index(k0, beams), min(k1 - k0 + 1, beams)
 
 
+@numba.njit(cache=True, inline="always")
+def _all_below(out, k0, k1, below):
+    """Whether every beam k0..k1-1 (indices taken modulo the beam count; at most one
+    wrap, k1 - k0 <= beams + 2) reads less than `below`."""
+    beams = out.shape[0]
+    while k0 < 0:
+        k0 += beams
+        k1 += beams
+    for kk in range(k0, k1):
+        k = kk - beams if kk >= beams else kk
+        if k >= beams:
+            k -= beams
+        if out[k] >= below:
+            return False
+    return True
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
     """Intersect the beams the robot-frame segment a-b subtends with it (min into out).
@@ -132,12 +149,7 @@ def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
         # a hit is never nearer than dist; the margin covers t's rounding, so a skip never
         # changes a reading
         below = dist - 1e-9 * (1.0 + dist)
-        hidden = True
-        for k in range(k0, hi):
-            hidden = hidden and out[k] < below
-        for k in range(0, k0 + n - beams):
-            hidden = hidden and out[k] < below
-        if hidden:
+        if _all_below(out, k0, k0 + n, below):
             return
     ex, ey = bx - ax, by - ay
     nt = ax * ey - ay * ex
@@ -165,10 +177,7 @@ def _sweep_circle(px, py, r, dirs, out, dist=-1.0):
     k1 = int(math.floor((phi + half + _ATAN_ERR) / step)) + 1
     if dist >= 0.0:
         below = dist - 1e-9 * (1.0 + dist)
-        hidden = True
-        for kk in range(k0, k1 + 1):
-            hidden = hidden and out[_wrap_index(kk, beams)] < below
-        if hidden:
+        if _all_below(out, k0, k1 + 1, below):
             return
     for kk in range(k0, k1 + 1):
         k = _wrap_index(kk, beams)
@@ -206,39 +215,49 @@ def scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out):
     return clear
 
 
+_SECTOR = 8
+"""Beams per sector of the culled scan's occlusion test (`_cell_hidden`)."""
+
+
+@numba.njit(cache=True, inline="always")
+def _sector_max(out, smax):
+    """smax[q] = the largest reading of beams q·_SECTOR .. (q+1)·_SECTOR - 1."""
+    beams = out.shape[0]
+    for q in range(smax.shape[0]):
+        m = 0.0
+        for k in range(q * _SECTOR, min(q * _SECTOR + _SECTOR, beams)):
+            m = max(m, out[k])
+        smax[q] = m
+
+
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _scan_cell(seg, cir, cs, items, cell, i0, s0, k0, n_seg, bx, by, x, y, c, s, dirs,
-               range_max, out, seen, clear):
-    """Sweep the not yet seen items of one grid cell (lower-left corner bx, by) into out;
-    return the updated clearance."""
-    ex = max(bx - x, 0.0, x - bx - GRID_CELL)
-    ey = max(by - y, 0.0, y - by - GRID_CELL)
-    if ex * ex + ey * ey > range_max * range_max:
-        return clear  # the whole cell is out of range
-    for jj in range(cs[cell], cs[cell + 1]):
-        k = items[i0 + jj]
-        if seen[k]:
-            continue
-        seen[k] = True
-        if k < n_seg:
-            j = s0 + k
-            d = point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2], seg[j, 3])
-            clear = min(clear, d)
-            if d >= range_max:
-                continue
-            dx0, dy0 = seg[j, 0] - x, seg[j, 1] - y
-            dx1, dy1 = seg[j, 2] - x, seg[j, 3] - y
-            _sweep_segment(c * dx0 + s * dy0, -s * dx0 + c * dy0, c * dx1 + s * dy1,
-                           -s * dx1 + c * dy1, dirs[0], dirs[1], out, d)
-        else:
-            j = k0 + k - n_seg
-            dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
-            d = math.sqrt(dx * dx + dy * dy) - r
-            clear = min(clear, d)
-            if d >= range_max:
-                continue
-            _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out, d)
-    return clear
+def _cell_hidden(rx, ry, below, smax, beams):
+    """Whether every beam that can pass through the grid cell centred at robot-frame
+    (rx, ry) already reads less than `below` (by the sector maxima `smax`, upper bounds
+    of the readings): its items then change no reading. The beams are those within the
+    cell's circumscribed circle's angular radius (bounded above by R/sqrt(d² - R²)) of
+    its centre's direction, widened by twice the atan error."""
+    rad = 0.5 * math.sqrt(2.0) * GRID_CELL
+    dd = rx * rx + ry * ry
+    if dd <= 4.0 * rad * rad:
+        return False
+    half = rad / math.sqrt(dd - rad * rad)
+    phi = fast_atan2(ry, rx)
+    step = 2.0 * math.pi / beams
+    ka = int(math.floor((phi - half - 2.0 * _ATAN_ERR) / step))
+    kb = int(math.ceil((phi + half + 2.0 * _ATAN_ERR) / step))
+    if kb - ka >= beams:
+        return False
+    while ka < 0:
+        ka += beams
+        kb += beams
+    kk = ka
+    while kk <= kb:
+        k = kk % beams
+        if smax[k // _SECTOR] >= below:
+            return False
+        kk += min(_SECTOR - k % _SECTOR, beams - k)
+    return True
 
 
 CULL_MIN_ITEMS = 256
@@ -250,8 +269,11 @@ CULL_MIN_ITEMS = 256
 def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range_min,
                     range_max, out):
     """`scan_env` with the same result, visiting only the items listed in acceleration-grid
-    cells within range_max of the lidar (each once). The clearance is exact: when no item
-    lies within range_max it falls back to every item."""
+    cells within range_max of the lidar (each once), in rings of cells nearest first so
+    near walls fill the beams before far ones are tried and hidden ones are skipped
+    (`_sweep_segment`'s dist). The clearance is exact: when no item lies within
+    range_max it falls back to every item. (One flat loop: the same logic split into a
+    per-cell helper compiled to code twice as slow.)"""
     n_seg, n_cir = meta_row[M_SEG_CNT], meta_row[M_CIR_CNT]
     if n_seg + n_cir < CULL_MIN_ITEMS:
         return scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out)
@@ -266,22 +288,62 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
     iy1 = min(int(math.floor((y + range_max - oy) / GRID_CELL)), ny - 1)
     c0, i0, s0, k0 = meta_row[M_CELL_OFF], meta_row[M_ITEM_OFF], meta_row[M_SEG_OFF], \
         meta_row[M_CIR_OFF]
-    # rings of cells around the lidar's cell, nearest first, so near walls fill the beams
-    # before far ones are tried and hidden ones are skipped (`_sweep_segment`'s dist)
     cx = min(max(int(math.floor((x - ox) / GRID_CELL)), ix0), ix1)
     cy = min(max(int(math.floor((y - oy) / GRID_CELL)), iy0), iy1)
     rings = max(cx - ix0, ix1 - cx, cy - iy0, iy1 - cy)
+    beams = out.shape[0]
+    smax = np.empty((beams + _SECTOR - 1) // _SECTOR)
     for ring in range(rings + 1):
+        if ring >= 2:
+            _sector_max(out, smax)
         for ix in range(max(cx - ring, ix0), min(cx + ring, ix1) + 1):
             edge = ix == cx - ring or ix == cx + ring
             step = 1 if edge else 2 * ring
             iy = cy - ring
             while iy <= cy + ring:
-                if iy0 <= iy <= iy1:
-                    clear = _scan_cell(seg, cir, cs, items, c0 + ix * ny + iy, i0, s0, k0,
-                                       n_seg, ox + ix * GRID_CELL, oy + iy * GRID_CELL, x, y,
-                                       c, s, dirs, range_max, out, seen, clear)
+                bx, by = ox + ix * GRID_CELL, oy + iy * GRID_CELL
+                ex = max(bx - x, 0.0, x - bx - GRID_CELL)
+                ey = max(by - y, 0.0, y - by - GRID_CELL)
+                # an empty range unless the cell exists and lies within range
+                cell = c0 + ix * ny + iy
+                lo, hi = 0, 0
+                dd = ex * ex + ey * ey
+                if iy0 <= iy <= iy1 and dd <= range_max * range_max:
+                    lo, hi = cs[cell], cs[cell + 1]
                 iy += max(step, 1)
+                if ring >= 2 and hi > lo:
+                    # skip a cell that is farther than the nearest item so far (so it holds
+                    # no nearer point) and behind readings already nearer than it
+                    dmin = math.sqrt(dd)
+                    below = dmin - 1e-9 * (1.0 + dmin)
+                    if below > clear:
+                        px, py = bx + 0.5 * GRID_CELL - x, by + 0.5 * GRID_CELL - y
+                        if _cell_hidden(c * px + s * py, -s * px + c * py, below, smax, beams):
+                            hi = lo
+                for jj in range(lo, hi):
+                    k = items[i0 + jj]
+                    if seen[k]:
+                        continue
+                    seen[k] = True
+                    if k < n_seg:
+                        j = s0 + k
+                        d = point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2],
+                                                   seg[j, 3])
+                        clear = min(clear, d)
+                        if d >= range_max:
+                            continue
+                        dx0, dy0 = seg[j, 0] - x, seg[j, 1] - y
+                        dx1, dy1 = seg[j, 2] - x, seg[j, 3] - y
+                        _sweep_segment(c * dx0 + s * dy0, -s * dx0 + c * dy0, c * dx1 + s * dy1,
+                                       -s * dx1 + c * dy1, dirs[0], dirs[1], out, d)
+                    else:
+                        j = k0 + k - n_seg
+                        dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
+                        d = math.sqrt(dx * dx + dy * dy) - r
+                        clear = min(clear, d)
+                        if d >= range_max:
+                            continue
+                        _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out, d)
     if clear >= range_max:  # nothing in range: the nearest item may lie outside the cells
         for j in range(s0, s0 + n_seg):
             clear = min(clear, point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2],
@@ -300,21 +362,39 @@ def _scan_batch(seg, cir, meta, env_slot, poses, dirs, range_min, range_max, out
                             dirs, range_min, range_max, out[i])
 
 
+@numba.njit(cache=True, parallel=True)
+def _scan_batch_culled(seg, cir, cs, items, meta, origin, env_slot, poses, dirs, range_min,
+                       range_max, out, clear):
+    """`_scan_batch` through the acceleration grid (`scan_env_culled`; same results)."""
+    for i in numba.prange(poses.shape[0]):
+        k = env_slot[i]
+        clear[i] = scan_env_culled(seg, cir, cs, items, meta[k], origin[k, 0], origin[k, 1],
+                                   poses[i, 0], poses[i, 1], poses[i, 2], dirs, range_min,
+                                   range_max, out[i])
+
+
 @numba.njit(cache=True)
-def _scan_batch_serial(seg, cir, meta, env_slot, poses, dirs, range_min, range_max, out, clear):
+def _scan_batch_culled_serial(seg, cir, cs, items, meta, origin, env_slot, poses, dirs,
+                              range_min, range_max, out, clear):
     for i in range(poses.shape[0]):
-        clear[i] = scan_env(seg, cir, meta[env_slot[i]], poses[i, 0], poses[i, 1], poses[i, 2],
-                            dirs, range_min, range_max, out[i])
+        k = env_slot[i]
+        clear[i] = scan_env_culled(seg, cir, cs, items, meta[k], origin[k, 0], origin[k, 1],
+                                   poses[i, 0], poses[i, 1], poses[i, 2], dirs, range_min,
+                                   range_max, out[i])
 
 
 def cast_scans(
-    worlds: list[World], poses: np.ndarray, beams: int, range_min: float, range_max: float
+    worlds: list[World], poses: np.ndarray, beams: int, range_min: float, range_max: float,
+    culled: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact scans of N poses, each in its own world.
 
     Args:
         worlds: N worlds (or one, shared by all poses).
         poses: (N, 3) x [m], y [m], θ [rad].
+        culled: through the acceleration grid as the simulator scans (`scan_env_culled`,
+            for worlds of >= CULL_MIN_ITEMS items); default every item (`scan_env`).
+            Both give the same numbers.
     Returns:
         ranges (N, beams) float64 [m] and the lidar centre's clearance (N,) [m].
     """
@@ -325,11 +405,15 @@ def cast_scans(
         raise ValueError(f"cast_scans: {len(worlds)} worlds for {poses.shape[0]} poses")
     pack = WorldPack()
     slots = np.array([pack.acquire(w) for w in worlds], np.int64)
-    seg, cir, _, _, meta, _ = pack.arrays()
+    seg, cir, cs, items, meta, origin = pack.arrays()
     out = np.empty((poses.shape[0], beams))
     clear = np.empty(poses.shape[0])
-    _scan_batch(seg, cir, meta, slots, poses, beam_table(beams), float(range_min),
-                float(range_max), out, clear)
+    if culled:
+        _scan_batch_culled(seg, cir, cs, items, meta, origin, slots, poses, beam_table(beams),
+                           float(range_min), float(range_max), out, clear)
+    else:
+        _scan_batch(seg, cir, meta, slots, poses, beam_table(beams), float(range_min),
+                    float(range_max), out, clear)
     return out, clear
 
 

@@ -132,3 +132,40 @@ def test_rays_through_shared_corners_do_not_leak(box_world):
     # a robot turned so that beam 0 runs exactly along a wall's line, through its endpoint
     scan, _ = cast_scans([world], np.array([[5.0, 5.0, np.pi / 4]]), 8, 0.1, 20.0)
     np.testing.assert_allclose(scan[0, ::2], np.hypot(5, 5))
+
+
+def _big_world():
+    """A grid-born world well above the culling threshold: rooms, noisy walls, speckle,
+    traced into segments (navdata.worlds.trace), plus discs inside the walls and free ones."""
+    from navdata.worlds.trace import simplify_loops
+    from navdata.worlds.world import World
+
+    rng = np.random.default_rng(11)
+    b = np.zeros((240, 300), bool)
+    b[::40, :] = True
+    b[:, ::50] = True
+    b[(rng.random(b.shape) < 0.01)] = True
+    for r in range(20, 240, 40):  # doors
+        b[r - 3:r + 3, ::50] = False
+    seg = simplify_loops(b) * 0.05
+    cir = np.concatenate([
+        np.stack([rng.uniform(0, 15, 40), np.full(40, 0.0), rng.uniform(0.05, 0.5, 40)], 1),
+        np.stack([rng.uniform(0, 15, 20), rng.uniform(0, 12, 20), np.full(20, 0.08)], 1)])
+    return World("custom", -1, "test", (-0.6, -0.6, 15.6, 12.6), seg, cir)
+
+
+def test_culled_scan_is_bit_identical_to_every_item():
+    from navdata.sim.lidar import CULL_MIN_ITEMS
+
+    world = _big_world()
+    assert len(world.segments) + len(world.circles) >= CULL_MIN_ITEMS
+    rng = np.random.default_rng(3)
+    poses = np.concatenate([rng.uniform([-1, -1.5], [16, 13], (400, 2)),
+                            rng.uniform(-4, 4, (400, 1))], axis=1)  # anywhere, even outside
+    for beams, rmin, rmax in [(360, 0.12, 6.5), (7, 0.1, 6.5), (36, 0.1, 2.0),
+                              (1000, 0.05, 6.5), (100, 0.1, 30.0), (9, 0.1, 1.0)]:
+        fast, cf = cast_scans([world], poses, beams, rmin, rmax, culled=True)
+        ref, cr = cast_scans([world], poses, beams, rmin, rmax)
+        np.testing.assert_array_equal(fast, ref)
+        np.testing.assert_array_equal(cf, cr)
+    assert np.abs(ref[:50] - scan_reference(world, poses[:50], 9, 0.1, 1.0)).max() <= 0.01
