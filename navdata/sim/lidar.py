@@ -141,7 +141,8 @@ def _all_below(out, k0, k1, below):
 def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
     """Intersect the beams the robot-frame segment a-b subtends with it (min into out).
     With `dist` (the segment's distance from the lidar) >= 0, a segment whose beams all
-    already read less than dist is skipped: it can shorten none of them."""
+    already read less than dist is skipped: it can shorten none of them. Returns the
+    beams swept, k0..k1-1 (modulo the beam count; empty if skipped)."""
     beams = out.shape[0]
     k0, n = _segment_beams(ax, ay, bx, by, beams)
     hi = min(k0 + n, beams)
@@ -150,26 +151,27 @@ def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
         # changes a reading
         below = dist - 1e-9 * (1.0 + dist)
         if _all_below(out, k0, k0 + n, below):
-            return
+            return 0, 0
     ex, ey = bx - ax, by - ay
     nt = ax * ey - ay * ex
     _segment_run(ax, ay, ex, ey, nt, cosb[k0:hi], sinb[k0:hi], out[k0:hi])
     if k0 + n > beams:
         hi = k0 + n - beams
         _segment_run(ax, ay, ex, ey, nt, cosb[:hi], sinb[:hi], out[:hi])
+    return k0, k0 + n
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _sweep_circle(px, py, r, dirs, out, dist=-1.0):
     """Intersect the beams the robot-frame circle subtends with it (min into out); with
     `dist` >= 0 (its surface distance) skipped when all those beams read nearer (as in
-    `_sweep_segment`)."""
+    `_sweep_segment`). Returns the beams swept, k0..k1-1 (modulo the beam count)."""
     beams = dirs.shape[1]
     dd = px * px + py * py
     if dd <= r * r:  # lidar inside the disc: every beam is blocked at once
         for k in range(beams):
             out[k] = 0.0
-        return
+        return 0, beams
     step = 2.0 * math.pi / beams
     half = math.asin(r / math.sqrt(dd))
     phi = fast_atan2(py, px)
@@ -178,7 +180,7 @@ def _sweep_circle(px, py, r, dirs, out, dist=-1.0):
     if dist >= 0.0:
         below = dist - 1e-9 * (1.0 + dist)
         if _all_below(out, k0, k1 + 1, below):
-            return
+            return 0, 0
     for kk in range(k0, k1 + 1):
         k = _wrap_index(kk, beams)
         proj = px * dirs[0, k] + py * dirs[1, k]
@@ -187,6 +189,7 @@ def _sweep_circle(px, py, r, dirs, out, dist=-1.0):
             t = proj - math.sqrt(disc)
             if t < out[k]:
                 out[k] = t
+    return k0, k1 + 1
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -220,14 +223,37 @@ _SECTOR = 8
 
 
 @numba.njit(cache=True, inline="always")
-def _sector_max(out, smax):
-    """smax[q] = the largest reading of beams q·_SECTOR .. (q+1)·_SECTOR - 1."""
+def _refresh_sectors(out, smax, a, b):
+    """smax[q] = the largest reading of sector q's beams (q·_SECTOR ..), for the sectors
+    holding beams a..b-1 (0 <= a < b <= beams)."""
     beams = out.shape[0]
-    for q in range(smax.shape[0]):
+    for q in range(a // _SECTOR, (b - 1) // _SECTOR + 1):
         m = 0.0
         for k in range(q * _SECTOR, min(q * _SECTOR + _SECTOR, beams)):
             m = max(m, out[k])
         smax[q] = m
+
+
+@numba.njit(cache=True, inline="always")
+def _sector_max(out, smax, k0, k1):
+    """Refresh the sector maxima after beams k0..k1-1 (modulo the beam count) changed."""
+    beams = out.shape[0]
+    if k1 <= k0:
+        return
+    if k1 - k0 >= beams:
+        _refresh_sectors(out, smax, 0, beams)
+        return
+    while k0 < 0:
+        k0 += beams
+        k1 += beams
+    while k0 >= beams:
+        k0 -= beams
+        k1 -= beams
+    if k1 <= beams:
+        _refresh_sectors(out, smax, k0, k1)
+    else:
+        _refresh_sectors(out, smax, k0, beams)
+        _refresh_sectors(out, smax, 0, k1 - beams)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -292,10 +318,8 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
     cy = min(max(int(math.floor((y - oy) / GRID_CELL)), iy0), iy1)
     rings = max(cx - ix0, ix1 - cx, cy - iy0, iy1 - cy)
     beams = out.shape[0]
-    smax = np.empty((beams + _SECTOR - 1) // _SECTOR)
+    smax = np.full((beams + _SECTOR - 1) // _SECTOR, np.inf)  # kept = the sectors' max
     for ring in range(rings + 1):
-        if ring >= 2:
-            _sector_max(out, smax)
         for ix in range(max(cx - ring, ix0), min(cx + ring, ix1) + 1):
             edge = ix == cx - ring or ix == cx + ring
             step = 1 if edge else 2 * ring
@@ -334,8 +358,10 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
                             continue
                         dx0, dy0 = seg[j, 0] - x, seg[j, 1] - y
                         dx1, dy1 = seg[j, 2] - x, seg[j, 3] - y
-                        _sweep_segment(c * dx0 + s * dy0, -s * dx0 + c * dy0, c * dx1 + s * dy1,
-                                       -s * dx1 + c * dy1, dirs[0], dirs[1], out, d)
+                        ka, kb = _sweep_segment(c * dx0 + s * dy0, -s * dx0 + c * dy0,
+                                                c * dx1 + s * dy1, -s * dx1 + c * dy1, dirs[0],
+                                                dirs[1], out, d)
+                        _sector_max(out, smax, ka, kb)
                     else:
                         j = k0 + k - n_seg
                         dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
@@ -343,7 +369,9 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
                         clear = min(clear, d)
                         if d >= range_max:
                             continue
-                        _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out, d)
+                        ka, kb = _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out,
+                                               d)
+                        _sector_max(out, smax, ka, kb)
     if clear >= range_max:  # nothing in range: the nearest item may lie outside the cells
         for j in range(s0, s0 + n_seg):
             clear = min(clear, point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2],
