@@ -7,18 +7,24 @@ a 50 m x 60 m floor at 0.05 m (1000 x 1200 px, PGM, map_server trinary values 0 
 shadows behind them, walls whose edge pixels are jittered one pixel in or out and
 speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
 
-* import: wall time of `navdata world import`'s library call and the segment count
-  (the issue's target: a few thousand at most), against the plain run-merged boundary
-  conversion, for the noisy building and the same building without SLAM noise (clean);
+* import: wall time of `navdata world import`'s library call, the segment count (the
+  issue's target: a few thousand at most) and the largest distance between the
+  segments and the cell boundary both ways (`boundary_deviation`, target <= 0.5 cell),
+  against the plain run-merged boundary conversion and the rosmap/1 rule
+  (``keep_cells``: every cell centre on its side), for the noisy building and the same
+  building without SLAM noise (clean);
 * sim: BatchSim env-steps/s at N = 64 (random actions, 360 beams, resets included)
-  in both imported buildings and in a generated house, same process;
+  in both imported buildings and in a generated house, interleaved in rounds in the
+  same process (best round each, so a burst of load elsewhere hits all alike), and the
+  ratio to the house;
 * shortest path: `shortest_path_length` between two far apart free points, first call
-  (builds the planning grid) and a second pair (grid cached), against the house;
+  (builds the planning grid; numba kernels already loaded by a query on a small map)
+  and a second pair (grid cached), against the house;
 * suite sample: `sample_suite(world, 50 tasks)` wall time;
 * with --brute-reference, the first building query with the grid search off (minutes).
 
-Usage: python benchmarks/map_import.py [--seconds 3] [--seed 0] [--resolution 0.05]
-       [--brute-reference]
+Usage: python benchmarks/map_import.py [--seconds 3] [--rounds 3] [--seed 0]
+       [--resolution 0.05] [--brute-reference]
 The last printed line is JSON.
 """
 
@@ -143,6 +149,25 @@ def _run_merged(yaml_path: Path) -> int:
     return len(simplify_loops(b, 0.0))
 
 
+def _deviation(yaml_path: Path, world) -> list[float]:
+    """Largest distance [cells] from the cell boundary to the world's segments and back
+    (`boundary_deviation`, points every 0.05 cell)."""
+    from navdata.worlds.rosmap import (
+        ImportConfig,
+        blocked_cells,
+        boundary_deviation,
+        fill_small_pockets,
+        load_occupancy,
+        read_map_yaml,
+    )
+
+    meta, cfg = read_map_yaml(yaml_path), ImportConfig()
+    b = blocked_cells(load_occupancy(meta), meta, cfg)
+    b, _ = fill_small_pockets(b, np.pi * cfg.robot_radius ** 2 / meta.resolution ** 2)
+    seg = (world.segments - np.tile(meta.origin[:2], 2)) / meta.resolution  # yaw 0 here
+    return [round(v, 4) for v in boundary_deviation(b, seg, 0.05)]
+
+
 def _far_pair(world, seed: int) -> tuple[np.ndarray, np.ndarray]:
     from navdata.worlds import sample_tasks
 
@@ -169,6 +194,26 @@ def _brute_query(world) -> float:
         astar.planning_grid.cache_clear()
 
 
+def _warm_paths(house) -> None:
+    """Load every numba kernel a shortest-path query uses (both the plain ones and the
+    acceleration-grid ones of large worlds) on two small worlds, so the timed first
+    query measures the planning grid and the search, not compilation or cache loading."""
+    from navdata.experts import spatial
+    from navdata.experts.astar import planning_grid, shortest_path_length
+    from navdata.worlds.world import World
+
+    s, g = _far_pair(house, 7)
+    shortest_path_length(house, s, g)
+    rng = np.random.default_rng(0)  # the house plus a few hundred specks: the grid path
+    lo, hi = np.array(house.bounds[:2]) + 0.1, np.array(house.bounds[2:]) - 0.1
+    pts = rng.uniform(lo, hi, (spatial.GRID_MIN_ITEMS, 2))
+    specks = np.concatenate([pts, pts + 0.01], axis=1)
+    big = World("custom", -1, "warm-up", house.bounds,
+                np.concatenate([house.segments, specks]), house.circles)
+    shortest_path_length(big, s, g)
+    planning_grid.cache_clear()
+
+
 def bench_paths(world) -> dict:
     from navdata.experts.astar import shortest_path_length
 
@@ -183,36 +228,57 @@ def bench_paths(world) -> dict:
     return out
 
 
-def _sim_steps(world, n: int, seconds: float) -> float:
-    from navdata.sim.config import SimConfig
-    from navdata.sim.core import BatchSim
-    from navdata.worlds import sample_tasks
+class _SimRun:
+    """A BatchSim of n envs in one world, stepped with random actions and reset from a
+    pool of 256 sampled tasks whenever envs end."""
 
-    rng = np.random.default_rng(n)
-    pool = sample_tasks(world, 256, 0)
-    sim = BatchSim(n, SimConfig())
+    def __init__(self, world, n: int) -> None:
+        from navdata.sim.config import SimConfig
+        from navdata.sim.core import BatchSim
+        from navdata.worlds import sample_tasks
 
-    def reset(ids: np.ndarray) -> None:
-        k = rng.integers(len(pool), size=len(ids))
-        sim.reset(ids, world, pool.starts[k], pool.goals[k])
+        self.world, self.n = world, n
+        self.rng = np.random.default_rng(n)
+        self.pool = sample_tasks(world, 256, 0)
+        self.sim = BatchSim(n, SimConfig())
+        self.actions = self.rng.uniform(-1, 1, (64, n, 2)).astype(np.float32)
+        self._reset(np.arange(n))
+        self.sim.step(self.actions[0])  # warm-up
+        self._reset(np.arange(n))
+        self.steps = 0
 
-    reset(np.arange(n))
-    actions = rng.uniform(-1, 1, (64, n, 2)).astype(np.float32)
-    sim.step(actions[0])  # warm-up
-    reset(np.arange(n))
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        out = sim.step(actions[steps % 64])
-        steps += 1
-        ended = np.flatnonzero(out.terminated | out.truncated)
-        if ended.size:
-            reset(ended)
-    return n * steps / (time.perf_counter() - t0)
+    def _reset(self, ids: np.ndarray) -> None:
+        k = self.rng.integers(len(self.pool), size=len(ids))
+        self.sim.reset(ids, self.world, self.pool.starts[k], self.pool.goals[k])
+
+    def rate(self, seconds: float) -> float:
+        """env-steps/s over about `seconds` of stepping."""
+        steps, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            out = self.sim.step(self.actions[self.steps % 64])
+            steps += 1
+            self.steps += 1
+            ended = np.flatnonzero(out.terminated | out.truncated)
+            if ended.size:
+                self._reset(ended)
+        return self.n * steps / (time.perf_counter() - t0)
+
+
+def bench_sim(worlds: dict, n: int, seconds: float, rounds: int) -> dict:
+    """Best env-steps/s of each world over `rounds` interleaved rounds of seconds/rounds."""
+    runs = {name: _SimRun(w, n) for name, w in worlds.items()}
+    best = dict.fromkeys(runs, 0.0)
+    for _ in range(rounds):
+        for name, run in runs.items():
+            best[name] = max(best[name], run.rate(seconds / rounds))
+    return best
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--seconds", type=float, default=3.0,
+                    help="stepping time per world, split over --rounds [s]")
+    ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resolution", type=float, default=0.05)
     ap.add_argument("--envs", type=int, default=64)
@@ -223,7 +289,7 @@ def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     from navdata.eval.sample import sample_suite
     from navdata.worlds import generate
-    from navdata.worlds.rosmap import import_map
+    from navdata.worlds.rosmap import ImportConfig, import_map
 
     house = generate("house", 1_000_000)
     res: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores (shared, loaded)",
@@ -237,21 +303,27 @@ def main() -> None:
             import_map(yaml_path)  # numba compile / cache load, not timed
             t0 = time.perf_counter()
             worlds[name] = import_map(yaml_path)
-            res["import"][name] = {"seconds": round(time.perf_counter() - t0, 2),
+            seconds = round(time.perf_counter() - t0, 2)
+            kept = import_map(yaml_path, ImportConfig(keep_cells=True))
+            res["import"][name] = {"seconds": seconds,
                                    "segments": len(worlds[name].segments),
+                                   "deviation_cells": _deviation(yaml_path, worlds[name]),
+                                   "keep_cells_segments": len(kept.segments),
                                    "run_merged_segments": _run_merged(yaml_path),
                                    "circles": len(worlds[name].circles),
                                    "pixels": list(img.shape[::-1])}
             print(f"import {name}: {img.shape[1]}x{img.shape[0]} px -> {res['import'][name]}",
                   flush=True)
     world = worlds["building"]
-    for name, w in (("house", house), ("building", world), ("clean", worlds["clean"])):
-        sps = _sim_steps(w, args.envs, args.seconds)
+    rates = bench_sim({"house": house, "building": world, "clean": worlds["clean"]},
+                      args.envs, args.seconds, args.rounds)
+    for name, sps in rates.items():
         res.setdefault("sim_steps_per_s", {})[name] = round(sps)
         print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s", flush=True)
     for name in ("building", "clean"):
         res.setdefault("sim_ratio_over_house", {})[name] = round(
             res["sim_steps_per_s"][name] / res["sim_steps_per_s"]["house"], 3)
+    _warm_paths(house)
     for name, w in (("house", house), ("building", world)):
         res.setdefault("shortest_path", {})[name] = bench_paths(w)
         print(f"shortest path {name}: {res['shortest_path'][name]}", flush=True)

@@ -310,6 +310,7 @@ def _to_segments(b, seg, tol, step):
     size = 4.0
     nbx, nby = int(w / size) + 2, int(h / size) + 2
     count = np.zeros(nbx * nby + 1, np.int64)
+    grow = tol + 0.01  # margin: a point exactly tol away still finds its segment
     for pass_ in range(2):  # bucket the segments (bounding box grown by tol)
         if pass_ == 1:
             for i in range(nbx * nby):
@@ -317,10 +318,10 @@ def _to_segments(b, seg, tol, step):
             fill = count[:-1].copy()
             idx = np.empty(count[-1], np.int64)
         for k in range(seg.shape[0]):
-            x0 = max(int((min(seg[k, 0], seg[k, 2]) - tol) / size), 0)
-            x1 = min(int((max(seg[k, 0], seg[k, 2]) + tol) / size), nbx - 1)
-            y0 = max(int((min(seg[k, 1], seg[k, 3]) - tol) / size), 0)
-            y1 = min(int((max(seg[k, 1], seg[k, 3]) + tol) / size), nby - 1)
+            x0 = max(int((min(seg[k, 0], seg[k, 2]) - grow) / size), 0)
+            x1 = min(int((max(seg[k, 0], seg[k, 2]) + grow) / size), nbx - 1)
+            y0 = max(int((min(seg[k, 1], seg[k, 3]) - grow) / size), 0)
+            y1 = min(int((max(seg[k, 1], seg[k, 3]) + grow) / size), nby - 1)
             for bx in range(x0, x1 + 1):
                 for by in range(y0, y1 + 1):
                     if pass_ == 0:
