@@ -34,8 +34,8 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from navdata.experts.spatial import lattice_clearance, segments_clearance_capped
 from navdata.experts.spatial import points_clearance_fast as points_clearance
-from navdata.experts.spatial import segments_clearance_capped
 from navdata.sim.config import RobotConfig
 from navdata.worlds.world import World
 
@@ -179,13 +179,10 @@ def planning_grid(world: World, robot_radius: float, config: PlannerConfig) -> P
     res = config.resolution
     w = max(1, int(math.ceil((xmax - xmin) / res - 1e-9)))
     h = max(1, int(math.ceil((ymax - ymin) / res - 1e-9)))
-    rows, cols = np.mgrid[0:h, 0:w]
     origin = (float(xmin), float(ymin))
-    x = origin[0] + (cols.ravel() + 0.5) * res
-    y = origin[1] + (rows.ravel() + 0.5) * res
     # beyond `cap` neither the free mask nor the cost changes, so large worlds stop there
     cap = max(config.inflation_radius, robot_radius + config.safety_margin) + 0.5
-    clear = points_clearance(world, np.stack([x, y], axis=1), cap).reshape(h, w)
+    clear = lattice_clearance(world, origin, res, h, w, cap)
     free = clear > robot_radius + config.safety_margin
     cost = cell_costs(clear, robot_radius, config)
     for a in (free, clear, cost):

@@ -57,6 +57,24 @@ def test_grid_clearance_queries_are_bit_identical(building, monkeypatch):
     for cap in (0.105, 0.3, 1.5):
         got = spatial.segments_clearance_capped(building, q, cap)
         assert np.where(exact < cap, got == exact, got >= cap).all()
+    # the planning grid's lattice, block by block: exact below the cap, the cap above it
+    from navdata.experts.astar import SHORTEST_PATH_CONFIG
+
+    x0, y0 = building.bounds[0] - 0.013, building.bounds[1] + 0.021  # off the grid's cells
+    h, w = 97, 131
+    xs, ys = x0 + (np.arange(w) + 0.5) * 0.05, y0 + (np.arange(h) + 0.5) * 0.05
+    lat_pts = np.stack([np.tile(xs, h), np.repeat(ys, w)], axis=1)
+    exact = points_clearance(building, lat_pts)
+    for cap in (0.3, 1.1, np.inf):
+        lat = spatial.lattice_clearance(building, (x0, y0), 0.05, h, w, cap).ravel()
+        np.testing.assert_array_equal(lat, np.where(exact < cap, exact, cap))
+    g = astar.planning_grid(building, 0.105, SHORTEST_PATH_CONFIG)
+    hh, ww = g.shape
+    gx = g.origin[0] + (np.arange(ww) + 0.5) * 0.05
+    gy = g.origin[1] + (np.arange(hh) + 0.5) * 0.05
+    ref = points_clearance(building, np.stack([np.tile(gx, hh), np.repeat(gy, ww)], axis=1))
+    np.testing.assert_array_equal(g.free.ravel(), ref > 0.105)
+    astar.planning_grid.cache_clear()
     # the planner through the grid gives the very same shortest paths on a generated world
     world = generate("house", 1_000_003)
     t = sample_tasks(world, 3, 0)
