@@ -336,8 +336,16 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
                     lo, hi = cs[cell], cs[cell + 1]
                 iy += max(step, 1)
                 if ring >= 2 and hi > lo:
-                    # skip a cell that is farther than the nearest item so far (so it holds
-                    # no nearer point) and behind readings already nearer than it
+                    # skip a cell whose items were all swept already (a long wall, a large
+                    # disc) or that is farther than the nearest item so far (so it holds no
+                    # nearer point) and behind readings already nearer than it
+                    fresh = False
+                    for jj in range(lo, hi):
+                        if not seen[items[i0 + jj]]:
+                            fresh = True
+                            break
+                    if not fresh:
+                        continue
                     dmin = math.sqrt(dd)
                     below = dmin - 1e-9 * (1.0 + dmin)
                     if below > clear:
