@@ -186,6 +186,10 @@ def test_cli_import_sample_eval_and_world_file_options(tmp_path, capsys, mh):
     _err(capsys, ["suite", "sample", str(w), "--tasks", "0", "--out", str(suite), "--force"],
          "--tasks")
     _err(capsys, ["world", "import", str(y), "--out", str(w)], "exists (use --force")
+    kept = tmp_path / "kept.json"
+    assert main(["world", "import", str(y), "--out", str(kept), "--keep-cells"]) == 0
+    assert World.load(kept).params["import"]["keep_cells"] is True
+    assert World.load(w).params["import"]["keep_cells"] is False
     _err(capsys, ["expert", "run", "--world-file", str(tmp_path / "none.yaml")], "not found")
 
 
