@@ -131,39 +131,37 @@ def write_map(out_dir: Path, img: np.ndarray, resolution: float, name: str = "bu
     return y
 
 
-def _run_merged(yaml_path: Path) -> int:
-    """Segments of the plain boundary conversion (every straight run of cell edges one
-    segment: the issue's reference method), for comparison."""
+def _blocked_grid(yaml_path: Path) -> tuple[np.ndarray, object]:
+    """The import's blocked-cell grid (pockets filled, as `import_map` does) and the map
+    YAML."""
     from navdata.worlds.rosmap import (
         ImportConfig,
         blocked_cells,
         fill_small_pockets,
         load_occupancy,
         read_map_yaml,
-        simplify_loops,
     )
 
     meta, cfg = read_map_yaml(yaml_path), ImportConfig()
     b = blocked_cells(load_occupancy(meta), meta, cfg)
     b, _ = fill_small_pockets(b, np.pi * cfg.robot_radius ** 2 / meta.resolution ** 2)
-    return len(simplify_loops(b, 0.0))
+    return b, meta
+
+
+def _run_merged(yaml_path: Path) -> int:
+    """Segments of the plain boundary conversion (every straight run of cell edges one
+    segment: the issue's reference method), for comparison."""
+    from navdata.worlds.rosmap import simplify_loops
+
+    return len(simplify_loops(_blocked_grid(yaml_path)[0], 0.0))
 
 
 def _deviation(yaml_path: Path, world) -> list[float]:
     """Largest distance [cells] from the cell boundary to the world's segments and back
     (`boundary_deviation`, points every 0.05 cell)."""
-    from navdata.worlds.rosmap import (
-        ImportConfig,
-        blocked_cells,
-        boundary_deviation,
-        fill_small_pockets,
-        load_occupancy,
-        read_map_yaml,
-    )
+    from navdata.worlds.rosmap import boundary_deviation
 
-    meta, cfg = read_map_yaml(yaml_path), ImportConfig()
-    b = blocked_cells(load_occupancy(meta), meta, cfg)
-    b, _ = fill_small_pockets(b, np.pi * cfg.robot_radius ** 2 / meta.resolution ** 2)
+    b, meta = _blocked_grid(yaml_path)
     seg = (world.segments - np.tile(meta.origin[:2], 2)) / meta.resolution  # yaw 0 here
     return [round(v, 4) for v in boundary_deviation(b, seg, 0.05)]
 
