@@ -3,10 +3,12 @@
 The free/blocked boundary of a bool grid (row 0 = bottom, the outside blocked) is
 traced into closed loops with free space on the left (`trace_loops`); each loop is cut
 into maximal straight chords that keep every traced corner and run midpoint within a
-tolerance (<= 0.5 cell) and every boundary cell centre on its side (`simplify_loops`);
-`geometry_of` checks the result cell by cell (`classify_cells`) and falls back to a
-stricter tolerance if a cell would change side. Used by `navdata.worlds.rosmap`;
-docs/maps.md explains the method. Coordinates are cells: x = column, y = row.
+tolerance (<= 0.5 cell), and optionally every boundary cell centre on its side
+(`simplify_loops`), so that the cell boundary and the segments lie within the tolerance
+of each other both ways. `geometry_of` checks that (`boundary_deviation`; cell by cell
+with `classify_cells` when cells must keep their side) and falls back to a stricter
+tolerance if a check fails. Used by `navdata.worlds.rosmap`; docs/maps.md explains the
+method. Coordinates are cells: x = column, y = row.
 """
 
 from __future__ import annotations
