@@ -13,6 +13,8 @@ speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
   against the plain run-merged boundary conversion and the rosmap/1 rule
   (``keep_cells``: every cell centre on its side), for the noisy building and the same
   building without SLAM noise (clean);
+* scan: CPU time per 360-beam scan on one thread (the simulator's kernel, best of
+  interleaved rounds over 1,000 task starts) and the house's over it (load-robust);
 * sim: BatchSim env-steps/s at N = 64 (random actions, 360 beams, resets included)
   in both imported buildings and in a generated house, interleaved in rounds in the
   same process (best round each, so a burst of load elsewhere hits all alike), and the
@@ -262,6 +264,34 @@ class _SimRun:
         return self.n * steps / (time.perf_counter() - t0)
 
 
+def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
+    """CPU microseconds per 360-beam scan on one thread (best of `rounds` interleaved
+    rounds over `poses` task starts), the simulator's own kernel (`scan_env_culled`):
+    less sensitive to other processes than env-steps/s."""
+    from navdata.sim.config import LidarConfig
+    from navdata.sim.geometry import WorldPack
+    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
+    from navdata.worlds import sample_tasks
+
+    lid, dirs = LidarConfig(), beam_table(LidarConfig().beams)
+    runs = {}
+    for name, w in worlds.items():
+        pack = WorldPack()
+        slots = np.full(poses, pack.acquire(w), np.int64)
+        starts = np.ascontiguousarray(sample_tasks(w, poses, 1).starts)
+        runs[name] = (pack.arrays(), slots, starts)
+    out, clear = np.empty((poses, lid.beams)), np.empty(poses)
+    best = dict.fromkeys(runs, np.inf)
+    for r in range(rounds + 1):
+        for name, (arrays, slots, starts) in runs.items():
+            t0 = time.process_time()
+            _scan_batch_culled_serial(*arrays, slots, starts, dirs, lid.range_min,
+                                      lid.range_max, out, clear)
+            if r:  # round 0 compiles / warms up
+                best[name] = min(best[name], time.process_time() - t0)
+    return {name: round(t / poses * 1e6, 2) for name, t in best.items()}
+
+
 def bench_sim(worlds: dict, n: int, seconds: float, rounds: int) -> dict:
     """Best env-steps/s of each world over `rounds` interleaved rounds of seconds/rounds."""
     runs = {name: _SimRun(w, n) for name, w in worlds.items()}
@@ -318,6 +348,12 @@ def main() -> None:
     for name, sps in rates.items():
         res.setdefault("sim_steps_per_s", {})[name] = round(sps)
         print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s", flush=True)
+    res["scan_cpu_us"] = bench_scans({"house": house, "building": world,
+                                      "clean": worlds["clean"]}, max(args.rounds, 3))
+    print(f"scan CPU per 360-beam scan [us]: {res['scan_cpu_us']}", flush=True)
+    for name in ("building", "clean"):
+        res.setdefault("scan_ratio_over_house", {})[name] = round(
+            res["scan_cpu_us"]["house"] / res["scan_cpu_us"][name], 3)
     for name in ("building", "clean"):
         res.setdefault("sim_ratio_over_house", {})[name] = round(
             res["sim_steps_per_s"][name] / res["sim_steps_per_s"]["house"], 3)
