@@ -91,17 +91,20 @@ if has offline; then  # Algorithm 1 alone, every algorithm on every dataset (pap
 fi
 
 if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's results/
-  test_eval() {  # test_eval NAME WEIGHTS
-    [ -f "results/baselines/test-$1/summary.json" ] || "$NAVDATA" eval --policy "$2" \
+  test_eval() {  # test_eval NAME CHECKPOINT_DIR: publish the weights, then score that copy
+    local pub="results/baselines/policies/$1"
+    if [ ! -f "$pub/actor.safetensors" ]; then
+      mkdir -p "$pub" && cp "$2"/{actor.safetensors,actor.json,config.json} "$pub/"
+    fi
+    [ -f "results/baselines/test-$1/summary.json" ] || "$NAVDATA" eval --policy "$pub" \
       --suite navdata-v1-test --name "$1" --out "results/baselines/test-$1"
   }
   # the corridor-trained method, its final fine-tuned actor (seed 0)
-  test_eval pretrain-per-td3bc-corridor "$RUNS/pretrain-per-td3bc-s0/checkpoint/actor.safetensors"
+  test_eval pretrain-per-td3bc-corridor-s0 "$RUNS/pretrain-per-td3bc-s0/checkpoint"
   # the best val-corridor actor of any run, and the actor trained on all four families
   best=$("$PY" -m baselines.report --runs "$RUNS" --print-best)  # RUN/best/actor.safetensors
-  test_eval "best-$(basename "$(dirname "$(dirname "$best")")")" "$best"
-  test_eval td3bc-universal-noisy \
-    "$RUNS/offline-td3bc0.3-universal-noisy-v1-s0/checkpoint/actor.safetensors"
+  test_eval "best-$(basename "$(dirname "$(dirname "$best")")")" "$(dirname "$best")"
+  test_eval td3bc-universal-noisy-s0 "$RUNS/offline-td3bc0.3-universal-noisy-v1-s0/checkpoint"
 fi
 
 if has report; then
