@@ -213,20 +213,30 @@ def _levels_mean(rs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _claims(agg: dict[str, Any]) -> dict[str, Any]:
+    """pretrain-per against every other group: the step ratio to the target (or, where the
+    other never got there in some seed, a lower bound counting its budget for those
+    seeds) and the ratio of the mean final training-episode rewards."""
     ours = agg.get("pretrain-per", {})
 
     def ratio(a: float | None, b: float | None) -> float | None:
         return a / b if a is not None and b is not None and a > 0 and b > 0 else None
 
-    out = {}
-    for other in ("scratch", "per-expert"):
-        o = agg.get(other, {})
+    out: dict[str, Any] = {}
+    mine = ours.get("env_steps_to_target_mean")
+    for other in (k for k in agg if not k.startswith("pretrain-per")):
+        o = agg[other]
         out[f"step_ratio_{other}_over_pretrain_per"] = ratio(
-            o.get("env_steps_to_target_mean"), ours.get("env_steps_to_target_mean"))
+            o.get("env_steps_to_target_mean"), mine)
+        bound = None
+        if o.get("env_steps_to_target_mean") is None and mine:
+            budget = o["budget"]["online_env_steps"]
+            bound = _mean([budget if x is None else x for x in o["env_steps_to_target"]]) / mine
+        out[f"step_ratio_{other}_over_pretrain_per_at_least"] = bound
         out[f"reward_ratio_pretrain_per_over_{other}"] = ratio(
             ours.get("final_train_reward_mean"), o.get("final_train_reward_mean"))
     out["note"] = ("a ratio is null where a regime did not reach the target within its "
-                   "budget in every seed, or a mean reward is not positive")
+                   "budget in every seed (then `at least` counts the budget for the seeds "
+                   "that did not), or a mean reward is not positive")
     out["levels"] = _level_ratios(agg)
     return out
 
@@ -324,20 +334,20 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
         return _f((agg.get(r) or {}).get("final_train_reward_mean"), 1)
 
     lines += ["", "### The paper's claims beside ours", "",
-              "| claim | paper | navdata ratio | navdata values |", "|---|---:|---:|---|",
-              f"| steps scratch / pretrain-per | ~{PAPER['step_ratio']:.0f}x (> 2 days vs < 4 h) "
-              f"| {_f(c.get('step_ratio_scratch_over_pretrain_per'))} "
-              f"| scratch: {steps('scratch')}; pretrain-per: {steps('pretrain-per')} |",
-              f"| steps per-expert / pretrain-per | ~{PAPER['step_ratio']:.0f}x "
-              f"| {_f(c.get('step_ratio_per-expert_over_pretrain_per'))} "
-              f"| per-expert: {steps('per-expert')} |",
-              f"| episode reward pretrain-per / scratch | ~{PAPER['reward_ratio']:.0f}x "
-              f"| {_f(c.get('reward_ratio_pretrain_per_over_scratch'))} "
-              f"| mean final train-episode reward: pretrain-per {reward('pretrain-per')}, "
-              f"scratch {reward('scratch')} |",
-              f"| episode reward pretrain-per / per-expert | ~{PAPER['reward_ratio']:.0f}x "
-              f"| {_f(c.get('reward_ratio_pretrain_per_over_per-expert'))} "
-              f"| per-expert {reward('per-expert')}, rlpd {reward('rlpd')} |", "",
+              "| claim | paper | navdata ratio | navdata values |", "|---|---:|---:|---|"]
+    for other in (k for k in agg if not k.startswith("pretrain-per")):
+        got = c.get(f"step_ratio_{other}_over_pretrain_per")
+        low = c.get(f"step_ratio_{other}_over_pretrain_per_at_least")
+        shown = _f(got) if got is not None else f"≥ {_f(low, 1)}" if low is not None else "—"
+        lines.append(f"| env steps to {_target(reg)}: {other} / pretrain-per "
+                     f"| ~{PAPER['step_ratio']:.0f}x (> 2 days vs < 4 h) | {shown} "
+                     f"| {other}: {steps(other)}; pretrain-per: {steps('pretrain-per')} |")
+    for other in (k for k in agg if not k.startswith("pretrain-per")):
+        lines.append(f"| episode reward pretrain-per / {other} | ~{PAPER['reward_ratio']:.0f}x "
+                     f"| {_f(c.get(f'reward_ratio_pretrain_per_over_{other}'))} "
+                     f"| mean final train-episode reward: pretrain-per "
+                     f"{reward('pretrain-per')}, {other} {reward(other)} |")
+    lines += ["",
               f"{c.get('note', '')}.", "",
               "![online success and reward](docs/img/baselines_online.png)", ""]
     lines += _test_section(test or []) + _lr_section(lr)

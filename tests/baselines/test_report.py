@@ -46,6 +46,9 @@ def test_collect_aggregates_seeds_and_states_the_claims(tmp_path):
     c = reg["claims"]
     assert c["step_ratio_scratch_over_pretrain_per"] == (2000 + 2400) / 2 / 600
     assert c["step_ratio_per-expert_over_pretrain_per"] is None
+    # its budget (800) counted for the seed that never got there: a lower bound
+    assert c["step_ratio_per-expert_over_pretrain_per_at_least"] == (800 + 800) / 2 / 600
+    assert c["step_ratio_scratch_over_pretrain_per_at_least"] is None  # an exact ratio instead
     assert c["reward_ratio_pretrain_per_over_scratch"] == 3.0
     md = tmp_path / "B.md"
     report.render(off, reg, md)
