@@ -19,7 +19,7 @@ PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-20000} # offline updates of pretrain-per
 ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-30000} # online env steps of every regime
 SEEDS=${SEEDS:-"0 1 2"}
 JOBS=${JOBS:-2}
-STAGES=${STAGES:-"data lr regimes offline leaderboard report"}
+STAGES=${STAGES:-"data lr regimes long offline leaderboard report"}
 
 run() {  # run OUT ARGS...: one training run unless it already finished (in the background)
   local out=$1; shift
@@ -65,6 +65,14 @@ if has regimes; then
     done
     run "$RUNS/scratch-td3-s$seed" --algo td3 --regime scratch "${common[@]}" --seed "$seed"
   done
+  wait
+fi
+
+if has long; then  # the expert buffer alone with 4x the env steps: same compute as the method?
+  run "$RUNS/per-expert-td3bc-long-s0" --algo td3bc --regime per-expert --bc-alpha 0.3 \
+    --reward-scale 0.1 --dataset "$DATA/corridor-noisy-v1" --num-envs 16 \
+    --online-env-steps $((4 * ONLINE_ENV_STEPS)) --eval-every 200 --log-every 100 \
+    --final-eval-all true --seed 0
   wait
 fi
 

@@ -94,3 +94,20 @@ def test_expert_results_reproduce_on_a_sample(test_suite):
 def test_results_dir_has_only_readable_results():
     for p in Path(RESULTS).rglob("summary.json"):
         read_summary(p)
+
+
+@pytest.mark.parametrize("name", sorted(
+    p.name for p in (RESULTS / "baselines" / "policies").glob("*")
+    if (p / "actor.safetensors").is_file()
+    and (RESULTS / "baselines" / f"test-{p.name}" / "summary.json").is_file()))
+def test_published_learned_policies_reproduce_their_rows(test_suite, name):
+    """The weights committed beside a learned leaderboard row give its episodes (the first
+    task of every family) and its policy hash."""
+    row = RESULTS / "baselines" / f"test-{name}"
+    sub = load_submission(str(RESULTS / "baselines" / "policies" / name), policy_id=name)
+    idx = [0, 100, 200, 300]
+    res = evaluate(sub, test_suite, tasks=idx)
+    stored = read_episodes(row)
+    for col in ("task_id", "success", "collision", "steps"):
+        np.testing.assert_array_equal(res.episodes[col], stored[col][idx])
+    assert sub.policy_hash == read_summary(row)["policy_hash"]
