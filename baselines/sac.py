@@ -60,6 +60,9 @@ class SAC:
         self._actor_params = list(self.actor.parameters())
         self.n_updates = 0
 
+    def start_online(self) -> None:
+        """The switch to the online phase (nothing changes for SAC)."""
+
     def set_normalizer(self, mean: Any, std: Any) -> None:
         for net in (self.actor, self.critics, self.critics_target):
             net.norm.set(mean, std)

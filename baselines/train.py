@@ -354,15 +354,14 @@ class Trainer:
         bar = tqdm(total=self.n_iters, initial=self.it, desc=f"{args.algo}/{args.regime}",
                    unit="it", file=sys.stderr, dynamic_ncols=True, mininterval=2.0)
         stopped = False
-        resumed_online = self.it > args.offline_updates  # a resume inside the online phase
+        switched = False  # the agent told of the switch (also on a resume inside the phase)
         try:
             while self.it < self.n_iters and not stopped:
                 t0 = time.perf_counter()
                 phase = "offline" if self.it < args.offline_updates else "online"
-                if phase == "online" and self.it == args.offline_updates or resumed_online:
-                    resumed_online = False
-                    if hasattr(self.agent, "start_online"):
-                        self.agent.start_online()
+                if phase == "online" and not switched:
+                    switched = True
+                    self.agent.start_online()
                 if phase == "offline":
                     self._pending.append(self.agent.update(self._offline_data()))
                 else:
