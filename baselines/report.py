@@ -20,6 +20,7 @@ import platform
 import re
 import statistics
 import warnings
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -164,16 +165,16 @@ def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, list[dict[str, Any]]]
     out = []
     for regime in REGIMES:
         rs = [r for r in rows if r["regime"] == regime]
-        budgets = sorted({_budget(r) for r in rs},
-                         key=lambda b: (b[0] != main_algo, -sum(_budget(r) == b for r in rs),
-                                        b))
-        for i, b in enumerate(budgets):
-            tag = "" if b[0] == main_algo else f" [{b[0]}]"
-            label = regime + tag if i == 0 or b[0] != main_algo else f"{regime} ({b[1]}+{b[2]})"
-            if b[3]:
-                label = f"{regime}{tag} (init: {b[3]}, +{b[2]})"
-            elif i and b[0] != main_algo and any(x[0] == b[0] for x in budgets[:i]):
-                label = f"{regime}{tag} ({b[1]}+{b[2]})"
+        count = Counter(_budget(r) for r in rs)
+        seen = set()  # algorithms whose most common budget is labelled already
+        for b in sorted(count, key=lambda b: (b[0] != main_algo, -count[b], b)):
+            algo, off, on, init = b
+            label = regime + ("" if algo == main_algo else f" [{algo}]")
+            if init:
+                label += f" (init: {init}, +{on})"
+            elif algo in seen:
+                label += f" ({off}+{on})"
+            seen.add(algo)
             out.append((label, [r for r in rs if _budget(r) == b]))
     return out
 
