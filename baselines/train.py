@@ -102,7 +102,8 @@ class TrainArgs:
     obs_norm: bool = True
     """Normalise network inputs by the dataset's state mean/std (folded into the export)."""
     env_family: str = "corridor"
-    """World family of the online training envs (train-split seeds)."""
+    """World family of the online training envs (train-split seeds): one family, a
+    comma-separated list or "all" (env i trains in the (i mod length)-th one)."""
     env_max_steps: int = 300
     """Step limit of a training episode [control steps]."""
     eval_suite: str = "navdata-v1-val"

@@ -102,10 +102,8 @@ class _Episodes:
                  world_seeds: tuple[int, int] | None, task_kwargs: Mapping[str, Any] | None,
                  backend: str = "kinematic"):
         from navdata.sim.backends import make_sim
-        from navdata.worlds import FAMILIES
 
-        if family not in FAMILIES:
-            raise ValueError(f"unknown family {family!r} (expected one of {sorted(FAMILIES)})")
+        self.families = parse_families(family)
         if world is not None and not isinstance(world, World):
             raise ValueError(f"world must be a World, got {type(world).__name__}")
         self.family = family
@@ -127,7 +125,7 @@ class _Episodes:
             rng = rngs[i]
             if self.world is None:
                 seed = int(rng.integers(*self.world_seeds))
-                world = cached_world(self.family, seed)
+                world = cached_world(self.families[i % len(self.families)], seed)
             else:
                 seed, world = -1, self.world
             task = sample_tasks(world, 1, int(rng.integers(_U32)), **self.task_kwargs)
@@ -199,6 +197,19 @@ class _Rendering:
             self.window.close()
 
 
+def parse_families(family: str) -> tuple[str, ...]:
+    """The families a `family` argument names: one family, a comma-separated list, or
+    "all" (every generated family, in `navdata.worlds.FAMILIES` order)."""
+    from navdata.worlds import FAMILIES
+
+    names = list(FAMILIES) if family == "all" else [f.strip() for f in str(family).split(",")]
+    bad = [f for f in names if f not in FAMILIES]
+    if bad or not names:
+        raise ValueError(f"unknown family {family!r} (expected one of {sorted(FAMILIES)}, "
+                         "a comma-separated list of them, or 'all')")
+    return tuple(names)
+
+
 def _check_seed_range(world_seeds: tuple[int, int] | None) -> tuple[int, int]:
     if world_seeds is None:
         from navdata.worlds import SEED_SPLITS
@@ -219,7 +230,9 @@ class NavVectorEnv(VectorEnv):
 
     Args:
         num_envs: N.
-        family: world family (`corridor`, `house`, `office`, `maze`).
+        family: world family (`corridor`, `house`, `office`, `maze`), a comma-separated
+            list of them or "all": env i then draws its worlds from the list's
+            (i mod length)-th family, so every family trains in a fixed share of the envs.
         config: simulation config (default `SimConfig()`).
         world: a fixed world for every episode (tasks are still drawn), or None.
         world_seeds: half-open range (lo, hi) of world seeds to draw from (default the

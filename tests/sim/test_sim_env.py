@@ -158,3 +158,21 @@ def test_vector_reset_mask_and_seed_list():
     np.testing.assert_array_equal(obs2["scan"][0], obs["scan"][0])
     with pytest.raises(ValueError, match="seeds"):
         env.reset(seed=[1, 2])
+
+
+def test_vector_env_mixes_families_by_env_index():
+    from navdata.worlds import generate
+
+    env = NavVectorEnv(4, family="house,maze")
+    _, info = env.reset(seed=3)
+    for i, fam in enumerate(["house", "maze", "house", "maze"]):
+        assert generate(fam, int(info["world_seed"][i])).content_hash == info["world_hash"][i]
+    _, everyone = NavVectorEnv(4, family="all").reset(seed=3)
+    assert len(set(everyone["world_hash"])) == 4
+    # one family alone draws exactly as before (the env index plays no part)
+    _, a = NavVectorEnv(2, family="office").reset(seed=5)
+    _, b = NavVectorEnv(2, family="office,office").reset(seed=5)
+    assert list(a["world_hash"]) == list(b["world_hash"])
+    assert np.array_equal(a["pose"], b["pose"])
+    with pytest.raises(ValueError, match="unknown family 'house,castle'"):
+        NavVectorEnv(2, family="house,castle")
