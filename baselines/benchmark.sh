@@ -11,6 +11,7 @@ PY=${PY:-.venv/bin/python}
 NAVDATA=${NAVDATA:-.venv/bin/navdata}
 DATA=${DATA:-out/data}
 RUNS=${RUNS:-out/runs}
+RUNS_ALL=${RUNS_ALL:-out/runs-universal} # runs on all four families (outside the regimes' report)
 EXPERT_EPISODES=${EXPERT_EPISODES:-200}   # corridor-/universal-expert-v1 (the paper's data)
 NOISY_EPISODES=${NOISY_EPISODES:-6000}    # corridor-noisy-v1 (the regimes' data)
 UNIVERSAL_EPISODES=${UNIVERSAL_EPISODES:-2000} # universal-noisy-v1 (all four families)
@@ -19,7 +20,7 @@ PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-20000} # offline updates of pretrain-per
 ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-30000} # online env steps of every regime
 SEEDS=${SEEDS:-"0 1 2"}
 JOBS=${JOBS:-2}
-STAGES=${STAGES:-"data lr regimes long offline leaderboard report"}
+STAGES=${STAGES:-"data lr regimes long universal offline leaderboard report"}
 
 run() {  # run OUT ARGS...: one training run unless it already finished (in the background)
   local out=$1; shift
@@ -76,6 +77,14 @@ if has long; then  # the expert buffer alone with 4x the env steps: same compute
   wait
 fi
 
+if has universal; then  # the method on all four families: their data, their training worlds
+  run "$RUNS_ALL/pretrain-per-td3bc-all-s0" --algo td3bc --regime pretrain-per --bc-alpha 0.3 \
+    --reward-scale 0.1 --dataset "$DATA/universal-noisy-v1" --num-envs 16 --env-family all \
+    --eval-family all --online-env-steps "$ONLINE_ENV_STEPS" --eval-every 200 --log-every 100 \
+    --final-eval-all true --seed 0
+  wait
+fi
+
 if has offline; then  # Algorithm 1 alone, every algorithm on every dataset (paper Table I)
   for ds in corridor-expert-v1 universal-expert-v1; do
     for algo in td3 ddpg sac td3bc; do
@@ -113,6 +122,8 @@ if has leaderboard; then  # zero-shot on the test suite, into LEADERBOARD.md's r
   best=$("$PY" -m baselines.report --runs "$RUNS" --print-best)  # RUN/best/actor.safetensors
   test_eval "best-$(basename "$(dirname "$(dirname "$best")")")" "$(dirname "$best")"
   test_eval td3bc-universal-noisy-s0 "$RUNS/offline-td3bc0.3-universal-noisy-v1-s0/checkpoint"
+  # the method trained on all four families (offline on universal-noisy-v1, online in all)
+  test_eval pretrain-per-td3bc-all-s0 "$RUNS_ALL/pretrain-per-td3bc-all-s0/checkpoint"
 fi
 
 if has report; then
