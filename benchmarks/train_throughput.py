@@ -1,6 +1,6 @@
 """TD3 gradient updates per second: our trainer vs a plain PyTorch TD3 loop vs the ceiling.
 
-    .venv/bin/python benchmarks/train_throughput.py [--seconds 5] [--rounds 3] [--threads 2]
+    .venv/bin/python benchmarks/train_throughput.py [--seconds 5] [--rounds 3] [--threads 1,2]
 
 All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2->128,
 256, 256, 1) at batch 256, on synthetic transitions (200,000 rows), in one process:
@@ -25,7 +25,10 @@ All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2-
 Within each of `--rounds` rounds the update loops alternate in blocks of 10 updates for
 about `--seconds` each (a shared machine's load changes within seconds, so every method
 sees the same load), then the ceiling and a 256^3 matmul are timed; the median round is
-reported. The last line is JSON.
+reported. All of that runs once per torch thread count of `--threads` (default 1 and 2,
+the issue's reference plain loop was measured on 2); OpenMP waits passively unless
+OMP_WAIT_POLICY says otherwise. The last line is JSON: its top-level figures are those of
+the largest thread count, `by_threads` holds each.
 """
 
 from __future__ import annotations
@@ -39,10 +42,15 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
-import torch.nn.functional as F
-from torch import nn
+# OpenMP threads that spin-wait between kernels fight other processes for the cores: on the
+# shared 2-core machine 2 threads then ran 5x slower than 1; waiting passively fixes that.
+# It must be set before torch loads its OpenMP runtime.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import torch.nn.functional as F  # noqa: E402
+from torch import nn  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -217,16 +225,55 @@ def interleaved(fns: dict[str, object], seconds: float, block: int = 10) -> dict
     return {k: calls[k] / spent[k] for k in fns}
 
 
+def measure(fns: dict[str, object], seconds: float, rounds_n: int) -> dict[str, list[float]]:
+    """`rounds_n` rounds of the interleaved methods, each followed by the ceiling and a 256^3
+    matmul, at the current torch thread count."""
+    rounds: dict[str, list[float]] = {k: [] for k in (*fns, "ceiling", "gflops")}
+    for _ in range(rounds_n):
+        for k, v in interleaved(fns, seconds * len(fns)).items():
+            rounds[k].append(v)
+        rounds["ceiling"].append(ceiling_updates_per_s(seconds / 2))
+        rounds["gflops"].append(gflops_256(seconds / 4))
+    return rounds
+
+
+def summary(rounds: dict[str, list[float]]) -> dict[str, object]:
+    med = {k: statistics.median(v) for k, v in rounds.items()}
+
+    def per_round(k: str) -> list[float]:
+        return [round(o / p, 3) for o, p in zip(rounds[k], rounds["plain"], strict=True)]
+
+    out = {
+        "updates_per_s": round(med["ours"], 1),
+        "plain_updates_per_s": round(med["plain"], 1),
+        "ceiling_updates_per_s": round(med["ceiling"], 1),
+        "speedup_vs_plain": round(med["ours"] / med["plain"], 3),
+        "speedup_per_round": per_round("ours"),
+        "fraction_of_ceiling": round(med["ours"] / med["ceiling"], 3),
+        "autograd_updates_per_s": round(med["autograd"], 1),
+        "autograd_speedup_vs_plain": round(med["autograd"] / med["plain"], 3),
+        "autograd_speedup_per_round": per_round("autograd"),
+        "compiled_updates_per_s": None, "compiled_speedup_vs_plain": None,
+        "gflops_256": round(med["gflops"], 1),
+        "rounds": {k: [round(x, 1) for x in v] for k, v in rounds.items()},
+    }
+    if "compiled" in med:
+        out["compiled_updates_per_s"] = round(med["compiled"], 1)
+        out["compiled_speedup_vs_plain"] = round(med["compiled"] / med["plain"], 3)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="per method per round [s]")
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--threads", type=int, default=1,
-                    help="torch threads (1: 2 threads ran 5x slower on the loaded machine)")
+    ap.add_argument("--threads", default="1,2",
+                    help="comma-separated torch thread counts, each measured in full")
     ap.add_argument("--no-compile", action="store_true",
                     help="skip the torch.compile'd variant (its compile takes 1-2 min here)")
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
+    threads = [int(t) for t in str(args.threads).split(",")]
+    torch.set_num_threads(threads[0])
     torch.manual_seed(0)
     np.random.seed(0)
     data = synthetic(200_000)
@@ -243,7 +290,9 @@ def main() -> None:
     autograd = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005)
     autograd._manual = False  # the previous path: critic gradients through autograd
     plain = PlainTD3(data)
-    compiled, compile_s = None, None
+    fns = {"plain": plain.update, "ours": ours_update,
+           "autograd": lambda: autograd.update(sample())}
+    compile_s = None
     if not args.no_compile:
         from baselines.train import compile_agent
 
@@ -252,41 +301,18 @@ def main() -> None:
         t0 = time.perf_counter()
         for _ in range(4):
             compiled.update(sample())
-        compile_s = time.perf_counter() - t0
-    rounds: dict[str, list[float]] = {"ours": [], "plain": [], "ceiling": [], "gflops": [],
-                                      "compiled": [], "autograd": []}
-    fns = {"plain": plain.update, "ours": ours_update,
-           "autograd": lambda: autograd.update(sample())}
-    if compiled is not None:
+        compile_s = round(time.perf_counter() - t0, 1)
         fns["compiled"] = lambda: compiled.update(sample())
-    for _ in range(args.rounds):
-        for k, v in interleaved(fns, args.seconds * len(fns)).items():
-            rounds[k].append(v)
-        rounds["ceiling"].append(ceiling_updates_per_s(args.seconds / 2))
-        rounds["gflops"].append(gflops_256(args.seconds / 4))
-    med = {k: statistics.median(v) if v else None for k, v in rounds.items()}
-    out = {
-        "updates_per_s": round(med["ours"], 1),
-        "plain_updates_per_s": round(med["plain"], 1),
-        "ceiling_updates_per_s": round(med["ceiling"], 1),
-        "speedup_vs_plain": round(med["ours"] / med["plain"], 3),
-        "speedup_per_round": [round(o / p, 3) for o, p in zip(rounds["ours"], rounds["plain"],
-                                                               strict=True)],
-        "fraction_of_ceiling": round(med["ours"] / med["ceiling"], 3),
-        "autograd_updates_per_s": round(med["autograd"], 1),
-        "autograd_speedup_vs_plain": round(med["autograd"] / med["plain"], 3),
-        "autograd_speedup_per_round": [round(o / p, 3) for o, p in zip(
-            rounds["autograd"], rounds["plain"], strict=True)],
-        "compiled_updates_per_s": med["compiled"] and round(med["compiled"], 1),
-        "compiled_speedup_vs_plain": med["compiled"] and round(med["compiled"] / med["plain"], 3),
-        "compile_s": compile_s and round(compile_s, 1),
-        "gflops_256": round(med["gflops"], 1),
-        "gflop_per_update": round(flops_per_update() / 1e9, 4),
-        "rounds": {k: [round(x, 1) for x in v] for k, v in rounds.items()},
-        "threads": args.threads, "batch": B, "torch": torch.__version__,
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-        "load_avg_1m": round(os.getloadavg()[0], 2),
-    }
+    by_threads = {}
+    for t in threads:
+        torch.set_num_threads(t)
+        by_threads[str(t)] = summary(measure(fns, args.seconds, args.rounds))
+    out = {**by_threads[str(max(threads))], "threads": max(threads), "by_threads": by_threads,
+           "compile_s": compile_s, "gflop_per_update": round(flops_per_update() / 1e9, 4),
+           "batch": B, "torch": torch.__version__,
+           "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+           "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+           "load_avg_1m": round(os.getloadavg()[0], 2)}
     print(json.dumps(out))
 
 
