@@ -161,6 +161,40 @@ def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
     return k0, k0 + n
 
 
+_SCALAR_MAX = 16
+"""Segments subtending more beams than this are swept by the vectorised `_segment_run`."""
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _sweep_segment_scalar(ax, ay, bx, by, cosb, sinb, out):
+    """`_sweep_segment` without the skip test, one beam at a time: the same formula for
+    every beam (so the same readings), cheaper than the sliced, vectorised run for the
+    few beams a wall piece of a culled scan usually subtends."""
+    beams = out.shape[0]
+    k, n = _segment_beams(ax, ay, bx, by, beams)
+    ex, ey = bx - ax, by - ay
+    nt = ax * ey - ay * ex
+    if n > _SCALAR_MAX:
+        hi = min(k + n, beams)
+        _segment_run(ax, ay, ex, ey, nt, cosb[k:hi], sinb[k:hi], out[k:hi])
+        if k + n > beams:
+            hi = k + n - beams
+            _segment_run(ax, ay, ex, ey, nt, cosb[:hi], sinb[:hi], out[:hi])
+        return
+    for _ in range(n):
+        ux, uy = cosb[k], sinb[k]
+        den = ux * ey - uy * ex
+        ns_den = (ax * uy - ay * ux) * den
+        d2 = den * den
+        t = nt / den
+        if (t > 0.0) and (ns_den >= -_S_EPS * d2) and (ns_den <= (1.0 + _S_EPS) * d2) \
+                and (t < out[k]):
+            out[k] = t
+        k += 1
+        if k == beams:
+            k = 0
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _sweep_circle(px, py, r, dirs, out, dist=-1.0):
     """Intersect the beams the robot-frame circle subtends with it (min into out); with
@@ -219,71 +253,69 @@ def scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out):
 
 
 _SECTOR = 8
-"""Beams per sector of the culled scan's occlusion test (`_cell_hidden`)."""
+"""Beams per sector of the culled scan's occlusion test (`_beams_below`)."""
 
 
 @numba.njit(cache=True, inline="always")
-def _refresh_sectors(out, smax, a, b):
-    """smax[q] = the largest reading of sector q's beams (q·_SECTOR ..), for the sectors
-    holding beams a..b-1 (0 <= a < b <= beams)."""
+def _beams_below(out, smax, k0, n, below):
+    """Whether beams k0..k0+n-1 (modulo the beam count; 0 <= k0 < beams, n <= beams)
+    all read less than `below`. smax[q] is an upper bound of the readings of sector q
+    (beams q·_SECTOR ..): readings only decrease during a scan, so a bound stays valid
+    without being updated after sweeps; a sector whose bound does not settle the
+    question is tightened to its true maximum, then its beams in range are read."""
     beams = out.shape[0]
-    for q in range(a // _SECTOR, (b - 1) // _SECTOR + 1):
-        m = 0.0
-        for k in range(q * _SECTOR, min(q * _SECTOR + _SECTOR, beams)):
-            m = max(m, out[k])
-        smax[q] = m
-
-
-@numba.njit(cache=True, inline="always")
-def _sector_max(out, smax, k0, k1):
-    """Refresh the sector maxima after beams k0..k1-1 (modulo the beam count) changed."""
-    beams = out.shape[0]
-    if k1 <= k0:
-        return
-    if k1 - k0 >= beams:
-        _refresh_sectors(out, smax, 0, beams)
-        return
-    while k0 < 0:
-        k0 += beams
-        k1 += beams
-    while k0 >= beams:
-        k0 -= beams
-        k1 -= beams
-    if k1 <= beams:
-        _refresh_sectors(out, smax, k0, k1)
-    else:
-        _refresh_sectors(out, smax, k0, beams)
-        _refresh_sectors(out, smax, 0, k1 - beams)
+    kk, end = k0, k0 + n
+    while kk < end:
+        k = kk if kk < beams else kk - beams
+        q = k // _SECTOR
+        m = min(min(q * _SECTOR + _SECTOR, beams) - k, end - kk)
+        if smax[q] >= below:
+            mx = 0.0
+            for j in range(q * _SECTOR, min(q * _SECTOR + _SECTOR, beams)):
+                mx = max(mx, out[j])
+            smax[q] = mx
+            if mx >= below:
+                for j in range(k, k + m):
+                    if out[j] >= below:
+                        return False
+        kk += m
+    return True
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _cell_hidden(rx, ry, below, smax, beams):
-    """Whether every beam that can pass through the grid cell centred at robot-frame
-    (rx, ry) already reads less than `below` (by the sector maxima `smax`, upper bounds
-    of the readings): its items then change no reading. The beams are those within the
-    cell's circumscribed circle's angular radius (bounded above by R/sqrt(d² - R²)) of
-    its centre's direction, widened by twice the atan error."""
-    rad = 0.5 * math.sqrt(2.0) * GRID_CELL
-    dd = rx * rx + ry * ry
-    if dd <= 4.0 * rad * rad:
-        return False
-    half = rad / math.sqrt(dd - rad * rad)
-    phi = fast_atan2(ry, rx)
-    step = 2.0 * math.pi / beams
-    ka = int(math.floor((phi - half - 2.0 * _ATAN_ERR) / step))
-    kb = int(math.ceil((phi + half + 2.0 * _ATAN_ERR) / step))
-    if kb - ka >= beams:
-        return False
-    while ka < 0:
-        ka += beams
-        kb += beams
-    kk = ka
-    while kk <= kb:
-        k = kk % beams
-        if smax[k // _SECTOR] >= below:
-            return False
-        kk += min(_SECTOR - k % _SECTOR, beams - k)
-    return True
+def _cell_hidden(x, y, c, s, bx, by, below, out, smax):
+    """Whether every beam that can pass through the grid cell [bx, bx + GRID_CELL] x
+    [by, by + GRID_CELL] from the lidar at (x, y) (heading cos c, sin s; the lidar
+    outside the cell) already reads less than `below` (`_beams_below`): its items then
+    change no reading through it. The beams are those between the cell's two silhouette
+    corners (the corners that bound its angle as seen from the lidar), found as for a
+    segment joining them (`_segment_beams`: widened by twice the atan error)."""
+    g = GRID_CELL
+    # silhouette corners: the near face's two corners when the lidar is level with the
+    # cell, else the two corners off the line from the lidar to the cell
+    if x < bx:
+        x0, x1 = bx, bx + g
+        if y < by:
+            y0, y1 = by + g, by
+        elif y > by + g:
+            y0, y1 = by, by + g
+        else:
+            x1, y0, y1 = bx, by, by + g
+    elif x > bx + g:
+        x0, x1 = bx + g, bx
+        if y < by:
+            y0, y1 = by + g, by
+        elif y > by + g:
+            y0, y1 = by, by + g
+        else:
+            x1, y0, y1 = bx + g, by, by + g
+    else:
+        x0, x1 = bx, bx + g
+        y0 = y1 = by if y < by else by + g
+    dx0, dy0, dx1, dy1 = x0 - x, y0 - y, x1 - x, y1 - y
+    k0, n = _segment_beams(c * dx0 + s * dy0, -s * dx0 + c * dy0,
+                           c * dx1 + s * dy1, -s * dx1 + c * dy1, out.shape[0])
+    return _beams_below(out, smax, k0, n, below)
 
 
 CULL_MIN_ITEMS = 256
@@ -307,6 +339,7 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
     out[:] = np.inf
     clear = np.inf
     seen = np.zeros(n_seg + n_cir, np.bool_)
+    smax = np.full((out.shape[0] + _SECTOR - 1) // _SECTOR, np.inf)  # bounds, see _beams_below
     nx, ny = meta_row[M_NX], meta_row[M_NY]
     ix0 = max(int(math.floor((x - range_max - ox) / GRID_CELL)), 0)
     ix1 = min(int(math.floor((x + range_max - ox) / GRID_CELL)), nx - 1)
@@ -317,8 +350,6 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
     cx = min(max(int(math.floor((x - ox) / GRID_CELL)), ix0), ix1)
     cy = min(max(int(math.floor((y - oy) / GRID_CELL)), iy0), iy1)
     rings = max(cx - ix0, ix1 - cx, cy - iy0, iy1 - cy)
-    beams = out.shape[0]
-    smax = np.full((beams + _SECTOR - 1) // _SECTOR, np.inf)  # kept = the sectors' max
     for ring in range(rings + 1):
         for ix in range(max(cx - ring, ix0), min(cx + ring, ix1) + 1):
             edge = ix == cx - ring or ix == cx + ring
@@ -348,10 +379,8 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
                         continue
                     dmin = math.sqrt(dd)
                     below = dmin - 1e-9 * (1.0 + dmin)
-                    if below > clear:
-                        px, py = bx + 0.5 * GRID_CELL - x, by + 0.5 * GRID_CELL - y
-                        if _cell_hidden(c * px + s * py, -s * px + c * py, below, smax, beams):
-                            hi = lo
+                    if below > clear and _cell_hidden(x, y, c, s, bx, by, below, out, smax):
+                        hi = lo
                 for jj in range(lo, hi):
                     k = items[i0 + jj]
                     if seen[k]:
@@ -366,10 +395,9 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
                             continue
                         dx0, dy0 = seg[j, 0] - x, seg[j, 1] - y
                         dx1, dy1 = seg[j, 2] - x, seg[j, 3] - y
-                        ka, kb = _sweep_segment(c * dx0 + s * dy0, -s * dx0 + c * dy0,
-                                                c * dx1 + s * dy1, -s * dx1 + c * dy1, dirs[0],
-                                                dirs[1], out, d)
-                        _sector_max(out, smax, ka, kb)
+                        _sweep_segment_scalar(c * dx0 + s * dy0, -s * dx0 + c * dy0,
+                                              c * dx1 + s * dy1, -s * dx1 + c * dy1, dirs[0],
+                                              dirs[1], out)
                     else:
                         j = k0 + k - n_seg
                         dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
@@ -377,9 +405,7 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
                         clear = min(clear, d)
                         if d >= range_max:
                             continue
-                        ka, kb = _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out,
-                                               d)
-                        _sector_max(out, smax, ka, kb)
+                        _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out, d)
     if clear >= range_max:  # nothing in range: the nearest item may lie outside the cells
         for j in range(s0, s0 + n_seg):
             clear = min(clear, point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2],
