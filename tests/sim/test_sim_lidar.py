@@ -169,3 +169,29 @@ def test_culled_scan_is_bit_identical_to_every_item():
         np.testing.assert_array_equal(fast, ref)
         np.testing.assert_array_equal(cf, cr)
     assert np.abs(ref[:50] - scan_reference(world, poses[:50], 9, 0.1, 1.0)).max() <= 0.01
+
+
+def test_culled_scan_from_grid_lines_and_corners_is_bit_identical():
+    """Lidar poses exactly on acceleration-grid cell edges and corners (level with a cell's
+    row or column: the silhouette-corner cases of the occlusion test), headings along the
+    grid and along beams, and long walls next to short pieces (both sweep paths)."""
+    from navdata.sim.geometry import GRID_CELL, compile_world
+    from navdata.worlds.world import World
+
+    world = _big_world()
+    long_walls = np.array([[1.0, 3.0, 14.0, 3.0], [2.0, 1.0, 2.0, 11.0], [3.0, 10.5, 13.0, 4.5]])
+    world = World("custom", -1, "test", world.bounds,
+                  np.concatenate([world.segments, long_walls]), world.circles)
+    ox, oy = compile_world(world).origin
+    rng = np.random.default_rng(4)
+    ix, iy = rng.integers(2, 30, 300), rng.integers(2, 26, 300)
+    xy = np.stack([ox + ix * GRID_CELL, oy + iy * GRID_CELL], axis=1)
+    xy[100:200, 0] += rng.uniform(0, GRID_CELL, 100)  # on a horizontal grid line only
+    xy[200:, 1] += rng.uniform(0, GRID_CELL, 100)  # on a vertical grid line only
+    th = rng.choice([0.0, np.pi / 2, np.pi, -np.pi / 2, np.pi / 4, 2 * np.pi / 360 * 17], 300)
+    poses = np.concatenate([xy, th[:, None]], axis=1)
+    for beams in (360, 36, 7):
+        fast, cf = cast_scans([world], poses, beams, 0.12, 6.5, culled=True)
+        ref, cr = cast_scans([world], poses, beams, 0.12, 6.5)
+        np.testing.assert_array_equal(fast, ref)
+        np.testing.assert_array_equal(cf, cr)
