@@ -328,10 +328,12 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
                     range_max, out):
     """`scan_env` with the same result, visiting only the items listed in acceleration-grid
     cells within range_max of the lidar (each once), in rings of cells nearest first so
-    near walls fill the beams before far ones are tried and hidden ones are skipped
-    (`_sweep_segment`'s dist). The clearance is exact: when no item lies within
-    range_max it falls back to every item. (One flat loop: the same logic split into a
-    per-cell helper compiled to code twice as slow.)"""
+    near walls fill the beams before far cells are tried, and a cell behind readings
+    already nearer than it is skipped (`_cell_hidden`). Segments are then swept without
+    a per-item test (`_sweep_segment_scalar`: a test costs about as much as the few beams
+    it would save), circles with one (`_sweep_circle`'s dist). The clearance is exact:
+    when no item lies within range_max it falls back to every item. (One flat loop: the
+    same logic split into a per-cell helper compiled to code twice as slow.)"""
     n_seg, n_cir = meta_row[M_SEG_CNT], meta_row[M_CIR_CNT]
     if n_seg + n_cir < CULL_MIN_ITEMS:
         return scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out)
