@@ -12,6 +12,7 @@ NAVDATA=${NAVDATA:-.venv/bin/navdata}
 DATA=${DATA:-out/data}
 RUNS=${RUNS:-out/runs}
 RUNS_ALL=${RUNS_ALL:-out/runs-universal} # runs on all four families (outside the regimes' report)
+RUNS_WALL=${RUNS_WALL:-out/runs-walltime} # pretrain-per alone on the machine, to the target
 EXPERT_EPISODES=${EXPERT_EPISODES:-200}   # corridor-/universal-expert-v1 (the paper's data)
 NOISY_EPISODES=${NOISY_EPISODES:-6000}    # corridor-noisy-v1 (the regimes' data)
 UNIVERSAL_EPISODES=${UNIVERSAL_EPISODES:-2000} # universal-noisy-v1 (all four families)
@@ -20,7 +21,7 @@ PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-20000} # offline updates of pretrain-per
 ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-30000} # online env steps of every regime
 SEEDS=${SEEDS:-"0 1 2"}
 JOBS=${JOBS:-2}
-STAGES=${STAGES:-"data lr regimes long universal offline leaderboard report"}
+STAGES=${STAGES:-"data lr regimes long universal offline leaderboard report walltime"}
 
 run() {  # run OUT ARGS...: one training run unless it already finished (in the background)
   local out=$1; shift
@@ -49,14 +50,15 @@ if has lr; then  # the evidence for the default learning rate
     --out results/baselines/lr_sweep.json
 fi
 
+# The same learner in every regime (TD3+BC, alpha 0.3: pure TD3 fine-tuning of a
+# pre-trained actor fell to the scratch level, docs/baselines.md), only the
+# initialisation and the replay differ; plus plain TD3 from scratch as the paper's
+# baseline. Data: corridor-noisy-v1 (the expert with D4RL-style action noise).
+common=(--bc-alpha 0.3 --reward-scale 0.1 --dataset "$DATA/corridor-noisy-v1" --num-envs 16
+        --online-env-steps "$ONLINE_ENV_STEPS" --eval-every 50 --log-every 100
+        --final-eval-all true)
+
 if has regimes; then
-  # The same learner in every regime (TD3+BC, alpha 0.3: pure TD3 fine-tuning of a
-  # pre-trained actor fell to the scratch level, docs/baselines.md), only the
-  # initialisation and the replay differ; plus plain TD3 from scratch as the paper's
-  # baseline. Data: corridor-noisy-v1 (the expert with D4RL-style action noise).
-  common=(--bc-alpha 0.3 --reward-scale 0.1 --dataset "$DATA/corridor-noisy-v1" --num-envs 16
-          --online-env-steps "$ONLINE_ENV_STEPS" --eval-every 50 --log-every 100
-          --final-eval-all true)
   for seed in $SEEDS; do
     run "$RUNS/pretrain-per-td3bc-s$seed" --algo td3bc --regime pretrain-per \
       --offline-updates "$PRETRAIN_UPDATES" "${common[@]}" --seed "$seed"
@@ -75,6 +77,15 @@ if has long; then  # the expert buffer alone with 4x the env steps: same compute
     --online-env-steps $((4 * ONLINE_ENV_STEPS)) --eval-every 200 --log-every 100 \
     --final-eval-all true --seed 0
   wait
+fi
+
+if has walltime; then  # the pipeline's wall time with the machine to itself: one run at a
+  wait                 # time, each stopping at the target (run it with nothing else running)
+  for seed in $SEEDS; do
+    run "$RUNS_WALL/pretrain-per-td3bc-s$seed" --algo td3bc --regime pretrain-per \
+      --offline-updates "$PRETRAIN_UPDATES" "${common[@]}" --stop-at-target true --seed "$seed"
+    wait
+  done
 fi
 
 if has universal; then  # the method on all four families: their data, their training worlds
