@@ -7,8 +7,9 @@ Collect reads every ``RUNS/*/result.json`` + ``metrics.json`` (written by
 `baselines.train`) into ``offline.json`` (regime ``offline``: the paper's Table I
 figures, val success per family, loss curves) and ``regimes.json`` (online regimes:
 per seed the steps and wall time to the target, final success and the learning curve;
-per regime the aggregate; the paper's claims beside ours). Render writes BASELINES.md
-(generated, never edited by hand) and PNGs under ``docs/img/`` from those two files only.
+per regime the aggregate; the paper's claims beside ours), and ``--walltime-runs`` (the
+pretrain-per runs made alone on the machine) into ``walltime.json``. Render writes BASELINES.md
+(generated, never edited by hand) and PNGs under ``docs/img/`` from those files only.
 """
 
 from __future__ import annotations
@@ -71,6 +72,30 @@ def collect(runs: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     reg = {"runs": online, "regimes": _aggregate(online), "paper": PAPER, **machine}
     reg["claims"] = _claims(reg["regimes"])
     return off, reg
+
+
+def collect_walltime(runs: Path) -> dict[str, Any] | None:
+    """``walltime.json``: pretrain-per runs made one at a time on an otherwise idle machine,
+    each stopping at the target (`baselines/benchmark.sh` stage ``walltime``)."""
+    if not runs.is_dir():
+        return None
+    rows = []
+    for run in sorted(p for p in runs.iterdir() if p.is_dir()):
+        got = _read(run)
+        if got is None:
+            continue
+        res, _ = got
+        tr = res["config"]["train"]
+        rows.append({"run": run.name, "regime": tr["regime"], "seed": tr["seed"],
+                     "dataset": res["config"]["dataset"]["name"],
+                     "offline_updates": res["budget"]["offline_updates"],
+                     "env_steps_to_target": res["env_steps_to_target"],
+                     "wall_s_to_target": res["wall_s_to_target"],
+                     "target": res["target"]})
+    if not rows:
+        return None
+    return {"runs": rows, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+            "note": "one run at a time, nothing else running, each stopped at the target"}
 
 
 def best_checkpoint(runs: Path) -> Path:
@@ -272,7 +297,8 @@ def _f(x: Any, nd: int = 2) -> str:
 
 
 def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
-           test: list[dict[str, Any]] | None = None, lr: dict[str, Any] | None = None) -> None:
+           test: list[dict[str, Any]] | None = None, lr: dict[str, Any] | None = None,
+           wall: dict[str, Any] | None = None) -> None:
     lines = ["<!-- GENERATED FILE: never edit by hand. Regenerate with "
              "`python -m baselines.report` (from results/baselines/*.json). -->", "",
              "# navdata baselines", "",
@@ -351,8 +377,22 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
     lines += ["",
               f"{c.get('note', '')}.", "",
               "![online success and reward](docs/img/baselines_online.png)", ""]
-    lines += _test_section(test or []) + _lr_section(lr)
+    lines += _walltime_section(wall) + _test_section(test or []) + _lr_section(lr)
     path.write_text("\n".join(lines))
+
+
+def _walltime_section(wall: dict[str, Any] | None) -> list[str]:
+    if not wall:
+        return []
+    out = ["## Pipeline wall time with the machine to itself (`walltime.json`)", "",
+           f"{wall['machine']}: {wall['note']}. The wall times in the table above come from "
+           "runs made two at a time beside other jobs.", "",
+           "| run | seed | offline updates | env steps to target | wall s to target |",
+           "|---|---:|---:|---:|---:|"]
+    for r in wall["runs"]:
+        out.append(f"| {r['run']} | {r['seed']} | {_f(r['offline_updates'])} | "
+                   f"{_f(r['env_steps_to_target'])} | {_f(r['wall_s_to_target'], 0)} |")
+    return [*out, ""]
 
 
 def _levels_section(agg: dict[str, Any], claims: dict[str, Any]) -> list[str]:
@@ -485,6 +525,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("results/baselines"))
     ap.add_argument("--markdown", type=Path, default=Path("BASELINES.md"))
     ap.add_argument("--img", type=Path, default=IMG)
+    ap.add_argument("--walltime-runs", type=Path, default=Path("out/runs-walltime"),
+                    help="runs of the walltime stage (pretrain-per alone, to the target)")
     ap.add_argument("--render-only", action="store_true")
     ap.add_argument("--print-best", action="store_true",
                     help="print the best/ actor of the run with the best val success, exit")
@@ -500,9 +542,14 @@ def main(argv: list[str] | None = None) -> int:
         a.out.mkdir(parents=True, exist_ok=True)
         write_json(a.out / "offline.json", off)
         write_json(a.out / "regimes.json", reg)
+        wall = collect_walltime(a.walltime_runs)
+        if wall is not None:
+            write_json(a.out / "walltime.json", wall)
+    wall_path = a.out / "walltime.json"
+    wall = json.loads(wall_path.read_text()) if wall_path.is_file() else None
     lr_path = a.out / "lr_sweep.json"
     lr = json.loads(lr_path.read_text()) if lr_path.is_file() else None
-    render(off, reg, a.markdown, collect_test(a.out), lr)
+    render(off, reg, a.markdown, collect_test(a.out), lr, wall)
     plot(off, reg, a.img)
     return 0
 

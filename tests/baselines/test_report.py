@@ -102,3 +102,23 @@ def test_regimes_of_another_algorithm_are_their_own_group(tmp_path):
     assert reg["regimes"]["scratch"]["reached"] == 0
     assert reg["regimes"]["scratch [td3]"]["env_steps_to_target_mean"] == 2400
     assert reg["claims"]["step_ratio_scratch_over_pretrain_per"] is None  # same learner only
+
+
+def test_walltime_runs_get_their_own_file_and_section(tmp_path):
+    runs, wall_runs, out = tmp_path / "runs", tmp_path / "wall", tmp_path / "results"
+    _run(runs, "pretrain-per-s0", "pretrain-per", 0, 400, 60.0, 0.95)
+    _run(wall_runs, "pretrain-per-s0", "pretrain-per", 0, 400, 60.0, 0.95)
+    (wall_runs / "half-written").mkdir()  # no result.json: skipped
+    md = tmp_path / "B.md"
+    assert report.main(["--runs", str(runs), "--walltime-runs", str(wall_runs), "--out",
+                        str(out), "--markdown", str(md), "--img", str(tmp_path / "img")]) == 0
+    wall = json.loads((out / "walltime.json").read_text())
+    assert [(r["run"], r["env_steps_to_target"], r["wall_s_to_target"])
+            for r in wall["runs"]] == [("pretrain-per-s0", 400, 10.0)]
+    assert "| pretrain-per-s0 | 0 | 0 | 400 | 10 |" in md.read_text()
+    # re-rendering from the results alone keeps the section; no walltime runs, no section
+    md.unlink()
+    assert report.main(["--out", str(out), "--markdown", str(md), "--img",
+                        str(tmp_path / "img"), "--render-only"]) == 0
+    assert "Pipeline wall time" in md.read_text()
+    assert report.collect_walltime(tmp_path / "missing") is None
