@@ -54,9 +54,9 @@ fi
 # pre-trained actor fell to the scratch level, docs/baselines.md), only the
 # initialisation and the replay differ; plus plain TD3 from scratch as the paper's
 # baseline. Data: corridor-noisy-v1 (the expert with D4RL-style action noise).
-common=(--bc-alpha 0.3 --reward-scale 0.1 --dataset "$DATA/corridor-noisy-v1" --num-envs 16
-        --online-env-steps "$ONLINE_ENV_STEPS" --eval-every 50 --log-every 100
-        --final-eval-all true)
+learner=(--bc-alpha 0.3 --reward-scale 0.1 --num-envs 16 --log-every 100 --final-eval-all true)
+common=("${learner[@]}" --dataset "$DATA/corridor-noisy-v1" --online-env-steps "$ONLINE_ENV_STEPS"
+        --eval-every 50)
 
 if has regimes; then
   for seed in $SEEDS; do
@@ -72,10 +72,9 @@ if has regimes; then
 fi
 
 if has long; then  # the expert buffer alone with 4x the env steps: same compute as the method?
-  run "$RUNS/per-expert-td3bc-long-s0" --algo td3bc --regime per-expert --bc-alpha 0.3 \
-    --reward-scale 0.1 --dataset "$DATA/corridor-noisy-v1" --num-envs 16 \
-    --online-env-steps $((4 * ONLINE_ENV_STEPS)) --eval-every 200 --log-every 100 \
-    --final-eval-all true --seed 0
+  run "$RUNS/per-expert-td3bc-long-s0" --algo td3bc --regime per-expert "${learner[@]}" \
+    --dataset "$DATA/corridor-noisy-v1" --online-env-steps $((4 * ONLINE_ENV_STEPS)) \
+    --eval-every 200 --seed 0
   wait
 fi
 
@@ -89,10 +88,9 @@ if has walltime; then  # the pipeline's wall time with the machine to itself: on
 fi
 
 if has universal; then  # the method on all four families: their data, their training worlds
-  run "$RUNS_ALL/pretrain-per-td3bc-all-s0" --algo td3bc --regime pretrain-per --bc-alpha 0.3 \
-    --reward-scale 0.1 --dataset "$DATA/universal-noisy-v1" --num-envs 16 --env-family all \
-    --eval-family all --online-env-steps "$ONLINE_ENV_STEPS" --eval-every 200 --log-every 100 \
-    --final-eval-all true --seed 0
+  run "$RUNS_ALL/pretrain-per-td3bc-all-s0" --algo td3bc --regime pretrain-per "${learner[@]}" \
+    --dataset "$DATA/universal-noisy-v1" --env-family all --eval-family all \
+    --online-env-steps "$ONLINE_ENV_STEPS" --eval-every 200 --seed 0
   wait
 fi
 

@@ -106,7 +106,6 @@ class _Episodes:
         self.families = parse_families(family)
         if world is not None and not isinstance(world, World):
             raise ValueError(f"world must be a World, got {type(world).__name__}")
-        self.family = family
         self.config = config if config is not None else SimConfig()
         self.world = world
         self.world_seeds = _check_seed_range(world_seeds)
@@ -333,6 +332,9 @@ class NavEnv(gymnasium.Env):
                  world: World | None = None, world_seeds: tuple[int, int] | None = None,
                  task_kwargs: Mapping[str, Any] | None = None, render_mode: str | None = None,
                  render_config: RenderConfig | None = None, backend: str = "kinematic"):
+        if len(parse_families(family)) > 1:  # env i of n trains in family i mod n: one env, one
+            raise ValueError(f"NavEnv takes one family, got {family!r} (a list or 'all' "
+                             "mixes families across the envs of a NavVectorEnv)")
         self._ep = _Episodes(1, family, config, world, world_seeds, task_kwargs, backend)
         self.config = self._ep.config
         self._render = _Rendering(render_mode, 1, self.config, render_config)

@@ -176,3 +176,5 @@ def test_vector_env_mixes_families_by_env_index():
     assert np.array_equal(a["pose"], b["pose"])
     with pytest.raises(ValueError, match="unknown family 'house,castle'"):
         NavVectorEnv(2, family="house,castle")
+    with pytest.raises(ValueError, match="NavEnv takes one family"):
+        NavEnv(family="all")  # one env would only ever see the first family
