@@ -13,6 +13,7 @@ DATA=${DATA:-out/data}
 RUNS=${RUNS:-out/runs}
 RUNS_ALL=${RUNS_ALL:-out/runs-universal} # runs on all four families (outside the regimes' report)
 RUNS_WALL=${RUNS_WALL:-out/runs-walltime} # pretrain-per alone on the machine, to the target
+RUNS_PREC=${RUNS_PREC:-out/runs-precision} # pretrain-per in fp32 and bf16, side by side
 EXPERT_EPISODES=${EXPERT_EPISODES:-200}   # corridor-/universal-expert-v1 (the paper's data)
 NOISY_EPISODES=${NOISY_EPISODES:-6000}    # corridor-noisy-v1 (the regimes' data)
 UNIVERSAL_EPISODES=${UNIVERSAL_EPISODES:-2000} # universal-noisy-v1 (all four families)
@@ -21,7 +22,7 @@ PRETRAIN_UPDATES=${PRETRAIN_UPDATES:-20000} # offline updates of pretrain-per
 ONLINE_ENV_STEPS=${ONLINE_ENV_STEPS:-30000} # online env steps of every regime
 SEEDS=${SEEDS:-"0 1 2"}
 JOBS=${JOBS:-2}
-STAGES=${STAGES:-"data lr regimes long universal offline leaderboard report walltime"}
+STAGES=${STAGES:-"data lr regimes long universal offline leaderboard report walltime precision"}
 
 run() {  # run OUT ARGS...: one training run unless it already finished (in the background)
   local out=$1; shift
@@ -76,6 +77,17 @@ if has long; then  # the expert buffer alone with 4x the env steps: same compute
     --dataset "$DATA/corridor-noisy-v1" --online-env-steps $((4 * ONLINE_ENV_STEPS)) \
     --eval-every 200 --seed 0
   wait
+fi
+
+if has precision; then  # --precision bf16 against fp32: the same pretrain-per run in both,
+  wait                  # each seed's pair running at the same time (the same load for both)
+  for seed in $SEEDS; do
+    for prec in fp32 bf16; do
+      run "$RUNS_PREC/pretrain-per-td3bc-$prec-s$seed" --algo td3bc --regime pretrain-per \
+        --offline-updates "$PRETRAIN_UPDATES" "${common[@]}" --precision "$prec" --seed "$seed"
+    done
+    wait
+  done
 fi
 
 if has walltime; then  # the pipeline's wall time with the machine to itself: one run at a

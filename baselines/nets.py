@@ -12,6 +12,14 @@
   layer is one `torch.baddbmm` (the state and action branches are one block-diagonal
   layer), so twin critics cost the kernels of one. Optional
   LayerNorm after the concatenation and the hidden layer (the RLPD regime).
+
+Low precision (``--precision bf16``): the hand-written passes (`Actor.forward_saved`,
+`Actor.backward_by_hand`, `Critics.td_backward`, `Critics.q1_action_grad`, and `forward`
+given `matmul_weights`) take the weights in the dtype each layer's matmul runs in
+(`matmul_weights`): the wide layers (both sides >= `LOWP_MIN_WIDTH`: the 256 x 256 ones)
+in bfloat16, everything else in float32. Parameters, optimiser state, biases' gradients,
+losses and TD errors stay float32; a wide layer's input, output and weight gradient are
+rounded to bfloat16 (its products accumulate in float32), as under `torch.autocast`.
 """
 
 from __future__ import annotations
@@ -49,6 +57,30 @@ class Normalizer(nn.Module):
         return (s - self.mean) / self.std
 
 
+LOWP_MIN_WIDTH = 128
+"""A layer whose input and output widths are both at least this runs its matmuls in the
+low-precision dtype when one is asked for: the 256 x 256 layers (about 88 % of an
+update's FLOPs). Narrow layers (40 or 42 inputs, 1 or 2 outputs) stay float32: bfloat16
+is no faster there on this CPU (docs/bench/train.md)."""
+
+
+def _cast_pair(w: torch.Tensor, b: torch.Tensor, lowp: torch.dtype | None
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+    """A layer's (weight, bias) in the dtype its matmul runs in: `lowp` if given and the
+    layer is wide (both of the weight's last two sides >= `LOWP_MIN_WIDTH`), else as is."""
+    if lowp is None or min(w.shape[-2:]) < LOWP_MIN_WIDTH:
+        return w, b
+    return w.to(lowp), b.to(lowp)
+
+
+def _mm_into(out: torch.Tensor, fn: Any, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """``out = fn(x, y)`` (a matmul) written into `out`: in place when the dtypes agree,
+    else computed in x's dtype and cast into `out` (a low-precision weight gradient)."""
+    if x.dtype == out.dtype:
+        return fn(x, y, out=out)
+    return out.copy_(fn(x, y))
+
+
 def _mlp(sizes: list[int]) -> nn.ModuleList:
     return nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True))
 
@@ -76,31 +108,45 @@ class Actor(nn.Module):
         """(weight (out, in), bias) per layer with the normalisation folded into layer 0."""
         return fold_normalizer(self.layers, self.norm, ACTION_DIM)
 
+    def matmul_weights(self, lowp: torch.dtype | None = None
+                       ) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """(weight (out, in), bias) of every layer in the dtype its matmul runs in (`_cast_pair`):
+        the parameters themselves without `lowp`, copies in it of the wide layers with."""
+        return [_cast_pair(m.weight, m.bias, lowp) for m in self.layers]
+
     @torch.no_grad()
-    def forward_saved(self, s: torch.Tensor) -> list[torch.Tensor]:
+    def forward_saved(self, s: torch.Tensor,
+                      ws: list[tuple[torch.Tensor, torch.Tensor]] | None = None
+                      ) -> list[torch.Tensor]:
         """[normalised s (B, S), hidden ReLU outputs (B, 256)..., action (B, 2)]: `forward`
-        keeping what `backward_by_hand` needs."""
+        keeping what `backward_by_hand` needs, each layer's input in its matmul's dtype
+        (`ws`, from `matmul_weights`; default: float32 throughout)."""
+        ws = ws or self.matmul_weights()
         xs = [self.norm(s)]
-        for layer in self.layers[:-1]:
-            xs.append(torch.addmm(layer.bias, xs[-1], layer.weight.t()).relu_())
-        last = self.layers[-1]
-        xs.append(torch.addmm(last.bias, xs[-1], last.weight.t()).tanh_())
+        for i, (w, b) in enumerate(ws):
+            x = xs[i] = xs[i].to(w.dtype)
+            y = torch.addmm(b, x, w.t())
+            xs.append(y.relu_() if i < len(ws) - 1 else y.tanh_().float())
         return xs
 
     @torch.no_grad()
-    def backward_by_hand(self, xs: list[torch.Tensor], d_action: torch.Tensor) -> None:
+    def backward_by_hand(self, xs: list[torch.Tensor], d_action: torch.Tensor,
+                         ws: list[tuple[torch.Tensor, torch.Tensor]] | None = None) -> None:
         """Write d(loss)/d(parameters) into ``.grad`` given d(loss)/d(action) (B, 2) and
-        `forward_saved`'s activations (the same gradient as autograd; tests/baselines)."""
+        `forward_saved`'s activations made with the same `ws` (the same gradient as
+        autograd; tests/baselines)."""
+        ws = ws or self.matmul_weights()
         d = d_action * (1.0 - xs[-1].square())  # through tanh
         for i in range(len(self.layers) - 1, -1, -1):
-            layer = self.layers[i]
+            layer, w = self.layers[i], ws[i][0]
             for p in (layer.weight, layer.bias):
                 if p.grad is None:
                     p.grad = torch.empty_like(p)
-            torch.mm(d.t(), xs[i], out=layer.weight.grad)
-            torch.sum(d, 0, out=layer.bias.grad)
+            torch.sum(d, 0, dtype=layer.bias.grad.dtype, out=layer.bias.grad)
+            d = d.to(w.dtype)
+            _mm_into(layer.weight.grad, torch.mm, d.t(), xs[i])
             if i:
-                d = torch.ops.aten.threshold_backward(d @ layer.weight, xs[i], 0)
+                d = torch.ops.aten.threshold_backward(d @ w, xs[i], 0)
 
     @property
     def layer_sizes(self) -> list[int]:
@@ -190,9 +236,13 @@ class Critics(nn.Module):
             self.ln2 = nn.Parameter(torch.ones(n_critics, 1, HIDDEN))
             self.ln2_b = nn.Parameter(torch.zeros(n_critics, 1, HIDDEN))
 
-    def forward(self, s: torch.Tensor, a: torch.Tensor, first: int | None = None
-                ) -> torch.Tensor:
-        """Q (K, B) of every critic, or of the first `first` critics only (the actor's Q_1)."""
+    def forward(self, s: torch.Tensor, a: torch.Tensor, first: int | None = None,
+                ws: list[torch.Tensor] | None = None) -> torch.Tensor:
+        """Q (K, B) of every critic, or of the first `first` critics only (the actor's Q_1).
+        With `ws` (`matmul_weights(lowp, first)`, no LayerNorm): the hand-written pass in
+        those weights' dtypes (no autograd)."""
+        if ws is not None:
+            return self._trunk(self._input(s, a, ws), ws)[-1].squeeze(-1)
         k = self.k if first is None else first
         p = [t if first is None else t[:first] for t in self._stacked()]
         b = s.shape[0]
@@ -210,54 +260,83 @@ class Critics(nn.Module):
         return ps + ([self.ln1, self.ln1_b, self.ln2, self.ln2_b] if self.layer_norm else [])
 
     @torch.no_grad()
+    def matmul_weights(self, lowp: torch.dtype | None = None, first: int | None = None
+                       ) -> list[torch.Tensor]:
+        """[w_in (masked), b_in, w_h, b_h, w_q, b_q] stacked (K, ...) for the first `first`
+        critics (default all), each in the dtype its matmul runs in (`_cast_pair`: the hidden
+        256 x 256 layer in `lowp` if given; the rest float32). Without LayerNorm."""
+        if self.layer_norm:
+            raise ValueError("the hand-written critic passes have no LayerNorm")
+        p = [t if first is None else t[:first] for t in self._stacked()]
+        p[0] = p[0] * self.mask
+        return [p[0], p[1], *_cast_pair(p[2], p[3], lowp), p[4], p[5]]
+
+    def _input(self, s: torch.Tensor, a: torch.Tensor, p: list[torch.Tensor]) -> torch.Tensor:
+        """[normalised s, a] (K, B, S + A) for the K critics of `p`."""
+        return torch.cat([self.norm(s), a], dim=-1).unsqueeze(0).expand(p[0].shape[0],
+                                                                         s.shape[0], -1)
+
+    @staticmethod
+    def _trunk(x: torch.Tensor, p: list[torch.Tensor]) -> list[torch.Tensor]:
+        """[h1, h2, q (K, B, 1)] of the hand-written pass; h1 and h2 in the dtype of the
+        matmul that reads them (a ReLU's sign survives the rounding, so they are also the
+        backward's masks)."""
+        h1 = torch.baddbmm(p[1], x, p[0]).relu_().to(p[2].dtype)
+        h2 = torch.baddbmm(p[3], h1, p[2]).relu_().to(p[4].dtype)
+        return [h1, h2, torch.baddbmm(p[5], h2, p[4])]
+
+    @torch.no_grad()
     def td_backward(self, s: torch.Tensor, a: torch.Tensor, y: torch.Tensor,
-                    weight: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+                    weight: torch.Tensor, lowp: torch.dtype | None = None
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The critic loss ``sum_k mean_i w_i (Q_k(s_i, a_i) - y_i)^2`` and its gradient,
         written into every parameter's ``.grad`` by hand (no autograd graph).
 
         Shapes: s (B, S), a (B, A), y (B,), weight (B,) -> (loss (), td = Q - y (K, B)).
         The same gradient as ``loss.backward()`` through `forward` (tests/baselines), at
         fewer kernels: ReLU masks via ``threshold_backward``, the gradients written in
-        place with ``out=``. Without LayerNorm only (`TD3` uses autograd otherwise).
+        place with ``out=``; the wide layer in `lowp` if given (`matmul_weights`).
+        Without LayerNorm only (`TD3` uses autograd otherwise).
         """
-        w_in, b_in, w_h, b_h, w_q, b_q = self._stacked()
-        k, b = self.k, s.shape[0]
-        x = torch.cat([self.norm(s), a], dim=-1).unsqueeze(0).expand(k, b, -1)
-        h1 = torch.baddbmm(b_in, x, w_in * self.mask).relu_()
-        h2 = torch.baddbmm(b_h, h1, w_h).relu_()
-        td = torch.baddbmm(b_q, h2, w_q).squeeze(-1).sub_(y)  # (K, B)
+        p = self.matmul_weights(lowp)
+        b = s.shape[0]
+        x = self._input(s, a, p)
+        h1, h2, q = self._trunk(x, p)
+        td = q.squeeze(-1).sub_(y)  # (K, B)
         wtd = td * weight
         loss = (wtd * td).mean(1).sum()
         dq = wtd.mul_(2.0 / b).unsqueeze(-1)  # (K, B, 1)
         g = [p.grad if p.grad is not None else torch.empty_like(p) for p in self._stacked()]
         torch.bmm(h2.transpose(1, 2), dq, out=g[4])
         torch.sum(dq, 1, keepdim=True, out=g[5])
-        dh = torch.ops.aten.threshold_backward(dq * w_q.transpose(1, 2), h2, 0)  # outer
-        torch.bmm(h1.transpose(1, 2), dh, out=g[2])
+        dh = torch.ops.aten.threshold_backward(dq * p[4].transpose(1, 2), h2, 0)  # outer
         torch.sum(dh, 1, keepdim=True, out=g[3])
-        dh = torch.ops.aten.threshold_backward(torch.bmm(dh, w_h.transpose(1, 2)), h1, 0)
+        dh = dh.to(p[2].dtype)
+        _mm_into(g[2], torch.bmm, h1.transpose(1, 2), dh)
+        dh = torch.ops.aten.threshold_backward(torch.bmm(dh, p[2].transpose(1, 2)), h1, 0)
+        dh = dh.to(x.dtype)
         torch.bmm(x.transpose(1, 2), dh, out=g[0]).mul_(self.mask)
         torch.sum(dh, 1, keepdim=True, out=g[1])
-        for p, gp in zip(self._stacked(), g, strict=True):
-            p.grad = gp
+        for p_, gp in zip(self._stacked(), g, strict=True):
+            p_.grad = gp
         return loss, td
 
     @torch.no_grad()
-    def q1_action_grad(self, s: torch.Tensor, a: torch.Tensor, coef: float | torch.Tensor
-                       ) -> tuple[torch.Tensor, torch.Tensor]:
+    def q1_action_grad(self, s: torch.Tensor, a: torch.Tensor, coef: float | torch.Tensor,
+                       lowp: torch.dtype | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Q_1(s, a) (B,) and ``coef * dQ_1/da`` (B, A), by hand (no weight gradients).
 
-        What the actor step needs: ``d(coef * sum_i Q_1(s_i, a_i))/da``. Without LayerNorm.
+        What the actor step needs: ``d(coef * sum_i Q_1(s_i, a_i))/da``. Without LayerNorm;
+        the wide layer in `lowp` if given.
         """
-        w_in, b_in, w_h, b_h, w_q, b_q = (t[0] for t in self._stacked())
+        w_in, b_in, w_h, b_h, w_q, b_q = (t[0] for t in self.matmul_weights(lowp, first=1))
         x = torch.cat([self.norm(s), a], dim=-1)
-        w_in = w_in * self.mask[0]
-        h1 = torch.addmm(b_in, x, w_in).relu_()
-        h2 = torch.addmm(b_h, h1, w_h).relu_()
+        h1 = torch.addmm(b_in, x, w_in).relu_().to(w_h.dtype)
+        h2 = torch.addmm(b_h, h1, w_h).relu_().to(w_q.dtype)
         q = torch.addmm(b_q, h2, w_q).squeeze(-1)
         dh = torch.ops.aten.threshold_backward(
-            (w_q.t() * coef).expand(h2.shape[0], -1), h2, 0)
-        dh = torch.ops.aten.threshold_backward(dh @ w_h.t(), h1, 0)
+            (w_q.t() * coef).expand(h2.shape[0], -1), h2, 0).to(w_h.dtype)
+        dh = torch.ops.aten.threshold_backward(dh @ w_h.t(), h1, 0).to(w_in.dtype)
         return q, dh @ w_in[self.state_dim:].t()
 
     def branches(self, k: int) -> tuple[torch.Tensor, ...]:

@@ -8,8 +8,9 @@ Collect reads every ``RUNS/*/result.json`` + ``metrics.json`` (written by
 figures, val success per family, loss curves) and ``regimes.json`` (online regimes:
 per seed the steps and wall time to the target, final success and the learning curve;
 per regime the aggregate; the paper's claims beside ours), and ``--walltime-runs`` (the
-pretrain-per runs made alone on the machine) into ``walltime.json``. Render writes BASELINES.md
-(generated, never edited by hand) and PNGs under ``docs/img/`` from those files only.
+pretrain-per runs made alone on the machine) into ``walltime.json``, and ``--precision-runs``
+(fp32 against bf16, `baselines.report_precision`) into ``precision.json``. Render writes
+BASELINES.md (generated, never edited by hand) and PNGs under ``docs/img/`` from those files only.
 """
 
 from __future__ import annotations
@@ -298,7 +299,9 @@ def _f(x: Any, nd: int = 2) -> str:
 
 def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
            test: list[dict[str, Any]] | None = None, lr: dict[str, Any] | None = None,
-           wall: dict[str, Any] | None = None) -> None:
+           wall: dict[str, Any] | None = None, prec: dict[str, Any] | None = None) -> None:
+    from baselines.report_precision import precision_section
+
     lines = ["<!-- GENERATED FILE: never edit by hand. Regenerate with "
              "`python -m baselines.report` (from results/baselines/*.json). -->", "",
              "# navdata baselines", "",
@@ -377,7 +380,8 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
     lines += ["",
               f"{c.get('note', '')}.", "",
               "![online success and reward](docs/img/baselines_online.png)", ""]
-    lines += _walltime_section(wall) + _test_section(test or []) + _lr_section(lr)
+    lines += (_walltime_section(wall) + precision_section(prec) + _test_section(test or [])
+              + _lr_section(lr))
     path.write_text("\n".join(lines))
 
 
@@ -520,6 +524,8 @@ def plot(off: dict[str, Any], reg: dict[str, Any], img: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from baselines.report_precision import collect_precision, plot_precision
+
     ap = argparse.ArgumentParser(prog="python -m baselines.report", description=__doc__)
     ap.add_argument("--runs", type=Path, default=Path("out/runs"))
     ap.add_argument("--out", type=Path, default=Path("results/baselines"))
@@ -527,6 +533,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--img", type=Path, default=IMG)
     ap.add_argument("--walltime-runs", type=Path, default=Path("out/runs-walltime"),
                     help="runs of the walltime stage (pretrain-per alone, to the target)")
+    ap.add_argument("--precision-runs", type=Path, default=Path("out/runs-precision"),
+                    help="runs of the precision stage (pretrain-per in fp32 and bf16)")
     ap.add_argument("--render-only", action="store_true")
     ap.add_argument("--print-best", action="store_true",
                     help="print the best/ actor of the run with the best val success, exit")
@@ -545,12 +553,17 @@ def main(argv: list[str] | None = None) -> int:
         wall = collect_walltime(a.walltime_runs)
         if wall is not None:
             write_json(a.out / "walltime.json", wall)
-    wall_path = a.out / "walltime.json"
+        prec = collect_precision(a.precision_runs)
+        if prec is not None:
+            write_json(a.out / "precision.json", prec)
+    wall_path, prec_path = a.out / "walltime.json", a.out / "precision.json"
     wall = json.loads(wall_path.read_text()) if wall_path.is_file() else None
+    prec = json.loads(prec_path.read_text()) if prec_path.is_file() else None
     lr_path = a.out / "lr_sweep.json"
     lr = json.loads(lr_path.read_text()) if lr_path.is_file() else None
-    render(off, reg, a.markdown, collect_test(a.out), lr, wall)
+    render(off, reg, a.markdown, collect_test(a.out), lr, wall, prec)
     plot(off, reg, a.img)
+    plot_precision(prec, a.img)
     return 0
 
 

@@ -21,7 +21,7 @@ from typing import Any
 import torch
 
 from baselines.nets import ACTION_DIM, Critics, GaussianActor
-from baselines.td3 import _adam
+from baselines.td3 import _adam, autocast, matmul_dtype
 
 
 @dataclass(frozen=True)
@@ -43,8 +43,10 @@ class SAC:
     policy_freq = 1
 
     def __init__(self, args: Args, state_dim: int, *, actor_lr: float, critic_lr: float,
-                 gamma: float, tau: float, layer_norm: bool = False) -> None:
+                 gamma: float, tau: float, layer_norm: bool = False,
+                 precision: str = "fp32") -> None:
         self.args, self.gamma, self.tau = args, gamma, tau
+        self.lowp = matmul_dtype(precision)  # through torch.autocast (autograd)
         self.actor = GaussianActor(state_dim)
         self.critics = Critics(state_dim, n_critics=2, layer_norm=layer_norm)
         self.critics_target = Critics(state_dim, n_critics=2, layer_norm=layer_norm)
@@ -69,6 +71,10 @@ class SAC:
 
     def update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """One gradient step; returns detached tensors as `TD3.update` does."""
+        with autocast(self.lowp):
+            return self._update(b)
+
+    def _update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         alpha = self.log_alpha.detach().exp()
         with torch.no_grad():
             a_next, logp_next = self.actor.sample(b["s_next"])

@@ -17,10 +17,14 @@ actor's backward are written by hand (`Critics.td_backward`, `Critics.q1_action_
 and the fused Adam kernel is called directly (`adam_step`); the Polyak step is one
 `_foreach_lerp_`, and `update` returns tensors (no `.item()`), so the caller syncs only
 when it logs. ``_manual = False`` (LayerNorm) takes the autograd path, same algorithm.
+``precision="bf16"`` runs the 256 x 256 layers' matmuls in bfloat16 (`baselines.nets`:
+float32 parameters, optimiser state and losses; the autograd path under `torch.autocast`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import logging
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +33,31 @@ import torch
 from baselines.nets import Actor, Critics
 
 VARIANTS = ("td3", "ddpg", "td3bc")
+PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
+"""Matmul precision of the updates: the dtype of the wide layers' matmuls (None: float32)."""
+
+log = logging.getLogger("baselines.td3")
+
+
+def matmul_dtype(precision: str) -> torch.dtype | None:
+    """The low-precision matmul dtype of `precision` (None for fp32), with a warning where
+    the CPU has no bfloat16 matmul units (AMX or AVX512-BF16): there it is emulated and
+    slower than float32."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"unknown precision {precision!r} (known: {', '.join(PRECISIONS)})")
+    lowp = PRECISIONS[precision]
+    if lowp is not None and not (torch.cpu._is_amx_tile_supported()
+                                 or torch.cpu._is_avx512_bf16_supported()):
+        log.warning("precision %s: this CPU has no AMX or AVX512-BF16, so bfloat16 matmuls "
+                    "are emulated and likely slower than fp32", precision)
+    return lowp
+
+
+def autocast(lowp: torch.dtype | None) -> contextlib.AbstractContextManager:
+    """`torch.autocast` to `lowp` on the CPU for the autograd paths, or nothing."""
+    if lowp is None:
+        return contextlib.nullcontext()
+    return torch.autocast("cpu", dtype=lowp)
 
 
 @dataclass(frozen=True)
@@ -85,7 +114,8 @@ class TD3:
     """The TD3 family's networks, optimisers and update."""
 
     def __init__(self, variant: str, args: Args, state_dim: int, *, actor_lr: float,
-                 critic_lr: float, gamma: float, tau: float, layer_norm: bool = False) -> None:
+                 critic_lr: float, gamma: float, tau: float, layer_norm: bool = False,
+                 precision: str = "fp32") -> None:
         if variant not in VARIANTS:
             raise ValueError(f"unknown TD3-family variant {variant!r} (known: {VARIANTS})")
         self.variant, self.args, self.gamma, self.tau = variant, args, gamma, tau
@@ -110,6 +140,7 @@ class TD3:
             p.grad = torch.zeros_like(p)
         self._actor_loss = torch.zeros(())
         self.bc_alpha = args.bc_alpha
+        self.lowp = matmul_dtype(precision)
 
     def start_online(self) -> None:
         """Called at the switch to the online phase: TD3+BC's online alpha takes over."""
@@ -131,20 +162,27 @@ class TD3:
         if self._manual and self.critic_opt.state and self.actor_opt.state:
             with torch.inference_mode():
                 return self._update(b)
-        return self._update(b)
+        with autocast(None if self._manual else self.lowp):
+            return self._update(b)
 
     def _update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         a_args = self.args
         with torch.no_grad():
-            a_next = self.actor_target(b["s_next"])
+            if self._manual:
+                a_next = self.actor_target.forward_saved(
+                    b["s_next"], self.actor_target.matmul_weights(self.lowp))[-1]
+            else:
+                a_next = self.actor_target(b["s_next"])
             if self.variant != "ddpg":
                 noise = (torch.randn_like(a_next) * a_args.policy_noise).clamp_(
                     -a_args.noise_clip, a_args.noise_clip)
                 a_next = (a_next + noise).clamp_(-1.0, 1.0)
-            q_next = self.critics_target(b["s_next"], a_next).amin(0)
+            ws = self.critics_target.matmul_weights(self.lowp) if self._manual else None
+            q_next = self.critics_target(b["s_next"], a_next, ws=ws).amin(0)
             y = b["r"] + self.gamma * (1.0 - b["terminated"]) * q_next
         if self._manual:
-            critic_loss, td = self.critics.td_backward(b["s"], b["a"], y, b["weight"])
+            critic_loss, td = self.critics.td_backward(b["s"], b["a"], y, b["weight"],
+                                                       self.lowp)
             q0 = td[0] + y
             adam_step(self.critic_opt)
         else:
@@ -180,20 +218,21 @@ class TD3:
 
     @torch.no_grad()
     def _actor_step_manual(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
-        xs = self.actor.forward_saved(b["s"])
+        ws = self.actor.matmul_weights(self.lowp)
+        xs = self.actor.forward_saved(b["s"], ws)
         pi = xs[-1]
         n = pi.shape[0]
         if self.variant == "td3bc":
-            q_pi, g = self.critics.q1_action_grad(b["s"], pi, 1.0)
+            q_pi, g = self.critics.q1_action_grad(b["s"], pi, 1.0, self.lowp)
             lmbda = self.bc_alpha / q_pi.abs().mean()
             g.mul_(-lmbda / n)
             bc = pi - b["a"]
             loss = -lmbda * q_pi.mean() + bc.square().mean()
             g.add_(bc, alpha=2.0 / bc.numel())
         else:
-            q_pi, g = self.critics.q1_action_grad(b["s"], pi, -1.0 / n)
+            q_pi, g = self.critics.q1_action_grad(b["s"], pi, -1.0 / n, self.lowp)
             loss = -q_pi.mean()
-        self.actor.backward_by_hand(xs, g)
+        self.actor.backward_by_hand(xs, g, ws)
         adam_step(self.actor_opt)
         return loss
 

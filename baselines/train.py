@@ -45,6 +45,7 @@ log = logging.getLogger("baselines.train")
 
 ALGOS = ("td3", "ddpg", "sac", "td3bc")
 REGIMES = ("offline", "scratch", "per-expert", "pretrain-per", "rlpd")
+PRECISIONS = ("fp32", "bf16")
 PRETRAINED = ("offline", "pretrain-per")
 RESUME_MAY_CHANGE = ("resume", "online_env_steps", "offline_updates", "stop_at_target",
                      "compile", "threads")
@@ -135,6 +136,10 @@ class TrainArgs:
     the eager speed after a 1-2 minute compile, docs/bench/train.md; try it elsewhere)."""
     threads: int = 1
     """torch intra-op threads (1: on a shared 2-core machine 2 threads ran 5x slower)."""
+    precision: str = "fp32"
+    """Matmul precision of the updates: fp32, or bf16 (the 256 x 256 layers' matmuls in
+    bfloat16 with float32 parameters, optimiser state and losses; fast on CPUs with AMX,
+    emulated and slow without; docs/baselines.md has its speed and what it learns)."""
 
     def resolved(self) -> TrainArgs:
         """Check the fields and zero what the regime does not run."""
@@ -144,6 +149,9 @@ class TrainArgs:
             raise TrainError(f"unknown regime {self.regime!r} (known: {', '.join(REGIMES)})")
         if not self.dataset:
             raise TrainError("--dataset is required")
+        if self.precision not in PRECISIONS:
+            raise TrainError(f"unknown precision {self.precision!r} "
+                             f"(known: {', '.join(PRECISIONS)})")
         for name in ("num_envs", "batch_size", "eval_every", "log_every", "checkpoint_every",
                      "threads"):
             if getattr(self, name) < 1:
@@ -157,7 +165,7 @@ class TrainArgs:
 def make_agent(args: TrainArgs, state_dim: int, agent_args: Any) -> Any:
     """The algorithm object (`TD3` or `SAC`) for `args`."""
     kw = dict(actor_lr=args.actor_lr, critic_lr=args.critic_lr, gamma=args.gamma, tau=args.tau,
-              layer_norm=args.regime == "rlpd")
+              layer_norm=args.regime == "rlpd", precision=args.precision)
     if args.algo == "sac":
         from baselines.sac import SAC
 

@@ -1,6 +1,6 @@
 """Where one TD3 update of our trainer spends its time (the profile behind docs/bench/train.md).
 
-    .venv/bin/python benchmarks/train_profile.py [--updates 200] [--threads 1]
+    .venv/bin/python benchmarks/train_profile.py [--updates 200] [--threads 1] [--precision fp32]
 
 On the reference networks at batch 256 (synthetic transitions, as in
 `train_throughput.py`), after a warm-up, it reports:
@@ -14,7 +14,9 @@ On the reference networks at batch 256 (synthetic transitions, as in
   actor step (every second update), the Polyak step, batch sampling);
 - ceiling: the time of every matmul of one update at the networks' shapes
   (`train_throughput.ceiling_updates_per_s`), timed in alternation with the update on
-  fresh batches (3 times each, medians), and their ratio.
+  fresh batches (3 times each, medians), and their ratio (with ``--precision bf16`` the
+  ceiling's matmuls are those of `train_throughput.update_matmuls` in the trainer's
+  dtypes: the 256 x 256 ones in bfloat16).
 
 The last line is JSON.
 """
@@ -48,7 +50,7 @@ GROUPS = {
     "adam": ("aten::_fused_adam_", "aten::_foreach_add_"),
     "relu forward/backward": ("aten::clamp_min_", "aten::clamp_min", "aten::relu_",
                               "aten::relu", "aten::threshold_backward"),
-    "bias broadcast copies": ("aten::copy_",),
+    "copies (bias broadcasts, dtype casts)": ("aten::copy_", "aten::_to_copy"),
     "polyak": ("aten::_foreach_lerp_", "aten::lerp_"),
     "sampling": ("aten::index_select", "aten::randint"),
 }
@@ -77,10 +79,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--updates", type=int, default=200)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--precision", default="fp32", choices=("fp32", "bf16"),
+                    help="the trainer's --precision")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    agent = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005)
+    agent = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005,
+                precision=args.precision)
+    lowp = agent.lowp
     sample = offline_sampler(synthetic(200_000), B, np.random.default_rng(0))
     for _ in range(50):
         agent.update(sample())
@@ -104,10 +110,12 @@ def main() -> None:
         y = b["r"].clone()
         sections = {
             "update": _us(lambda: agent._update(b)),
-            "target actor forward": _us(lambda: agent.actor_target(b["s_next"])),
-            "target critics forward": _us(lambda: agent.critics_target(b["s_next"], b["a"])),
+            "target actor forward": _us(lambda: agent.actor_target.forward_saved(
+                b["s_next"], agent.actor_target.matmul_weights(lowp))),
+            "target critics forward": _us(lambda: agent.critics_target(
+                b["s_next"], b["a"], ws=agent.critics_target.matmul_weights(lowp))),
             "critic backward (td_backward)": _us(
-                lambda: agent.critics.td_backward(b["s"], b["a"], y, b["weight"])),
+                lambda: agent.critics.td_backward(b["s"], b["a"], y, b["weight"], lowp)),
             "critic Adam": _us(lambda: adam_step(agent.critic_opt)),
             "actor step (every 2nd update)": _us(lambda: agent._actor_step_manual(b)),
             "polyak (every 2nd update)": _us(
@@ -119,7 +127,7 @@ def main() -> None:
     upd, ceil = [], []
     for _ in range(3):
         upd.append(_us(lambda: agent.update(sample()), 200))
-        ceil.append(1e6 / ceiling_updates_per_s(1.5))
+        ceil.append(1e6 / ceiling_updates_per_s(1.5, lowp))
     sections["update (fresh batches)"] = statistics.median(upd)
     ceiling_us = statistics.median(ceil)
     out = {
@@ -129,7 +137,8 @@ def main() -> None:
         "sections_us": {k: round(v, 1) for k, v in sections.items()},
         "ceiling_matmul_us_per_update": round(ceiling_us, 1),
         "fraction_of_ceiling": round(ceiling_us / sections["update (fresh batches)"], 3),
-        "threads": args.threads, "batch": B, "torch": torch.__version__,
+        "threads": args.threads, "precision": args.precision, "batch": B,
+        "torch": torch.__version__,
     }
     for k, v in out.items():
         if isinstance(v, dict):

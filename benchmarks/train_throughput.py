@@ -21,6 +21,11 @@ All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2-
   outputs at the networks' own shapes), i.e. what this machine allows if everything but
   the matmuls were free. Also reported: the measured float32 GFLOP/s at 256^3 and the
   analytic FLOPs of one update.
+- bf16 (only where the CPU has AMX or AVX512-BF16): ours with ``--precision bf16`` (the
+  256 x 256 layers' matmuls in bfloat16, `baselines.nets`), the plain loop under
+  ``torch.autocast("cpu", dtype=torch.bfloat16)`` (how people switch a loop to bf16), and
+  the bf16 ceiling (the same matmuls, the wide ones in bfloat16). The fp32 figures stay
+  the headline (`updates_per_s`, `ceiling_updates_per_s`); the bf16 ones are `bf16_*`.
 
 Within each of `--rounds` rounds the update loops alternate in blocks of 10 updates for
 about `--seconds` each (a shared machine's load changes within seconds, so every method
@@ -55,6 +60,7 @@ from torch import nn  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from baselines.loop import offline_sampler  # noqa: E402
+from baselines.nets import LOWP_MIN_WIDTH  # noqa: E402
 from baselines.td3 import TD3, Args  # noqa: E402
 
 S, A, B, H, HS = 40, 2, 256, 256, 128
@@ -174,9 +180,15 @@ def flops_per_update() -> float:
     return sum(2.0 * k * m * kk * n for k, m, kk, n in update_matmuls()) / 2
 
 
-def ceiling_updates_per_s(seconds: float) -> float:
-    mats = [(torch.randn(k, m, kk), torch.randn(k, kk, n), torch.empty(k, m, n))
-            for k, m, kk, n in update_matmuls()]
+def ceiling_updates_per_s(seconds: float, lowp: torch.dtype | None = None) -> float:
+    """Updates/s if only the matmuls took time; with `lowp`, the wide ones (every side
+    >= `baselines.nets.LOWP_MIN_WIDTH`, as in the trainer) in that dtype."""
+    def dtype(*sides: int) -> torch.dtype:
+        return lowp if lowp is not None and min(sides) >= LOWP_MIN_WIDTH else torch.float32
+
+    mats = [(torch.randn(k, m, kk, dtype=dt), torch.randn(k, kk, n, dtype=dt),
+             torch.empty(k, m, n, dtype=dt))
+            for k, m, kk, n in update_matmuls() for dt in [dtype(m, kk, n)]]
     for x, y, o in mats:
         torch.bmm(x, y, out=o)
     n, t0 = 0, time.perf_counter()
@@ -228,11 +240,16 @@ def interleaved(fns: dict[str, object], seconds: float, block: int = 10) -> dict
 def measure(fns: dict[str, object], seconds: float, rounds_n: int) -> dict[str, list[float]]:
     """`rounds_n` rounds of the interleaved methods, each followed by the ceiling and a 256^3
     matmul, at the current torch thread count."""
+    bf16 = "ours_bf16" in fns
     rounds: dict[str, list[float]] = {k: [] for k in (*fns, "ceiling", "gflops")}
+    if bf16:
+        rounds["bf16_ceiling"] = []
     for _ in range(rounds_n):
         for k, v in interleaved(fns, seconds * len(fns)).items():
             rounds[k].append(v)
         rounds["ceiling"].append(ceiling_updates_per_s(seconds / 2))
+        if bf16:
+            rounds["bf16_ceiling"].append(ceiling_updates_per_s(seconds / 2, torch.bfloat16))
         rounds["gflops"].append(gflops_256(seconds / 4))
     return rounds
 
@@ -260,6 +277,19 @@ def summary(rounds: dict[str, list[float]]) -> dict[str, object]:
     if "compiled" in med:
         out["compiled_updates_per_s"] = round(med["compiled"], 1)
         out["compiled_speedup_vs_plain"] = round(med["compiled"] / med["plain"], 3)
+    for k in ("bf16_updates_per_s", "bf16_speedup_vs_plain", "bf16_speedup_per_round",
+              "plain_bf16_updates_per_s", "bf16_speedup_vs_plain_bf16",
+              "bf16_ceiling_updates_per_s", "bf16_fraction_of_ceiling"):
+        out[k] = None
+    if "ours_bf16" in med:
+        out.update({
+            "bf16_updates_per_s": round(med["ours_bf16"], 1),
+            "bf16_speedup_vs_plain": round(med["ours_bf16"] / med["plain"], 3),
+            "bf16_speedup_per_round": per_round("ours_bf16"),
+            "plain_bf16_updates_per_s": round(med["plain_bf16"], 1),
+            "bf16_speedup_vs_plain_bf16": round(med["ours_bf16"] / med["plain_bf16"], 3),
+            "bf16_ceiling_updates_per_s": round(med["bf16_ceiling"], 1),
+            "bf16_fraction_of_ceiling": round(med["ours_bf16"] / med["bf16_ceiling"], 3)})
     return out
 
 
@@ -271,27 +301,46 @@ def main() -> None:
                     help="comma-separated torch thread counts, each measured in full")
     ap.add_argument("--no-compile", action="store_true",
                     help="skip the torch.compile'd variant (its compile takes 1-2 min here)")
+    ap.add_argument("--no-bf16", action="store_true",
+                    help="skip the bf16 variants (skipped anyway without AMX / AVX512-BF16)")
     args = ap.parse_args()
     threads = [int(t) for t in str(args.threads).split(",")]
     torch.set_num_threads(threads[0])
     torch.manual_seed(0)
     np.random.seed(0)
     data = synthetic(200_000)
-    ours = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005)
     sample = offline_sampler(data, B, np.random.default_rng(0))
-    pending: list = []
 
-    def ours_update() -> None:
-        pending.append(ours.update(sample()))
-        if len(pending) >= 500:  # the trainer's log flush: one sync per 500 updates
-            torch.stack([p["critic_loss"] for p in pending]).numpy()
-            pending.clear()
+    def trainer_update(precision: str):
+        agent = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005,
+                    precision=precision)
+        pending: list = []
+
+        def update() -> None:
+            pending.append(agent.update(sample()))
+            if len(pending) >= 500:  # the trainer's log flush: one sync per 500 updates
+                torch.stack([p["critic_loss"] for p in pending]).numpy()
+                pending.clear()
+        return update
+
+    ours_update = trainer_update("fp32")
 
     autograd = TD3("td3", Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99, tau=0.005)
     autograd._manual = False  # the previous path: critic gradients through autograd
     plain = PlainTD3(data)
     fns = {"plain": plain.update, "ours": ours_update,
            "autograd": lambda: autograd.update(sample())}
+    bf16 = not args.no_bf16 and (torch.cpu._is_amx_tile_supported()
+                                 or torch.cpu._is_avx512_bf16_supported())
+    if bf16:
+        plain_bf16 = PlainTD3(data)
+
+        def plain_autocast() -> None:
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                plain_bf16.update()
+
+        fns["ours_bf16"] = trainer_update("bf16")
+        fns["plain_bf16"] = plain_autocast
     compile_s = None
     if not args.no_compile:
         from baselines.train import compile_agent
@@ -312,6 +361,7 @@ def main() -> None:
     best = max(threads, key=lambda t: by_threads[str(t)]["updates_per_s"])
     out = {**by_threads[str(best)], "threads": best, "by_threads": by_threads,
            "compile_s": compile_s, "gflop_per_update": round(flops_per_update() / 1e9, 4),
+           "bf16_hardware": bf16,
            "batch": B, "torch": torch.__version__,
            "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
            "machine": f"{platform.machine()}, {os.cpu_count()} cores",

@@ -153,3 +153,121 @@ def test_adam_step_is_bitwise_the_optimizer_step():
     sd = [o.state_dict()["state"] for o in opts]
     for k in sd[1]:
         assert all(torch.equal(sd[0][k][n], sd[1][k][n]) for n in sd[1][k])
+
+
+def _rel_err(got: torch.Tensor, want: torch.Tensor) -> float:
+    return float((got.float() - want).norm() / want.norm().clamp_min(1e-12))
+
+
+def _grads(net: torch.nn.Module) -> list[torch.Tensor]:
+    out = [p.grad.clone() for p in net.parameters()]
+    net.zero_grad(set_to_none=True)
+    return out
+
+
+def _no_worse_than_autocast(ours: list[torch.Tensor], autocast: list[torch.Tensor],
+                            want: list[torch.Tensor]) -> None:
+    """Each of our bfloat16 gradients is float32 and at most 1.25x (+0.005) as far from the
+    float32 gradient as `torch.autocast`'s (the relative errors are a few percent: the
+    gradients sum rounded products over the batch)."""
+    for i, (g, ga, w) in enumerate(zip(ours, autocast, want, strict=True)):
+        assert g.dtype == torch.float32, i
+        assert _rel_err(g, w) <= 1.25 * _rel_err(ga, w) + 5e-3, (i, _rel_err(g, w),
+                                                                 _rel_err(ga, w))
+
+
+def test_bf16_matmuls_only_in_the_wide_layers_and_no_worse_than_autocast():
+    """``precision="bf16"``: the 256 x 256 layers run in bfloat16, everything the optimiser
+    sees stays float32, and the hand-written gradients are as close to float32 autograd as
+    autograd under `torch.autocast` (bfloat16) is."""
+    lowp = torch.bfloat16
+    torch.manual_seed(7)
+    rng = np.random.default_rng(7)
+    c = Critics(40, n_critics=2)
+    c.norm.set(*_stats(rng))
+    p = c.matmul_weights(lowp)
+    assert [t.dtype for t in p] == [torch.float32] * 2 + [lowp] * 2 + [torch.float32] * 2
+    assert all(t.dtype == torch.float32 for t in c.matmul_weights())
+    s, a = torch.randn(256, 40) * 3, torch.rand(256, 2) * 2 - 1
+    y, w = torch.randn(256) * 5, torch.rand(256) + 0.5
+    td = c(s, a) - y
+    want_loss = (td.square() * w).mean(1).sum()
+    want_loss.backward()
+    want = _grads(c)
+    with torch.autocast("cpu", dtype=lowp):
+        td_ac = c(s, a).float() - y
+    (td_ac.square() * w).mean(1).sum().backward()
+    autocast = _grads(c)
+    for q in c.parameters():
+        q.grad = torch.zeros_like(q)
+    loss, td_hand = c.td_backward(s, a, y, w, lowp)
+    assert loss.dtype == td_hand.dtype == torch.float32
+    assert abs(float(loss / want_loss.detach()) - 1) < 2e-2
+    assert _rel_err(td_hand, td.detach()) <= 1.25 * _rel_err(td_ac.detach(), td.detach())
+    _no_worse_than_autocast(_grads(c), autocast, want)
+    # the actor's dQ_1/da, and the target critics' forward with the same weights
+    a_req = a.clone().requires_grad_(True)
+    q1 = c(s, a_req, first=1)[0]
+    (-0.25 * q1.sum()).backward(inputs=[a_req])
+    a_ac = a.clone().requires_grad_(True)
+    with torch.autocast("cpu", dtype=lowp):
+        q1_ac = c(s, a_ac, first=1)[0].float()
+    (-0.25 * q1_ac.sum()).backward(inputs=[a_ac])
+    q_hand, g_hand = c.q1_action_grad(s, a, -0.25, lowp)
+    assert q_hand.dtype == g_hand.dtype == torch.float32
+    _no_worse_than_autocast([q_hand, g_hand], [q1_ac.detach(), a_ac.grad],
+                            [q1.detach(), a_req.grad])
+    with torch.no_grad(), torch.autocast("cpu", dtype=lowp):
+        q_ac = c(s, a).float()
+    _no_worse_than_autocast([c(s, a, ws=p)], [q_ac], [td.detach() + y])
+
+    actor = Actor(40)
+    actor.norm.set(*_stats(rng))
+    ws = actor.matmul_weights(lowp)
+    assert [x[0].dtype for x in ws] == [torch.float32, lowp, lowp, torch.float32]
+    d = torch.randn(256, 2)
+    pi = actor(s)
+    (pi * d).sum().backward()
+    want = _grads(actor)
+    with torch.autocast("cpu", dtype=lowp):
+        pi_ac = actor(s).float()
+    (pi_ac * d).sum().backward()
+    autocast = _grads(actor)
+    xs = actor.forward_saved(s, ws)
+    _no_worse_than_autocast([xs[-1]], [pi_ac.detach()], [pi.detach()])
+    actor.backward_by_hand(xs, d, ws)
+    _no_worse_than_autocast(_grads(actor), autocast, want)
+
+
+def test_td3_in_bf16_keeps_float32_state_and_tracks_the_float32_agent():
+    from baselines.td3 import TD3, Args
+
+    torch.manual_seed(8)
+    batch = {"s": torch.randn(256, 40), "a": torch.rand(256, 2) * 2 - 1,
+             "r": torch.randn(256), "s_next": torch.randn(256, 40),
+             "terminated": (torch.rand(256) < 0.2).float(), "weight": torch.rand(256) + 0.5}
+    agents = []
+    for precision in ("fp32", "bf16"):
+        torch.manual_seed(9)
+        agent = TD3("td3bc", Args(), 40, actor_lr=1e-3, critic_lr=1e-3, gamma=0.99, tau=0.005,
+                    precision=precision)
+        outs = [agent.update(batch) for _ in range(4)]
+        agents.append((agent, outs))
+    (f, fo), (h, ho) = agents
+    assert h.lowp == torch.bfloat16 and f.lowp is None
+    for x, y in zip(fo, ho, strict=True):
+        assert abs(float(y["critic_loss"] / x["critic_loss"]) - 1) < 3e-2
+    for net in ("actor", "critics", "actor_target", "critics_target"):
+        for p, q in zip(getattr(f, net).parameters(), getattr(h, net).parameters(),
+                        strict=True):
+            assert q.dtype == torch.float32
+            assert _rel_err(q, p.detach()) < 1e-2, net
+    for st in h.critic_opt.state.values():
+        assert all(v.dtype == torch.float32 for v in st.values())
+    try:
+        TD3("td3", Args(), 40, actor_lr=1e-3, critic_lr=1e-3, gamma=0.99, tau=0.005,
+            precision="fp16")
+    except ValueError as e:
+        assert "unknown precision 'fp16'" in str(e)
+    else:
+        raise AssertionError("fp16 accepted")

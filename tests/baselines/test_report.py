@@ -111,7 +111,8 @@ def test_walltime_runs_get_their_own_file_and_section(tmp_path):
     (wall_runs / "half-written").mkdir()  # no result.json: skipped
     md = tmp_path / "B.md"
     assert report.main(["--runs", str(runs), "--walltime-runs", str(wall_runs), "--out",
-                        str(out), "--markdown", str(md), "--img", str(tmp_path / "img")]) == 0
+                        str(out), "--markdown", str(md), "--img", str(tmp_path / "img"),
+                        "--precision-runs", str(tmp_path / "none")]) == 0
     wall = json.loads((out / "walltime.json").read_text())
     assert [(r["run"], r["env_steps_to_target"], r["wall_s_to_target"])
             for r in wall["runs"]] == [("pretrain-per-s0", 400, 10.0)]
@@ -122,3 +123,32 @@ def test_walltime_runs_get_their_own_file_and_section(tmp_path):
                         str(tmp_path / "img"), "--render-only"]) == 0
     assert "Pipeline wall time" in md.read_text()
     assert report.collect_walltime(tmp_path / "missing") is None
+
+
+def test_precision_runs_pair_fp32_and_bf16_per_seed(tmp_path):
+    runs, prec_runs, out = tmp_path / "runs", tmp_path / "prec", tmp_path / "results"
+    _run(runs, "pretrain-per-s0", "pretrain-per", 0, 400, 60.0, 0.95)
+    for prec, secs in (("fp32", 12.0), ("bf16", 8.0)):
+        name = f"pretrain-per-td3bc-{prec}-s0"
+        _run(prec_runs, name, "pretrain-per", 0, 400, 60.0, 0.95)
+        res = json.loads((prec_runs / name / "result.json").read_text())
+        res["config"]["train"]["precision"] = prec
+        res["train_seconds"], res["wall_s_to_target"] = secs, secs / 2
+        (prec_runs / name / "result.json").write_text(json.dumps(res))
+        met = json.loads((prec_runs / name / "metrics.json").read_text())
+        met["evals"].insert(0, {"phase": "offline", "env_steps": 0, "success": secs / 20,
+                                "wall_s": 1.0})
+        (prec_runs / name / "metrics.json").write_text(json.dumps(met))
+    md, img = tmp_path / "B.md", tmp_path / "img"
+    assert report.main(["--runs", str(runs), "--walltime-runs", str(tmp_path / "none"),
+                        "--precision-runs", str(prec_runs), "--out", str(out),
+                        "--markdown", str(md), "--img", str(img)]) == 0
+    prec = json.loads((out / "precision.json").read_text())
+    assert [r["precision"] for r in prec["runs"]] == ["bf16", "fp32"]  # sorted by run name
+    assert prec["per_seed_ratios"] == {"updates_per_train_s_bf16_over_fp32": [1.5],
+                                       "wall_s_to_target_fp32_over_bf16": [1.5]}
+    assert [r["success_at_switch"] for r in prec["runs"]] == [0.4, 0.6]
+    assert prec["by_precision"]["fp32"]["updates_per_train_s_mean"] == 100 / 12
+    text = md.read_text()
+    assert "## bf16 matmuls against fp32" in text and "| pretrain-per-td3bc-fp32-s0 | 8.3 |" in text
+    assert (img / "baselines_precision.png").stat().st_size > 1000

@@ -133,6 +133,23 @@ def _fails(capsys, argv, match) -> None:
     assert err[-1].startswith("baselines: error: ") and match in err[-1], err[-1]
 
 
+def test_bf16_precision_trains_and_is_recorded(smoke, tmp_path, capsys):
+    out = tmp_path / "bf16"
+    argv = _argv(smoke, out, "--algo", "td3bc", "--regime", "pretrain-per",
+                 "--offline-updates", "30", "--online-env-steps", "32", "--num-envs", "4",
+                 "--eval-every", "1000")
+    assert train.main([*argv, "--precision", "bf16"]) == 0
+    cfg = json.loads((out / "checkpoint" / "config.json").read_text())
+    assert cfg["train"]["precision"] == "bf16"
+    res = json.loads((out / "result.json").read_text())
+    assert res["updates"] > 30 and np.isfinite(res["offline_losses"]["critic_loss"]["end"])
+    load_weights_policy(out / "checkpoint" / "actor.safetensors")  # float32 weights, as ever
+    # a resume must not switch the precision (a changed config)
+    _fails(capsys, [*argv, "--precision", "fp32", "--resume", "true"], "precision")
+    _fails(capsys, _argv(smoke, tmp_path / "o", "--precision", "fp16"),
+           "unknown precision 'fp16'")
+
+
 def test_dataset_failing_validation(smoke, tmp_path, capsys):
     bad = tmp_path / "bad"
     shutil.copytree(smoke["data"], bad)
