@@ -1,6 +1,6 @@
 """A/B of the TD3 update: the working tree's `baselines/` against a git revision's, in one process.
 
-    .venv/bin/python benchmarks/train_ab.py [--base HEAD] [--seconds 40]
+    .venv/bin/python benchmarks/train_ab.py [--base HEAD] [--seconds 40] [--precision fp32]
 
 How a candidate change to the update is judged before it is kept (docs/bench/train.md):
 make the change in the working tree, then run this. Both versions of `baselines/` (the
@@ -47,7 +47,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", default="HEAD", help="git revision to compare against")
     ap.add_argument("--seconds", type=float, default=40.0, help="interleaved time in all [s]")
+    ap.add_argument("--precision", default="fp32", choices=("fp32", "bf16"),
+                    help="both agents' --precision (a revision before bf16 takes fp32 only)")
     args = ap.parse_args()
+    kw = {} if args.precision == "fp32" else {"precision": args.precision}
     torch.set_num_threads(1)
     data = synthetic(200_000)
     agents = {}
@@ -60,7 +63,7 @@ def main() -> None:
             td3, loop = _load_baselines(root)
             torch.manual_seed(0)
             agent = td3.TD3("td3", td3.Args(), S, actor_lr=3e-4, critic_lr=3e-4, gamma=0.99,
-                            tau=0.005)
+                            tau=0.005, **kw)
             sample = loop.offline_sampler(data, B, np.random.default_rng(0))
             agents[name] = (agent, sample)
     plain = PlainTD3(data)
@@ -68,6 +71,7 @@ def main() -> None:
     fns["plain"] = plain.update
     rates = interleaved(fns, args.seconds)
     out = {**{k: round(v, 1) for k, v in rates.items()}, "base_rev": args.base,
+           "precision": args.precision,
            "new_over_base": round(rates["new"] / rates["base"], 3),
            "new_over_plain": round(rates["new"] / rates["plain"], 3),
            "base_over_plain": round(rates["base"] / rates["plain"], 3)}

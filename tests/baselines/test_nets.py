@@ -156,7 +156,8 @@ def test_adam_step_is_bitwise_the_optimizer_step():
 
 
 def _rel_err(got: torch.Tensor, want: torch.Tensor) -> float:
-    return float((got.float() - want).norm() / want.norm().clamp_min(1e-12))
+    got, want = got.detach().float(), want.detach()
+    return float((got - want).norm() / want.norm().clamp_min(1e-12))
 
 
 def _grads(net: torch.nn.Module) -> list[torch.Tensor]:
