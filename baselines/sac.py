@@ -71,8 +71,10 @@ class SAC:
 
     def update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """One gradient step; returns detached tensors as `TD3.update` does."""
-        with autocast(self.lowp):
+        if self.lowp is None:
             return self._update(b)
+        with autocast(self.lowp):  # bf16: report float32 all the same
+            return {k: v.float() for k, v in self._update(b).items()}
 
     def _update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         alpha = self.log_alpha.detach().exp()

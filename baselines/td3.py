@@ -162,8 +162,10 @@ class TD3:
         if self._manual and self.critic_opt.state and self.actor_opt.state:
             with torch.inference_mode():
                 return self._update(b)
-        with autocast(None if self._manual else self.lowp):
+        if self._manual or self.lowp is None:
             return self._update(b)
+        with autocast(self.lowp):  # the autograd path in bf16: report float32 all the same
+            return {k: v.float() for k, v in self._update(b).items()}
 
     def _update(self, b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         a_args = self.args

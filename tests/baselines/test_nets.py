@@ -272,3 +272,24 @@ def test_td3_in_bf16_keeps_float32_state_and_tracks_the_float32_agent():
         assert "unknown precision 'fp16'" in str(e)
     else:
         raise AssertionError("fp16 accepted")
+
+
+def test_bf16_autograd_paths_run_under_autocast_and_keep_float32_state():
+    """SAC and the LayerNorm critics (rlpd) take autograd: `precision="bf16"` runs them
+    under `torch.autocast`; their parameters and losses stay float32."""
+    from baselines.sac import SAC
+    from baselines.sac import Args as SACArgs
+    from baselines.td3 import TD3, Args
+
+    batch = {"s": torch.randn(64, 40), "a": torch.rand(64, 2) * 2 - 1, "r": torch.randn(64),
+             "s_next": torch.randn(64, 40), "terminated": torch.zeros(64),
+             "weight": torch.ones(64)}
+    kw = dict(actor_lr=1e-3, critic_lr=1e-3, gamma=0.99, tau=0.005, precision="bf16")
+    for agent in (SAC(SACArgs(), 40, **kw), TD3("td3", Args(), 40, layer_norm=True, **kw)):
+        before = [p.clone() for p in agent.critics.parameters()]
+        for _ in range(3):
+            out = agent.update(batch)
+        assert all(torch.isfinite(v).all() and v.dtype == torch.float32 for v in out.values())
+        after = list(agent.critics.parameters())
+        assert all(p.dtype == torch.float32 for p in after)
+        assert any(not torch.equal(p, q) for p, q in zip(before, after, strict=True))
