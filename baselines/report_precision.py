@@ -99,21 +99,26 @@ def precision_section(prec: dict[str, Any] | None) -> list[str]:
 
 
 def plot_precision(prec: dict[str, Any] | None, img: Path) -> Path | None:
-    """Val corridor success against env steps, fp32 and bf16, one line per seed."""
+    """Val corridor success against env steps, fp32 and bf16: the mean over seeds, the
+    seeds' range shaded."""
     if not prec:
         return None
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for r in prec["runs"]:
-        c = r["curve"]
-        ax.plot([p["env_steps"] for p in c], [p["success"] for p in c],
-                color="C0" if r["precision"] == "fp32" else "C1",
-                linestyle=("-", "--", ":")[r["seed"] % 3],
-                label=f"{r['precision']} seed {r['seed']}")
+    for color, name in zip(("C0", "C1"), PRECISIONS, strict=True):
+        curves = [r["curve"] for r in prec["runs"] if r["precision"] == name and r["curve"]]
+        if not curves:
+            continue
+        n = min(len(c) for c in curves)
+        x = np.array([[p["env_steps"] for p in c[:n]] for c in curves]).mean(0)
+        y = np.array([[p["success"] for p in c[:n]] for c in curves])
+        ax.plot(x, y.mean(0), color=color, label=f"{name} ({len(curves)} seeds)")
+        ax.fill_between(x, y.min(0), y.max(0), color=color, alpha=0.2)
     ax.set_xlabel("online env steps")
     ax.set_ylabel("val corridor success")
     ax.set_title("pretrain-per: fp32 vs bf16 matmuls")
