@@ -23,6 +23,7 @@ import re
 import statistics
 import warnings
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -49,13 +50,17 @@ def _read(run: Path) -> tuple[dict[str, Any], dict[str, Any]] | None:
     return res, met
 
 
-def collect(runs: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    offline, online = [], []
+def finished_runs(runs: Path) -> Iterator[tuple[Path, dict[str, Any], dict[str, Any]]]:
+    """(run directory, result, metrics) of every finished run in `runs`, by name."""
     for run in sorted(p for p in runs.iterdir() if p.is_dir()):
         got = _read(run)
-        if got is None:
-            continue
-        res, met = got
+        if got is not None:
+            yield run, *got
+
+
+def collect(runs: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    offline, online = [], []
+    for run, res, met in finished_runs(runs):
         cfg = res["config"]
         tr = cfg["train"]
         algo = tr["algo"]
@@ -81,11 +86,7 @@ def collect_walltime(runs: Path) -> dict[str, Any] | None:
     if not runs.is_dir():
         return None
     rows = []
-    for run in sorted(p for p in runs.iterdir() if p.is_dir()):
-        got = _read(run)
-        if got is None:
-            continue
-        res, _ = got
+    for run, res, _ in finished_runs(runs):
         tr = res["config"]["train"]
         rows.append({"run": run.name, "regime": tr["regime"], "seed": tr["seed"],
                      "dataset": res["config"]["dataset"]["name"],
@@ -103,10 +104,9 @@ def best_checkpoint(runs: Path) -> Path:
     """``RUN/best/actor.safetensors`` of the run with the highest best eval success
     (val corridor tasks; ties: the run listed first)."""
     best, score = None, -1.0
-    for run in sorted(p for p in runs.iterdir() if p.is_dir()):
-        got = _read(run)
-        if got and (got[0].get("best_success") or 0.0) > score:
-            best, score = run, got[0].get("best_success") or 0.0
+    for run, res, _ in finished_runs(runs):
+        if (res.get("best_success") or 0.0) > score:
+            best, score = run, res.get("best_success") or 0.0
     if best is None:
         raise SystemExit(f"no finished runs in {runs}")
     return best / "best" / "actor.safetensors"
@@ -302,6 +302,9 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
            wall: dict[str, Any] | None = None, prec: dict[str, Any] | None = None) -> None:
     from baselines.report_precision import precision_section
 
+    # regimes in REGIMES order however the JSON was written (write_json sorts keys)
+    reg = {**reg, "regimes": dict(sorted(
+        reg["regimes"].items(), key=lambda kv: (REGIMES.index(kv[0].split(" ")[0]), kv[0])))}
     lines = ["<!-- GENERATED FILE: never edit by hand. Regenerate with "
              "`python -m baselines.report` (from results/baselines/*.json). -->", "",
              "# navdata baselines", "",

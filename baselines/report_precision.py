@@ -15,7 +15,7 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from baselines.report import _f, _mean, _online_row, _read
+from baselines.report import _f, _mean, _online_row, finished_runs
 
 PRECISIONS = ("fp32", "bf16")
 
@@ -25,11 +25,7 @@ def collect_precision(runs: Path) -> dict[str, Any] | None:
     if not runs.is_dir():
         return None
     rows = []
-    for run in sorted(p for p in runs.iterdir() if p.is_dir()):
-        got = _read(run)
-        if got is None:
-            continue
-        res, met = got
+    for run, res, met in finished_runs(runs):
         tr = res["config"]["train"]
         online = _online_row(res, met)
         switch = [e["success"] for e in met["evals"] if e["phase"] == "offline"][-1:]

@@ -107,6 +107,7 @@ def test_regimes_of_another_algorithm_are_their_own_group(tmp_path):
 def test_walltime_runs_get_their_own_file_and_section(tmp_path):
     runs, wall_runs, out = tmp_path / "runs", tmp_path / "wall", tmp_path / "results"
     _run(runs, "pretrain-per-s0", "pretrain-per", 0, 400, 60.0, 0.95)
+    _run(runs, "scratch-s0", "scratch", 0, None, 20.0, 0.5)  # sorts after pretrain-per
     _run(wall_runs, "pretrain-per-s0", "pretrain-per", 0, 400, 60.0, 0.95)
     (wall_runs / "half-written").mkdir()  # no result.json: skipped
     md = tmp_path / "B.md"
@@ -116,12 +117,14 @@ def test_walltime_runs_get_their_own_file_and_section(tmp_path):
     wall = json.loads((out / "walltime.json").read_text())
     assert [(r["run"], r["env_steps_to_target"], r["wall_s_to_target"])
             for r in wall["runs"]] == [("pretrain-per-s0", 400, 10.0)]
-    assert "| pretrain-per-s0 | 0 | 0 | 400 | 10 |" in md.read_text()
-    # re-rendering from the results alone keeps the section; no walltime runs, no section
+    first = md.read_text()
+    assert "| pretrain-per-s0 | 0 | 0 | 400 | 10 |" in first
+    # re-rendering from the results alone gives the same file (the JSON's sorted keys do
+    # not reorder the regimes); no walltime runs, no section
     md.unlink()
     assert report.main(["--out", str(out), "--markdown", str(md), "--img",
                         str(tmp_path / "img"), "--render-only"]) == 0
-    assert "Pipeline wall time" in md.read_text()
+    assert md.read_text() == first and "Pipeline wall time" in first
     assert report.collect_walltime(tmp_path / "missing") is None
 
 
