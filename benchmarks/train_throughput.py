@@ -16,7 +16,7 @@ All on the reference networks (actor 40-256-256-256-2; twin critics 40->128 | 2-
   Polyak loop, a numpy index draw and tensor copy per batch, `.item()` logging every 100;
 - compiled: the same as ours with every network's forward `torch.compile`d
   (`--compile true` in the trainer; compile time reported, not counted; with the
-  hand-written gradients only the target networks' forwards still go through `forward`);
+  hand-written gradients only the target critics' forward still goes through `forward`);
 - ceiling: 1 / (time of every matmul of one update, timed back to back with preallocated
   outputs at the networks' own shapes), i.e. what this machine allows if everything but
   the matmuls were free. Also reported: the measured float32 GFLOP/s at 256^3 and the
