@@ -293,3 +293,14 @@ def test_bf16_autograd_paths_run_under_autocast_and_keep_float32_state():
         after = list(agent.critics.parameters())
         assert all(p.dtype == torch.float32 for p in after)
         assert any(not torch.equal(p, q) for p, q in zip(before, after, strict=True))
+
+
+def test_bf16_without_bf16_hardware_warns(monkeypatch, caplog):
+    from baselines.td3 import matmul_dtype
+
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: False)
+    with caplog.at_level("WARNING", logger="baselines.td3"):
+        assert matmul_dtype("bf16") == torch.bfloat16
+        assert matmul_dtype("fp32") is None
+    assert len(caplog.records) == 1 and "emulated" in caplog.records[0].getMessage()
