@@ -279,7 +279,8 @@ def summary(rounds: dict[str, list[float]]) -> dict[str, object]:
         out["compiled_speedup_vs_plain"] = round(med["compiled"] / med["plain"], 3)
     for k in ("bf16_updates_per_s", "bf16_speedup_vs_plain", "bf16_speedup_per_round",
               "plain_bf16_updates_per_s", "bf16_speedup_vs_plain_bf16",
-              "bf16_ceiling_updates_per_s", "bf16_fraction_of_ceiling"):
+              "bf16_ceiling_updates_per_s", "bf16_fraction_of_ceiling",
+              "bf16_fraction_of_fp32_ceiling"):
         out[k] = None
     if "ours_bf16" in med:
         out.update({
@@ -289,7 +290,8 @@ def summary(rounds: dict[str, list[float]]) -> dict[str, object]:
             "plain_bf16_updates_per_s": round(med["plain_bf16"], 1),
             "bf16_speedup_vs_plain_bf16": round(med["ours_bf16"] / med["plain_bf16"], 3),
             "bf16_ceiling_updates_per_s": round(med["bf16_ceiling"], 1),
-            "bf16_fraction_of_ceiling": round(med["ours_bf16"] / med["bf16_ceiling"], 3)})
+            "bf16_fraction_of_ceiling": round(med["ours_bf16"] / med["bf16_ceiling"], 3),
+            "bf16_fraction_of_fp32_ceiling": round(med["ours_bf16"] / med["ceiling"], 3)})
     return out
 
 
