@@ -146,15 +146,16 @@ def _drive_env(seg, cir, cs, items, mrow, ox, oy, pose, vel, goal, cv, cw, prm):
 
 
 @numba.njit(cache=True)
-def _step_env(i, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm, dirs,
+def _step_env(i, seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd, prm, dirs,
               scan64, clear, cause, finish, obs):
-    """Env i: drive, scan and (when `finish`, i.e. no noise) its observation row."""
+    """Env i: drive, scan and (when `finish`, i.e. no noise) its observation row; vis is
+    `WorldPack.vis_arrays()`."""
     s = slot[i]
     cause[i] = _drive_env(seg, cir, cs, items, meta[s], origin[s, 0], origin[s, 1], pose[i],
                           vel[i], goal[i], cmd[i, 0], cmd[i, 1], prm)
-    clear[i] = scan_env_culled(seg, cir, cs, items, meta[s], origin[s, 0], origin[s, 1],
-                               pose[i, 0], pose[i, 1], pose[i, 2], dirs, prm[6], prm[7],
-                               scan64[i])
+    clear[i] = scan_env_culled(seg, cir, cs, items, vis[0], vis[1], meta[s], origin[s, 0],
+                               origin[s, 1], vis[2], pose[i, 0], pose[i, 1], pose[i, 2], dirs,
+                               prm[6], prm[7], scan64[i])
     if finish:
         _finish_row(i, scan64, pose, goal, vel, obs[0], obs[1], obs[2])
 
@@ -162,19 +163,19 @@ def _step_env(i, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, 
 # The same loop twice: threads pay off only for many envs (a parallel region costs a
 # thread wake-up, which on a loaded machine can be a scheduler quantum).
 @numba.njit(cache=True, parallel=True)
-def _step_parallel(ids, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm, dirs,
-                   scan64, clear, cause, finish, obs):
+def _step_parallel(ids, seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd, prm,
+                   dirs, scan64, clear, cause, finish, obs):
     for j in numba.prange(ids.shape[0]):
-        _step_env(ids[j], seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm,
-                  dirs, scan64, clear, cause, finish, obs)
+        _step_env(ids[j], seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd,
+                  prm, dirs, scan64, clear, cause, finish, obs)
 
 
 @numba.njit(cache=True)
-def _step_serial(ids, seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm, dirs,
-                 scan64, clear, cause, finish, obs):
+def _step_serial(ids, seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd, prm,
+                 dirs, scan64, clear, cause, finish, obs):
     for j in range(ids.shape[0]):
-        _step_env(ids[j], seg, cir, cs, items, meta, origin, slot, pose, vel, goal, cmd, prm,
-                  dirs, scan64, clear, cause, finish, obs)
+        _step_env(ids[j], seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd,
+                  prm, dirs, scan64, clear, cause, finish, obs)
 
 
 class SimBase:
@@ -322,7 +323,7 @@ class BatchSim(SimBase):
         n, cfg = self.n_envs, self.config
         b = cfg.lidar.beams
         self._dirs = beam_table(b)
-        self._pack = WorldPack()
+        self._pack = WorldPack(cfg.lidar.range_max)
         self._slot = np.full(n, -1, np.int64)
         self._scan64 = np.zeros((n, b))
         self._scan_min = np.zeros(n, np.float32)
@@ -361,8 +362,8 @@ class BatchSim(SimBase):
         lid = self.config.lidar
         scan_batch = _scan_batch_culled if len(ids) >= PARALLEL_MIN_ENVS else \
             _scan_batch_culled_serial
-        scan_batch(seg, cir, cs, items, meta, origin, slots, starts, self._dirs, lid.range_min,
-                   lid.range_max, scan, clear)
+        scan_batch(seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), slots, starts,
+                   self._dirs, lid.range_min, lid.range_max, scan, clear)
         bad = np.flatnonzero(clear < self.config.robot.radius)
         if bad.size:
             for s in slots:
@@ -443,8 +444,8 @@ class BatchSim(SimBase):
         seg, cir, cs, items, meta, origin = self._pack.arrays()
         ids = np.flatnonzero(active)
         kernel = _step_parallel if ids.size >= PARALLEL_MIN_ENVS else _step_serial
-        kernel(ids, seg, cir, cs, items, meta, origin, self._slot, self._pose, self._vel,
-               self._goal, cmd, self._prm, self._dirs, self._scan64, self._clear, cause,
+        kernel(ids, seg, cir, cs, items, meta, origin, self._pack.vis_arrays(), self._slot,
+               self._pose, self._vel, self._goal, cmd, self._prm, self._dirs, self._scan64, self._clear, cause,
                not self._noisy, (self._scan, self._state, self._scan_min))
         if self._noisy:
             self._observe_rows(ids)

@@ -75,8 +75,14 @@ COMPACT_MIN_ROWS = 100_000
 """A `WorldPack` compacts once dead worlds hold more than this many rows and more than
 the live ones (so compaction is amortised O(1) per added row)."""
 
-# Columns of WorldPack.meta (int64 (W, 8)).
-M_SEG_OFF, M_SEG_CNT, M_CIR_OFF, M_CIR_CNT, M_NX, M_NY, M_CELL_OFF, M_ITEM_OFF = range(8)
+CULL_MIN_ITEMS = 256
+"""Worlds with at least this many items are scanned through the acceleration grid
+(`navdata.sim.lidar.scan_env_culled`); below it the plain loop over every item is faster."""
+
+# Columns of WorldPack.meta (int64 (W, 10)); M_VIS_OFF is -1 for a world without visit
+# lists (`navdata.sim.visibility`).
+M_SEG_OFF, M_SEG_CNT, M_CIR_OFF, M_CIR_CNT, M_NX, M_NY, M_CELL_OFF, M_ITEM_OFF, M_VIS_OFF, \
+    M_VCELL_OFF = range(10)
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,9 +250,14 @@ class WorldPack:
     `acquire(world)` returns a slot index (reference-counted, one slot per content hash);
     `release(slot)` drops a reference. When dead slots hold more than half the arena,
     `compact()` rebuilds it and returns the old -> new slot mapping.
+
+    With `list_range` [m], worlds of at least CULL_MIN_ITEMS items also get the per-cell
+    visit lists of the culled lidar for scans of range <= list_range
+    (`navdata.sim.visibility.visit_lists`; `vis_arrays()`).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, list_range: float | None = None) -> None:
+        self.list_range = list_range
         self._reset_arenas()
 
     def _reset_arenas(self) -> None:
@@ -254,6 +265,8 @@ class WorldPack:
         self.cir = _Arena(3, np.float64)
         self.cell_start = _Arena(0, np.int64)
         self.items = _Arena(0, np.int64)
+        self.vis_start = _Arena(0, np.int64)
+        self.vis_cells = _Arena(0, np.int32)
         self._meta: list[list[int]] = []
         self._origin: list[tuple[float, float]] = []
         self._worlds: list[CompiledWorld | None] = []
@@ -262,6 +275,7 @@ class WorldPack:
         self._dead_rows = 0
         self._live_rows = 0
         self._arrays: tuple[np.ndarray, ...] | None = None
+        self._rows_of: list[int] = []
 
     def acquire(self, world: World) -> int:
         slot = self._slot_of.get(world.content_hash)
@@ -277,22 +291,33 @@ class WorldPack:
             assert cw is not None
             del self._slot_of[cw.content_hash]
             self._worlds[slot] = None
-            self._dead_rows += _rows(cw)
-            self._live_rows -= _rows(cw)
+            self._dead_rows += self._rows_of[slot]
+            self._live_rows -= self._rows_of[slot]
 
     def _add(self, cw: CompiledWorld) -> int:
         meta = [
             self.seg.append(cw.segments), cw.segments.shape[0],
             self.cir.append(cw.circles), cw.circles.shape[0],
             cw.shape[0], cw.shape[1],
-            self.cell_start.append(cw.cell_start), self.items.append(cw.items),
+            self.cell_start.append(cw.cell_start), self.items.append(cw.items), -1, -1,
         ]
+        rows = _rows(cw)
+        if self.list_range is not None and \
+                cw.segments.shape[0] + cw.circles.shape[0] >= CULL_MIN_ITEMS:
+            from navdata.sim.visibility import visit_lists  # imports this module
+
+            lists = visit_lists(cw, self.list_range)
+            if lists is not None:
+                meta[M_VIS_OFF] = self.vis_start.append(lists[0])
+                meta[M_VCELL_OFF] = self.vis_cells.append(lists[1])
+                rows += lists[0].shape[0] + lists[1].shape[0] // 2
         self._meta.append(meta)
         self._origin.append((float(cw.origin[0]), float(cw.origin[1])))
         self._worlds.append(cw)
         self._refs.append(0)
+        self._rows_of.append(rows)
         self._slot_of[cw.content_hash] = len(self._worlds) - 1
-        self._live_rows += _rows(cw)
+        self._live_rows += rows
         self._arrays = None
         return len(self._worlds) - 1
 
@@ -324,11 +349,17 @@ class WorldPack:
     def arrays(self) -> tuple[np.ndarray, ...]:
         """(segments, circles, cell_start, items, meta (W, 8) int64, origin (W, 2)) for kernels."""
         if self._arrays is None:
-            meta = np.array(self._meta, np.int64).reshape(-1, 8)
+            meta = np.array(self._meta, np.int64).reshape(-1, 10)
             origin = np.array(self._origin, np.float64).reshape(-1, 2)
             self._arrays = (self.seg.view(), self.cir.view(), self.cell_start.view(),
                             self.items.view(), meta, origin)
         return self._arrays
+
+    def vis_arrays(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(visit-list starts int64, visit-list cells int32, their range [m], 0.0 when the
+        pack builds no lists) for `navdata.sim.lidar.scan_env_culled`."""
+        return (self.vis_start.view(), self.vis_cells.view(),
+                0.0 if self.list_range is None else float(self.list_range))
 
 
 def _rows(cw: CompiledWorld) -> int:

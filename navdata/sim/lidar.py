@@ -22,6 +22,7 @@ import numba
 import numpy as np
 
 from navdata.sim.geometry import (
+    CULL_MIN_ITEMS,
     GRID_CELL,
     M_CELL_OFF,
     M_CIR_CNT,
@@ -31,6 +32,8 @@ from navdata.sim.geometry import (
     M_NY,
     M_SEG_CNT,
     M_SEG_OFF,
+    M_VCELL_OFF,
+    M_VIS_OFF,
     WorldPack,
     drop_stale_numba_cache,
     point_segment_distance,
@@ -318,22 +321,41 @@ def _cell_hidden(x, y, c, s, bx, by, below, out, smax):
     return _beams_below(out, smax, k0, n, below)
 
 
-CULL_MIN_ITEMS = 256
-"""Worlds with at least this many items are scanned through the acceleration grid
-(`scan_env_culled`); below it the plain loop over every item is faster."""
+@numba.njit(cache=True)
+def _ring_cells(cs, c0, ny, cx, cy, ix0, ix1, iy0, iy1):
+    """The non-empty cells of [ix0, ix1] x [iy0, iy1] (ids ix·ny + iy) in Chebyshev rings
+    around (cx, cy), nearest ring first (the order of `navdata.sim.visibility`'s lists)."""
+    out = np.empty((ix1 - ix0 + 1) * (iy1 - iy0 + 1), np.int32)
+    m = 0
+    rings = max(cx - ix0, ix1 - cx, cy - iy0, iy1 - cy)
+    for ring in range(rings + 1):
+        for ix in range(max(cx - ring, ix0), min(cx + ring, ix1) + 1):
+            step = 1 if (ix == cx - ring or ix == cx + ring) else 2 * ring
+            iy = cy - ring
+            while iy <= cy + ring:
+                cell = ix * ny + iy
+                if iy0 <= iy <= iy1 and cs[c0 + cell + 1] > cs[c0 + cell]:
+                    out[m] = cell
+                    m += 1
+                iy += max(step, 1)
+    return out[:m]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range_min,
-                    range_max, out):
+def scan_env_culled(seg, cir, cs, items, vs, vc, meta_row, ox, oy, list_range, x, y, th, dirs,
+                    range_min, range_max, out):
     """`scan_env` with the same result, visiting only the items listed in acceleration-grid
     cells within range_max of the lidar (each once), in rings of cells nearest first so
     near walls fill the beams before far cells are tried, and a cell behind readings
-    already nearer than it is skipped (`_cell_hidden`). Segments are then swept without
-    a per-item test (`_sweep_segment_scalar`: a test costs about as much as the few beams
-    it would save), circles with one (`_sweep_circle`'s dist). The clearance is exact:
-    when no item lies within range_max it falls back to every item. (One flat loop: the
-    same logic split into a per-cell helper compiled to code twice as slow.)"""
+    already nearer than it is skipped (`_cell_hidden`). The cells come from the lidar
+    cell's visit list when the world has them (`navdata.sim.visibility`: vs/vc, built
+    for ranges <= list_range [m]; empty cells and cells hidden from the whole lidar cell
+    behind one wall left out), else from a ring walk (`_ring_cells`). Segments are then
+    swept without a per-item test (`_sweep_segment_scalar`: a test costs about as much as
+    the few beams it would save), circles with one (`_sweep_circle`'s dist). The
+    clearance is exact: when no item lies within range_max it falls back to every item.
+    (One flat loop: the same logic split into a per-cell helper compiled to code twice
+    as slow.)"""
     n_seg, n_cir = meta_row[M_SEG_CNT], meta_row[M_CIR_CNT]
     if n_seg + n_cir < CULL_MIN_ITEMS:
         return scan_env(seg, cir, meta_row, x, y, th, dirs, range_min, range_max, out)
@@ -349,65 +371,65 @@ def scan_env_culled(seg, cir, cs, items, meta_row, ox, oy, x, y, th, dirs, range
     iy1 = min(int(math.floor((y + range_max - oy) / GRID_CELL)), ny - 1)
     c0, i0, s0, k0 = meta_row[M_CELL_OFF], meta_row[M_ITEM_OFF], meta_row[M_SEG_OFF], \
         meta_row[M_CIR_OFF]
-    cx = min(max(int(math.floor((x - ox) / GRID_CELL)), ix0), ix1)
-    cy = min(max(int(math.floor((y - oy) / GRID_CELL)), iy0), iy1)
-    rings = max(cx - ix0, ix1 - cx, cy - iy0, iy1 - cy)
-    for ring in range(rings + 1):
-        for ix in range(max(cx - ring, ix0), min(cx + ring, ix1) + 1):
-            edge = ix == cx - ring or ix == cx + ring
-            step = 1 if edge else 2 * ring
-            iy = cy - ring
-            while iy <= cy + ring:
-                bx, by = ox + ix * GRID_CELL, oy + iy * GRID_CELL
-                ex = max(bx - x, 0.0, x - bx - GRID_CELL)
-                ey = max(by - y, 0.0, y - by - GRID_CELL)
-                # an empty range unless the cell exists and lies within range
-                cell = c0 + ix * ny + iy
-                lo, hi = 0, 0
-                dd = ex * ex + ey * ey
-                if iy0 <= iy <= iy1 and dd <= range_max * range_max:
-                    lo, hi = cs[cell], cs[cell + 1]
-                iy += max(step, 1)
-                if ring >= 2 and hi > lo:
-                    # skip a cell whose items were all swept already (a long wall, a large
-                    # disc) or that is farther than the nearest item so far (so it holds no
-                    # nearer point) and behind readings already nearer than it
-                    fresh = False
-                    for jj in range(lo, hi):
-                        if not seen[items[i0 + jj]]:
-                            fresh = True
-                            break
-                    if not fresh:
-                        continue
-                    dmin = math.sqrt(dd)
-                    below = dmin - 1e-9 * (1.0 + dmin)
-                    if below > clear and _cell_hidden(x, y, c, s, bx, by, below, out, smax):
-                        hi = lo
-                for jj in range(lo, hi):
-                    k = items[i0 + jj]
-                    if seen[k]:
-                        continue
-                    seen[k] = True
-                    if k < n_seg:
-                        j = s0 + k
-                        d = point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2],
-                                                   seg[j, 3])
-                        clear = min(clear, d)
-                        if d >= range_max:
-                            continue
-                        dx0, dy0 = seg[j, 0] - x, seg[j, 1] - y
-                        dx1, dy1 = seg[j, 2] - x, seg[j, 3] - y
-                        _sweep_segment_scalar(c * dx0 + s * dy0, -s * dx0 + c * dy0,
-                                              c * dx1 + s * dy1, -s * dx1 + c * dy1, dirs[0],
-                                              dirs[1], out)
-                    else:
-                        j = k0 + k - n_seg
-                        dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
-                        d = math.sqrt(dx * dx + dy * dy) - r
-                        clear = min(clear, d)
-                        if d >= range_max:
-                            continue
-                        _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out, d)
+    cx, cy = int(math.floor((x - ox) / GRID_CELL)), int(math.floor((y - oy) / GRID_CELL))
+    if meta_row[M_VIS_OFF] >= 0 and range_max <= list_range and 0 <= cx < nx and 0 <= cy < ny:
+        v = meta_row[M_VIS_OFF] + cx * ny + cy
+        cells = vc[meta_row[M_VCELL_OFF] + vs[v]:meta_row[M_VCELL_OFF] + vs[v + 1]]
+    else:
+        cx, cy = min(max(cx, ix0), ix1), min(max(cy, iy0), iy1)
+        cells = _ring_cells(cs, c0, ny, cx, cy, ix0, ix1, iy0, iy1)
+    for q in range(cells.shape[0]):
+        cell = cells[q]
+        ix = cell // ny
+        iy = cell - ix * ny
+        if ix < ix0 or ix > ix1 or iy < iy0 or iy > iy1:
+            continue
+        bx, by = ox + ix * GRID_CELL, oy + iy * GRID_CELL
+        ex = max(bx - x, 0.0, x - bx - GRID_CELL)
+        ey = max(by - y, 0.0, y - by - GRID_CELL)
+        dd = ex * ex + ey * ey
+        if dd > range_max * range_max:
+            continue
+        lo, hi = cs[c0 + cell], cs[c0 + cell + 1]
+        if max(abs(ix - cx), abs(iy - cy)) >= 2:
+            # skip a cell whose items were all swept already (a long wall, a large disc)
+            # or that is farther than the nearest item so far (so it holds no nearer
+            # point) and behind readings already nearer than it
+            fresh = False
+            for jj in range(lo, hi):
+                if not seen[items[i0 + jj]]:
+                    fresh = True
+                    break
+            if not fresh:
+                continue
+            dmin = math.sqrt(dd)
+            below = dmin - 1e-9 * (1.0 + dmin)
+            if below > clear and _cell_hidden(x, y, c, s, bx, by, below, out, smax):
+                hi = lo
+        for jj in range(lo, hi):
+            k = items[i0 + jj]
+            if seen[k]:
+                continue
+            seen[k] = True
+            if k < n_seg:
+                j = s0 + k
+                d = point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2], seg[j, 3])
+                clear = min(clear, d)
+                if d >= range_max:
+                    continue
+                dx0, dy0 = seg[j, 0] - x, seg[j, 1] - y
+                dx1, dy1 = seg[j, 2] - x, seg[j, 3] - y
+                _sweep_segment_scalar(c * dx0 + s * dy0, -s * dx0 + c * dy0,
+                                      c * dx1 + s * dy1, -s * dx1 + c * dy1, dirs[0],
+                                      dirs[1], out)
+            else:
+                j = k0 + k - n_seg
+                dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
+                d = math.sqrt(dx * dx + dy * dy) - r
+                clear = min(clear, d)
+                if d >= range_max:
+                    continue
+                _sweep_circle(c * dx + s * dy, -s * dx + c * dy, r, dirs, out, d)
     if clear >= range_max:  # nothing in range: the nearest item may lie outside the cells
         for j in range(s0, s0 + n_seg):
             clear = min(clear, point_segment_distance(x, y, seg[j, 0], seg[j, 1], seg[j, 2],
@@ -427,24 +449,24 @@ def _scan_batch(seg, cir, meta, env_slot, poses, dirs, range_min, range_max, out
 
 
 @numba.njit(cache=True, parallel=True)
-def _scan_batch_culled(seg, cir, cs, items, meta, origin, env_slot, poses, dirs, range_min,
-                       range_max, out, clear):
+def _scan_batch_culled(seg, cir, cs, items, meta, origin, vs, vc, list_range, env_slot, poses,
+                       dirs, range_min, range_max, out, clear):
     """`_scan_batch` through the acceleration grid (`scan_env_culled`; same results)."""
     for i in numba.prange(poses.shape[0]):
         k = env_slot[i]
-        clear[i] = scan_env_culled(seg, cir, cs, items, meta[k], origin[k, 0], origin[k, 1],
-                                   poses[i, 0], poses[i, 1], poses[i, 2], dirs, range_min,
-                                   range_max, out[i])
+        clear[i] = scan_env_culled(seg, cir, cs, items, vs, vc, meta[k], origin[k, 0],
+                                   origin[k, 1], list_range, poses[i, 0], poses[i, 1],
+                                   poses[i, 2], dirs, range_min, range_max, out[i])
 
 
 @numba.njit(cache=True)
-def _scan_batch_culled_serial(seg, cir, cs, items, meta, origin, env_slot, poses, dirs,
-                              range_min, range_max, out, clear):
+def _scan_batch_culled_serial(seg, cir, cs, items, meta, origin, vs, vc, list_range, env_slot,
+                              poses, dirs, range_min, range_max, out, clear):
     for i in range(poses.shape[0]):
         k = env_slot[i]
-        clear[i] = scan_env_culled(seg, cir, cs, items, meta[k], origin[k, 0], origin[k, 1],
-                                   poses[i, 0], poses[i, 1], poses[i, 2], dirs, range_min,
-                                   range_max, out[i])
+        clear[i] = scan_env_culled(seg, cir, cs, items, vs, vc, meta[k], origin[k, 0],
+                                   origin[k, 1], list_range, poses[i, 0], poses[i, 1],
+                                   poses[i, 2], dirs, range_min, range_max, out[i])
 
 
 def cast_scans(
@@ -467,14 +489,14 @@ def cast_scans(
         worlds = list(worlds) * poses.shape[0]
     if len(worlds) != poses.shape[0]:
         raise ValueError(f"cast_scans: {len(worlds)} worlds for {poses.shape[0]} poses")
-    pack = WorldPack()
+    pack = WorldPack(float(range_max) if culled else None)
     slots = np.array([pack.acquire(w) for w in worlds], np.int64)
     seg, cir, cs, items, meta, origin = pack.arrays()
     out = np.empty((poses.shape[0], beams))
     clear = np.empty(poses.shape[0])
     if culled:
-        _scan_batch_culled(seg, cir, cs, items, meta, origin, slots, poses, beam_table(beams),
-                           float(range_min), float(range_max), out, clear)
+        _scan_batch_culled(seg, cir, cs, items, meta, origin, *pack.vis_arrays(), slots, poses,
+                           beam_table(beams), float(range_min), float(range_max), out, clear)
     else:
         _scan_batch(seg, cir, meta, slots, poses, beam_table(beams), float(range_min),
                     float(range_max), out, clear)

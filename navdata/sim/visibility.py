@@ -1,0 +1,210 @@
+"""Per-robot-cell visit lists for the culled lidar of large worlds.
+
+For every cell R of a compiled world's acceleration grid (`GRID_CELL` [m] squares), the
+list of the non-empty cells a scan from a lidar inside R visits, in the order the ring
+walk of `navdata.sim.lidar.scan_env_culled` would visit them (Chebyshev rings around R,
+nearest first), without the empty cells, the cells farther than the list's range from
+every point of R, and the cells whose whole square is hidden from every point of R by a
+single segment of the world (below). A scan then reads its cell's list instead of walking
+every cell in range.
+
+Static culling (exact): a cell C (two or more rings from R) is dropped when one segment
+w of length >= `BLOCKER_MIN_LEN` has R and C strictly on opposite sides of its line, at
+least `VIS_EPS` from it, and the line meets the convex hull of R ∪ C only inside w, at
+least `VIS_EPS` from its ends. The hull is the union of the segments from points of R to
+points of C, so then every ray from any point of R to any point of C crosses w's interior
+(the ray is not parallel to w, the crossing is well inside w and well before C: the
+margins dwarf the rounding of the beam/segment formula), and w's reading on that beam is
+smaller than that of anything in C. The scan's minimum over the items it sweeps is then
+the minimum over all items: the nearest item on a beam is never dropped, since the cell
+holding its hit point is listed (the grid lists an item in every cell it touches), or
+else some nearer item's reading would be smaller. The clearance is exact by the same
+argument (the segment from the lidar to the nearest point crosses w).
+
+Memory: one int32 per listed (R, C) pair plus an int64 per cell, about 7 MB for a
+50 m x 60 m building at 6.5 m range (140 cells per list), built in about a second;
+worlds whose lists would exceed `VIS_MAX_ENTRIES` get none (the lidar walks the rings).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numba
+import numpy as np
+
+from navdata.sim.geometry import GRID_CELL, CompiledWorld, point_segment_distance
+
+VIS_EPS = 1e-6
+"""Margin [m] of the static culling test (the lidar's rounding is ~1e-14 m)."""
+
+BLOCKER_MIN_LEN = 0.5
+"""Shortest segment [m] tried as a blocker (one GRID_CELL: shorter ones hide no cell)."""
+
+BLOCKERS_PER_CELL = 64
+"""Blockers tried per robot cell, nearest first (more changed nothing on the benchmark's
+building)."""
+
+VIS_MAX_ENTRIES = 16_000_000
+"""Largest list size (int32 entries, 64 MB) built for one world."""
+
+VIS_CACHE_SIZE = 8
+"""Worlds whose lists are kept in memory (least recently used evicted)."""
+
+
+@numba.njit(cache=True, inline="always")
+def _in_reach(dx, dy, reach2):
+    """Whether cells dx, dy cells apart (|dx|, |dy| in cells) can be within reach: the
+    squared gap between the two squares [cells²] against reach2 [cells²]."""
+    gx = max(abs(dx) - 1, 0)
+    gy = max(abs(dy) - 1, 0)
+    return gx * gx + gy * gy <= reach2
+
+
+@numba.njit(cache=True)
+def _upper_counts(cs, nx, ny, reach):
+    """Non-empty cells within reach [m] of each cell (the lists before culling)."""
+    r = int(math.ceil(reach / GRID_CELL)) + 1
+    reach2 = (reach / GRID_CELL) ** 2 * (1.0 + 1e-12) + 1e-9
+    cnt = np.zeros(nx * ny + 1, np.int64)
+    for ix in range(nx):
+        for iy in range(ny):
+            m = 0
+            for jx in range(max(ix - r, 0), min(ix + r, nx - 1) + 1):
+                for jy in range(max(iy - r, 0), min(iy + r, ny - 1) + 1):
+                    c = jx * ny + jy
+                    if cs[c + 1] > cs[c] and _in_reach(jx - ix, jy - iy, reach2):
+                        m += 1
+            cnt[ix * ny + iy + 1] = m
+    return cnt
+
+
+@numba.njit(cache=True, inline="always")
+def _blocks(bl, rx, ry, cx, cy, g):
+    """Whether blocker bl = (x0, y0, x1, y1, nx, ny, off, len) hides the square
+    [cx, cx + g] x [cy, cy + g] from every point of [rx, rx + g] x [ry, ry + g]
+    (see the module docstring)."""
+    x0, y0, ex, ey = bl[0], bl[1], bl[2] - bl[0], bl[3] - bl[1]
+    nx, ny, off, ll = bl[4], bl[5], bl[6], bl[7]
+    h = 0.5 * g * (abs(nx) + abs(ny))
+    sr = nx * (rx + 0.5 * g) + ny * (ry + 0.5 * g) - off
+    sc = nx * (cx + 0.5 * g) + ny * (cy + 0.5 * g) - off
+    if not ((sr - h >= VIS_EPS and sc + h <= -VIS_EPS)
+            or (sr + h <= -VIS_EPS and sc - h >= VIS_EPS)):
+        return False
+    lo, hi = VIS_EPS / ll, 1.0 - VIS_EPS / ll
+    for i in range(4):
+        px, py = rx + g * (i & 1), ry + g * (i >> 1)
+        sp = nx * px + ny * py - off
+        for j in range(4):
+            qx, qy = cx + g * (j & 1), cy + g * (j >> 1)
+            lam = sp / (sp - (nx * qx + ny * qy - off))
+            mx, my = px + lam * (qx - px), py + lam * (qy - py)
+            u = ((mx - x0) * ex + (my - y0) * ey) / (ll * ll)
+            if u < lo or u > hi:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def _blocker_table(seg):
+    """(K, 8) x0, y0, x1, y1, unit normal, line offset, length of the segments long
+    enough to block."""
+    keep = 0
+    out = np.empty((seg.shape[0], 8))
+    for j in range(seg.shape[0]):
+        ex, ey = seg[j, 2] - seg[j, 0], seg[j, 3] - seg[j, 1]
+        ll = math.sqrt(ex * ex + ey * ey)
+        if ll < BLOCKER_MIN_LEN:
+            continue
+        nx, ny = -ey / ll, ex / ll
+        out[keep, :4] = seg[j, :4]
+        out[keep, 4], out[keep, 5] = nx, ny
+        out[keep, 6], out[keep, 7] = nx * seg[j, 0] + ny * seg[j, 1], ll
+        keep += 1
+    return out[:keep]
+
+
+@numba.njit(cache=True)
+def _fill_cell(r, cs, bt, nx, ny, ox, oy, reach, out, base):
+    """Write robot cell r's list into out[base:]; return its length."""
+    g = GRID_CELL
+    ix, iy = r // ny, r % ny
+    rx, ry = ox + ix * g, oy + iy * g
+    rings = int(math.ceil(reach / g)) + 1
+    reach2 = (reach / g) ** 2 * (1.0 + 1e-12) + 1e-9
+    near = np.empty(bt.shape[0], np.int64)  # blockers within reach, nearest first
+    dist = np.empty(bt.shape[0])
+    k = 0
+    for b in range(bt.shape[0]):
+        d = point_segment_distance(rx + 0.5 * g, ry + 0.5 * g, bt[b, 0], bt[b, 1], bt[b, 2],
+                                   bt[b, 3])
+        if d <= reach + g:
+            near[k], dist[k] = b, d
+            k += 1
+    order = near[:k][np.argsort(dist[:k])]
+    nb = min(k, BLOCKERS_PER_CELL)
+    m = 0
+    for ring in range(rings + 1):
+        for jx in range(max(ix - ring, 0), min(ix + ring, nx - 1) + 1):
+            step = 1 if (jx == ix - ring or jx == ix + ring) else 2 * ring
+            jy = iy - ring
+            while jy <= iy + ring:
+                c = jx * ny + jy
+                ok = 0 <= jy < ny and cs[c + 1] > cs[c] and _in_reach(jx - ix, jy - iy, reach2)
+                jy += max(step, 1)
+                if not ok:
+                    continue
+                if ring >= 2:
+                    bx, by = ox + jx * g, oy + (c - jx * ny) * g
+                    hidden = False
+                    for q in range(nb):
+                        if _blocks(bt[order[q]], rx, ry, bx, by, g):
+                            hidden = True
+                            break
+                    if hidden:
+                        continue
+                out[base + m] = c
+                m += 1
+    return m
+
+
+@numba.njit(cache=True, parallel=True)
+def _build(cs, seg, nx, ny, ox, oy, reach, ub):
+    bt = _blocker_table(seg)
+    out = np.empty(ub[-1], np.int32)
+    cnt = np.zeros(nx * ny + 1, np.int64)
+    for r in numba.prange(nx * ny):
+        cnt[r + 1] = _fill_cell(r, cs, bt, nx, ny, ox, oy, reach, out, ub[r])
+    start = np.cumsum(cnt)
+    cells = np.empty(start[-1], np.int32)
+    for r in range(nx * ny):
+        cells[start[r]:start[r + 1]] = out[ub[r]:ub[r] + cnt[r + 1]]
+    return start, cells
+
+
+_CACHE: OrderedDict[tuple[str, float], tuple[np.ndarray, np.ndarray] | None] = OrderedDict()
+
+
+def visit_lists(cw: CompiledWorld, reach: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The per-cell visit lists of `cw` for scans of range <= reach [m] (cached).
+
+    Returns (start (nx·ny + 1,) int64, cells (L,) int32): robot cell ix·ny + iy visits
+    cells[start[r]:start[r + 1]] (grid cell ids, ring order), or None when the lists
+    would hold more than VIS_MAX_ENTRIES entries.
+    """
+    key = (cw.content_hash, float(reach))
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    nx, ny = cw.shape
+    ub = np.cumsum(_upper_counts(cw.cell_start, nx, ny, float(reach)))
+    lists = None
+    if ub[-1] <= VIS_MAX_ENTRIES:
+        lists = _build(cw.cell_start, cw.segments, nx, ny, float(cw.origin[0]),
+                       float(cw.origin[1]), float(reach), ub)
+    _CACHE[key] = lists
+    if len(_CACHE) > VIS_CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return lists
