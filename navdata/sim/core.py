@@ -445,8 +445,8 @@ class BatchSim(SimBase):
         ids = np.flatnonzero(active)
         kernel = _step_parallel if ids.size >= PARALLEL_MIN_ENVS else _step_serial
         kernel(ids, seg, cir, cs, items, meta, origin, self._pack.vis_arrays(), self._slot,
-               self._pose, self._vel, self._goal, cmd, self._prm, self._dirs, self._scan64, self._clear, cause,
-               not self._noisy, (self._scan, self._state, self._scan_min))
+               self._pose, self._vel, self._goal, cmd, self._prm, self._dirs, self._scan64,
+               self._clear, cause, not self._noisy, (self._scan, self._state, self._scan_min))
         if self._noisy:
             self._observe_rows(ids)
         self._steps[ids] += 1

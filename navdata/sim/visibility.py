@@ -46,6 +46,12 @@ BLOCKERS_PER_CELL = 64
 """Blockers tried per robot cell, nearest first (more changed nothing on the benchmark's
 building)."""
 
+CHORD_MAX_DEV = 0.1
+"""Largest distance [m] of a chain's vertices from a chord tried as a blocker."""
+
+CHORD_MAX_LINKS = 64
+"""Most segments a chord spans."""
+
 VIS_MAX_ENTRIES = 16_000_000
 """Largest list size (int32 entries, 64 MB) built for one world."""
 
@@ -87,11 +93,10 @@ def _blocks(bl, rx, ry, cx, cy, g):
     (see the module docstring)."""
     x0, y0, ex, ey = bl[0], bl[1], bl[2] - bl[0], bl[3] - bl[1]
     nx, ny, off, ll = bl[4], bl[5], bl[6], bl[7]
-    h = 0.5 * g * (abs(nx) + abs(ny))
+    h = 0.5 * g * (abs(nx) + abs(ny)) + bl[8] + VIS_EPS  # both squares off the capsule
     sr = nx * (rx + 0.5 * g) + ny * (ry + 0.5 * g) - off
     sc = nx * (cx + 0.5 * g) + ny * (cy + 0.5 * g) - off
-    if not ((sr - h >= VIS_EPS and sc + h <= -VIS_EPS)
-            or (sr + h <= -VIS_EPS and sc - h >= VIS_EPS)):
+    if not ((sr >= h and sc <= -h) or (sr <= -h and sc >= h)):
         return False
     lo, hi = VIS_EPS / ll, 1.0 - VIS_EPS / ll
     for i in range(4):
@@ -108,20 +113,60 @@ def _blocks(bl, rx, ry, cx, cy, g):
 
 
 @numba.njit(cache=True)
-def _blocker_table(seg):
-    """(K, 8) x0, y0, x1, y1, unit normal, line offset, length of the segments long
-    enough to block."""
+def _chords(seg, succ, max_dev, max_links):
+    """(K, 5) x0, y0, x1, y1, deviation [m] of the longest chords of the chains of
+    segments (segment i is followed by succ[i], whose start is i's end; -1 ends a chain):
+    from each segment's start to the end of the farthest segment, at most max_links on,
+    with every vertex between within max_dev of the chord (a chord whose span ends
+    within the last kept one's is left out), after the segments themselves (deviation 0).
+    """
+    n = seg.shape[0]
+    out = np.empty((n, 5))
+    m = 0
+    prev_end = -1
+    for i in range(n):
+        best, best_dev, j, hops = i, 0.0, i, 0
+        while hops < max_links and succ[j] >= 0 and succ[j] != i:
+            j = succ[j]
+            hops += 1
+            dev, q = 0.0, i
+            for _ in range(hops):  # the vertices between: the ends of i .. the one before j
+                dev = max(dev, point_segment_distance(seg[q, 2], seg[q, 3], seg[i, 0],
+                                                      seg[i, 1], seg[j, 2], seg[j, 3]))
+                q = succ[q]
+            if dev > max_dev:
+                break
+            best, best_dev = j, dev
+        span_end = i + hops if best != i else i
+        if best != i and span_end > prev_end:
+            out[m, 0], out[m, 1], out[m, 2], out[m, 3] = seg[i, 0], seg[i, 1], seg[best, 2], \
+                seg[best, 3]
+            out[m, 4] = best_dev
+            m += 1
+            prev_end = span_end
+    res = np.empty((n + m, 5))  # the segments themselves, then the chords
+    res[:n, :4] = seg[:, :4]
+    res[:n, 4] = 0.0
+    res[n:] = out[:m]
+    return res
+
+
+@numba.njit(cache=True)
+def _blocker_table(ch):
+    """(K, 9) x0, y0, x1, y1, unit normal, line offset, length, deviation of the chords
+    long enough to block."""
     keep = 0
-    out = np.empty((seg.shape[0], 8))
-    for j in range(seg.shape[0]):
-        ex, ey = seg[j, 2] - seg[j, 0], seg[j, 3] - seg[j, 1]
+    out = np.empty((ch.shape[0], 9))
+    for j in range(ch.shape[0]):
+        ex, ey = ch[j, 2] - ch[j, 0], ch[j, 3] - ch[j, 1]
         ll = math.sqrt(ex * ex + ey * ey)
         if ll < BLOCKER_MIN_LEN:
             continue
         nx, ny = -ey / ll, ex / ll
-        out[keep, :4] = seg[j, :4]
+        out[keep, :4] = ch[j, :4]
         out[keep, 4], out[keep, 5] = nx, ny
-        out[keep, 6], out[keep, 7] = nx * seg[j, 0] + ny * seg[j, 1], ll
+        out[keep, 6], out[keep, 7] = nx * ch[j, 0] + ny * ch[j, 1], ll
+        out[keep, 8] = ch[j, 4]
         keep += 1
     return out[:keep]
 
@@ -171,8 +216,8 @@ def _fill_cell(r, cs, bt, nx, ny, ox, oy, reach, out, base):
 
 
 @numba.njit(cache=True, parallel=True)
-def _build(cs, seg, nx, ny, ox, oy, reach, ub):
-    bt = _blocker_table(seg)
+def _build(cs, seg, succ, nx, ny, ox, oy, reach, ub):
+    bt = _blocker_table(_chords(seg, succ, CHORD_MAX_DEV, CHORD_MAX_LINKS))
     out = np.empty(ub[-1], np.int32)
     cnt = np.zeros(nx * ny + 1, np.int64)
     for r in numba.prange(nx * ny):
@@ -182,6 +227,20 @@ def _build(cs, seg, nx, ny, ox, oy, reach, ub):
     for r in range(nx * ny):
         cells[start[r]:start[r + 1]] = out[ub[r]:ub[r] + cnt[r + 1]]
     return start, cells
+
+
+def successors(seg: np.ndarray) -> np.ndarray:
+    """(S,) int64: for each segment, a segment that starts exactly where it ends (the
+    next one of its chain, preferring the next row), or -1."""
+    start: dict[tuple[float, float], list[int]] = {}
+    for i, (x, y) in enumerate(seg[:, :2].tolist()):
+        start.setdefault((x, y), []).append(i)
+    succ = np.full(len(seg), -1, np.int64)
+    for i, (x, y) in enumerate(seg[:, 2:].tolist()):
+        nxt = start.get((x, y), [])
+        if nxt:
+            succ[i] = i + 1 if i + 1 in nxt else nxt[0]
+    return succ
 
 
 _CACHE: OrderedDict[tuple[str, float], tuple[np.ndarray, np.ndarray] | None] = OrderedDict()
@@ -202,8 +261,8 @@ def visit_lists(cw: CompiledWorld, reach: float) -> tuple[np.ndarray, np.ndarray
     ub = np.cumsum(_upper_counts(cw.cell_start, nx, ny, float(reach)))
     lists = None
     if ub[-1] <= VIS_MAX_ENTRIES:
-        lists = _build(cw.cell_start, cw.segments, nx, ny, float(cw.origin[0]),
-                       float(cw.origin[1]), float(reach), ub)
+        lists = _build(cw.cell_start, cw.segments, successors(cw.segments), nx, ny,
+                       float(cw.origin[0]), float(cw.origin[1]), float(reach), ub)
     _CACHE[key] = lists
     if len(_CACHE) > VIS_CACHE_SIZE:
         _CACHE.popitem(last=False)
