@@ -25,8 +25,12 @@ speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
 * suite sample: `sample_suite(world, 50 tasks)` wall time;
 * with --brute-reference, the first building query with the grid search off (minutes).
 
+With --ab REV it only times the scan, the lidar committed at git revision REV against
+the working tree's, in one process over the same poses (interleaved rounds, the same
+bytes asserted): the load-robust way to compare two versions of the lidar.
+
 Usage: python benchmarks/map_import.py [--seconds 3] [--rounds 3] [--seed 0]
-       [--resolution 0.05] [--brute-reference]
+       [--resolution 0.05] [--brute-reference] [--ab REV]
 The last printed line is JSON.
 """
 
@@ -264,32 +268,96 @@ class _SimRun:
         return self.n * steps / (time.perf_counter() - t0)
 
 
-def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
-    """CPU microseconds per 360-beam scan on one thread (best of `rounds` interleaved
-    rounds over `poses` task starts), the simulator's own kernel (`scan_env_culled`):
-    less sensitive to other processes than env-steps/s."""
-    from navdata.sim.config import LidarConfig
+def _scan_runs(worlds: dict, poses: int, list_range: float) -> dict:
+    """Per world: (pack, slots, task starts) for the scan timings."""
     from navdata.sim.geometry import WorldPack
-    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
     from navdata.worlds import sample_tasks
 
-    lid, dirs = LidarConfig(), beam_table(LidarConfig().beams)
     runs = {}
     for name, w in worlds.items():
-        pack = WorldPack()
+        pack = WorldPack(list_range)
         slots = np.full(poses, pack.acquire(w), np.int64)
-        starts = np.ascontiguousarray(sample_tasks(w, poses, 1).starts)
-        runs[name] = (pack.arrays(), slots, starts)
+        runs[name] = (pack, slots, np.ascontiguousarray(sample_tasks(w, poses, 1).starts))
+    return runs
+
+
+def _scan_call(kernel, pack, slots, starts, dirs, lid, out, clear) -> float:
+    """Process CPU seconds of one serial batch scan; a kernel from before the visit lists
+    (13 arguments) is called without them."""
+    extra = pack.vis_arrays() if kernel.py_func.__code__.co_argcount > 13 else ()
+    t0 = time.process_time()
+    kernel(*pack.arrays(), *extra, slots, starts, dirs, lid.range_min, lid.range_max, out,
+           clear)
+    return time.process_time() - t0
+
+
+def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
+    """CPU microseconds per 360-beam scan on one thread (best of `rounds` interleaved
+    rounds over `poses` task starts), the simulator's own kernel (`scan_env_culled`,
+    with the visit lists the simulator builds): less sensitive to other processes than
+    env-steps/s."""
+    from navdata.sim.config import LidarConfig
+    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
+
+    lid = LidarConfig()
+    dirs = beam_table(lid.beams)
+    runs = _scan_runs(worlds, poses, lid.range_max)
     out, clear = np.empty((poses, lid.beams)), np.empty(poses)
     best = dict.fromkeys(runs, np.inf)
     for r in range(rounds + 1):
-        for name, (arrays, slots, starts) in runs.items():
-            t0 = time.process_time()
-            _scan_batch_culled_serial(*arrays, slots, starts, dirs, lid.range_min,
-                                      lid.range_max, out, clear)
+        for name, (pack, slots, starts) in runs.items():
+            t = _scan_call(_scan_batch_culled_serial, pack, slots, starts, dirs, lid, out, clear)
             if r:  # round 0 compiles / warms up
-                best[name] = min(best[name], time.process_time() - t0)
+                best[name] = min(best[name], t)
     return {name: round(t / poses * 1e6, 2) for name, t in best.items()}
+
+
+def _lidar_at(rev: str):
+    """navdata/sim/lidar.py as committed at git revision `rev`, imported as a separate
+    module (its kernels compiled apart from the working tree's)."""
+    import importlib.util
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    src = subprocess.run(["git", "show", f"{rev}:navdata/sim/lidar.py"], cwd=root, check=True,
+                         capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp(prefix="lidar_ab_")) / "lidar_at_rev.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("lidar_at_rev", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dict:
+    """Per-scan CPU [us] of the lidar committed at `rev` against the working tree's, in one
+    process over the same task starts, rounds interleaved (old, new, next world, ...),
+    best of `rounds`; asserts both give the same bytes."""
+    from navdata.sim import lidar as new
+    from navdata.sim.config import LidarConfig
+
+    old = _lidar_at(rev)
+    lid = LidarConfig()
+    dirs = new.beam_table(lid.beams)
+    runs = _scan_runs(worlds, poses, lid.range_max)
+    res: dict = {}
+    for r in range(rounds + 1):
+        for name, (pack, slots, starts) in runs.items():
+            got = []
+            for tag, mod in (("old", old), ("new", new)):
+                out, clear = np.empty((poses, lid.beams)), np.empty(poses)
+                t = _scan_call(mod._scan_batch_culled_serial, pack, slots, starts, dirs, lid,
+                               out, clear)
+                got.append((out, clear))
+                if r:
+                    row, key = res.setdefault(name, {}), f"{tag}_us"
+                    row[key] = min(row.get(key, np.inf), round(t / poses * 1e6, 2))
+            if not (np.array_equal(got[0][0], got[1][0]) and
+                    np.array_equal(got[0][1], got[1][1])):
+                raise AssertionError(f"{name}: the two lidars differ")
+    for v in res.values():
+        v["ratio"] = round(v["new_us"] / v["old_us"], 3)
+    return res
 
 
 def bench_sim(worlds: dict, n: int, seconds: float, rounds: int) -> dict:
@@ -310,6 +378,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resolution", type=float, default=0.05)
     ap.add_argument("--envs", type=int, default=64)
+    ap.add_argument("--ab", metavar="REV",
+                    help="only compare the per-scan CPU of the lidar committed at git REV "
+                    "with the working tree's (same process, same poses) and exit")
     ap.add_argument("--brute-reference", action="store_true",
                     help="also time one building query with every item measured (the code "
                     "before the grid search; minutes)")
@@ -343,6 +414,14 @@ def main() -> None:
             print(f"import {name}: {img.shape[1]}x{img.shape[0]} px -> {res['import'][name]}",
                   flush=True)
     world = worlds["building"]
+    if args.ab:
+        res["scan_ab"] = bench_scan_ab({"house": house, "building": world,
+                                        "clean": worlds["clean"]}, args.ab,
+                                       max(args.rounds, 3))
+        for name, v in res["scan_ab"].items():
+            print(f"scan A/B {name}: {v}", flush=True)
+        print(json.dumps(res))
+        return
     rates = bench_sim({"house": house, "building": world, "clean": worlds["clean"]},
                       args.envs, args.seconds, args.rounds)
     for name, sps in rates.items():
