@@ -195,3 +195,132 @@ def test_culled_scan_from_grid_lines_and_corners_is_bit_identical():
         ref, cr = cast_scans([world], poses, beams, 0.12, 6.5)
         np.testing.assert_array_equal(fast, ref)
         np.testing.assert_array_equal(cf, cr)
+
+
+def _jittered_world():
+    """Rooms behind walls 3 px thick whose faces jitter by a pixel in runs (chains of short
+    segments: the chord blockers of `navdata.sim.visibility`), speckle and discs."""
+    from navdata.worlds.trace import simplify_loops
+    from navdata.worlds.world import World
+
+    rng = np.random.default_rng(21)
+    b = np.zeros((260, 320), bool)
+    for r in range(0, 260, 50):
+        b[r:r + 3, :] = True
+    for c in range(0, 320, 64):
+        b[:, c:c + 3] = True
+    for r in range(25, 260, 50):  # doors
+        b[r - 9:r + 9, 64::128] = False
+    edge = b & ~np.roll(b, 1, 0)
+    run = np.repeat(rng.random(b.size // 6 + 1) < 0.3, 6)[: b.size].reshape(b.shape)
+    b[np.roll(edge, -1, 0) & run] = True  # faces pushed out by a pixel in runs
+    b[edge & np.roll(run, 2) & (rng.random(b.shape) < 0.5)] = False  # and in
+    b[rng.random(b.shape) < 0.002] = True
+    seg = simplify_loops(b) * 0.05
+    cir = np.stack([rng.uniform(0, 16, 30), rng.uniform(0, 13, 30), np.full(30, 0.1)], 1)
+    return World("custom", -1, "test", (-0.6, -0.6, 16.6, 13.6), seg, cir)
+
+
+def _ring_order(cs, nx, ny, ix, iy, reach):
+    """Non-empty cells within reach [m] of cell (ix, iy) (squares' gap), in the ring walk's
+    order (an independent reading of `navdata.sim.visibility`'s rule)."""
+    from navdata.sim.geometry import GRID_CELL
+
+    out, n = [], int(np.ceil(reach / GRID_CELL)) + 1
+    for ring in range(n + 1):
+        for jx in range(max(ix - ring, 0), min(ix + ring, nx - 1) + 1):
+            ys = range(iy - ring, iy + ring + 1) if abs(jx - ix) == ring else \
+                (iy - ring, iy + ring) if ring else (iy,)
+            for jy in ys:
+                gap = np.hypot(max(abs(jx - ix) - 1, 0), max(abs(jy - iy) - 1, 0)) * GRID_CELL
+                if 0 <= jy < ny and cs[jx * ny + jy + 1] > cs[jx * ny + jy] and \
+                        gap <= reach + 1e-9:
+                    out.append(jx * ny + jy)
+    return out
+
+
+def _all_cross(world, p, q):
+    """Whether every segment p[i]-q[i] properly crosses some segment of the world."""
+    s = world.segments
+    a, b = s[None, :, :2], s[None, :, 2:]
+    p, q = p[:, None], q[:, None]
+
+    def orient(u, v, w):
+        return np.sign((v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1])
+                       - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0]))
+
+    hit = (orient(p, q, a) * orient(p, q, b) < 0) & (orient(a, b, p) * orient(a, b, q) < 0)
+    return bool(hit.any(axis=1).all())
+
+
+@pytest.mark.parametrize("make", [_big_world, _jittered_world])
+def test_visit_lists_follow_the_rings_and_drop_only_hidden_cells(make):
+    from navdata.sim.geometry import GRID_CELL, compile_world
+    from navdata.sim.visibility import _chords, successors, visit_lists
+
+    world = make()
+    cw = compile_world(world)
+    nx, ny = cw.shape
+    start, cells = visit_lists(cw, 6.5)
+    assert start.shape == (nx * ny + 1,) and cells.dtype == np.int32
+    rng = np.random.default_rng(0)
+    dropped_total = 0
+    for r in rng.choice(nx * ny, 40, replace=False):
+        ix, iy = divmod(int(r), ny)
+        full = _ring_order(cw.cell_start, nx, ny, ix, iy, 6.5)
+        got = cells[start[r]:start[r + 1]].tolist()
+        it = iter(full)
+        assert all(c in it for c in got)  # an ordered subsequence of the ring walk
+        for c in sorted(set(full) - set(got))[:6]:
+            cx, cy = divmod(c, ny)
+            assert max(abs(cx - ix), abs(cy - iy)) >= 2
+            o = cw.origin
+            p = o + (np.array([ix, iy]) + rng.uniform(0, 1, (200, 2))) * GRID_CELL
+            q = o + (np.array([cx, cy]) + rng.uniform(0, 1, (200, 2))) * GRID_CELL
+            p[:4] = o + (np.array([ix, iy]) + [[0, 0], [1, 0], [0, 1], [1, 1]]) * GRID_CELL
+            q[:4] = o + (np.array([cx, cy]) + [[1, 1], [0, 1], [1, 0], [0, 0]]) * GRID_CELL
+            assert _all_cross(world, p, q)
+            dropped_total += 1
+    assert dropped_total > 20
+    if make is _jittered_world:  # chords of >= 1 m across the faces' jitter are blockers
+        ch = _chords(cw.segments, successors(cw.segments), 0.1, 64)[len(cw.segments):]
+        long = np.hypot(ch[:, 2] - ch[:, 0], ch[:, 3] - ch[:, 1]) >= 1.0
+        assert (long & (ch[:, 4] >= 0.04)).sum() > 20 and ch[:, 4].max() <= 0.1
+
+
+def test_scans_with_visit_lists_are_bit_identical_on_cell_edges_and_corners():
+    """The jittered rooms (chord blockers), lidar poses anywhere, on grid lines and corners
+    and near the walls, at 360, 36 and 7 beams: the culled scan with the visit lists, the
+    ring walk without them and the loop over every item agree to the bit."""
+    from navdata.sim.geometry import GRID_CELL, WorldPack, compile_world
+    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
+
+    world = _jittered_world()
+    ox, oy = compile_world(world).origin
+    rng = np.random.default_rng(5)
+    xy = rng.uniform([-1, -1], [17.5, 14.5], (600, 2))
+    ix, iy = rng.integers(1, 33, 300), rng.integers(1, 27, 300)
+    xy[:300] = np.stack([ox + ix * GRID_CELL, oy + iy * GRID_CELL], axis=1)
+    xy[100:200, 0] += rng.uniform(0, GRID_CELL, 100)
+    xy[200:300, 1] += rng.uniform(0, GRID_CELL, 100)
+    xy[300:400, 1] = rng.choice(np.arange(0, 260, 50), 100) * 0.05 + rng.choice(
+        [-0.11, -0.05, 0.2, 0.25], 100)  # beside the horizontal walls
+    th = rng.choice([0.0, np.pi / 2, np.pi, np.pi / 4, 2 * np.pi / 360 * 17, 1.0], 600)
+    poses = np.ascontiguousarray(np.concatenate([xy, th[:, None]], axis=1))
+    listed, plain = WorldPack(6.5), WorldPack()
+    slots = np.zeros(len(poses), np.int64)
+    listed.acquire(world), plain.acquire(world)
+    assert listed.vis_cells.size > 0 and plain.vis_cells.size == 0
+    for beams in (360, 36, 7):
+        ref, cr = cast_scans([world], poses, beams, 0.12, 6.5)
+        for pack in (listed, plain):
+            out, clear = np.empty((len(poses), beams)), np.empty(len(poses))
+            _scan_batch_culled_serial(*pack.arrays(), *pack.vis_arrays(), slots, poses,
+                                      beam_table(beams), 0.12, 6.5, out, clear)
+            np.testing.assert_array_equal(out, ref)
+            np.testing.assert_array_equal(clear, cr)
+    # a range beyond the lists' falls back to the ring walk, still exact
+    out, clear = np.empty((len(poses), 36)), np.empty(len(poses))
+    _scan_batch_culled_serial(*listed.arrays(), *listed.vis_arrays(), slots, poses,
+                              beam_table(36), 0.12, 9.0, out, clear)
+    np.testing.assert_array_equal(out, cast_scans([world], poses, 36, 0.12, 9.0)[0])
