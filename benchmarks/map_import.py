@@ -18,7 +18,8 @@ speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
 * sim: BatchSim env-steps/s at N = 64 (random actions, 360 beams, resets included)
   in both imported buildings and in a generated house, interleaved in rounds in the
   same process (best round each, so a burst of load elsewhere hits all alike), and the
-  ratio to the house;
+  ratio to the house; also the process CPU time per env-step (both threads, least
+  over the rounds);
 * shortest path: `shortest_path_length` between two far apart free points, first call
   (builds the planning grid; numba kernels already loaded by a query on a small map)
   and a second pair (grid cached), against the house;
@@ -255,9 +256,10 @@ class _SimRun:
         k = self.rng.integers(len(self.pool), size=len(ids))
         self.sim.reset(ids, self.world, self.pool.starts[k], self.pool.goals[k])
 
-    def rate(self, seconds: float) -> float:
-        """env-steps/s over about `seconds` of stepping."""
-        steps, t0 = 0, time.perf_counter()
+    def rate(self, seconds: float) -> tuple[float, float]:
+        """env-steps/s over about `seconds` of stepping, and the process CPU time per
+        env-step [us] (all threads; less sensitive to other processes than the rate)."""
+        steps, t0, c0 = 0, time.perf_counter(), time.process_time()
         while time.perf_counter() - t0 < seconds:
             out = self.sim.step(self.actions[self.steps % 64])
             steps += 1
@@ -265,7 +267,8 @@ class _SimRun:
             ended = np.flatnonzero(out.terminated | out.truncated)
             if ended.size:
                 self._reset(ended)
-        return self.n * steps / (time.perf_counter() - t0)
+        cpu = (time.process_time() - c0) / (self.n * steps) * 1e6
+        return self.n * steps / (time.perf_counter() - t0), cpu
 
 
 def _scan_runs(worlds: dict, poses: int, list_range: float) -> dict:
@@ -360,14 +363,16 @@ def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dic
     return res
 
 
-def bench_sim(worlds: dict, n: int, seconds: float, rounds: int) -> dict:
-    """Best env-steps/s of each world over `rounds` interleaved rounds of seconds/rounds."""
+def bench_sim(worlds: dict, n: int, seconds: float, rounds: int) -> tuple[dict, dict]:
+    """Best env-steps/s of each world over `rounds` interleaved rounds of seconds/rounds,
+    and the least process CPU per env-step [us] over the same rounds."""
     runs = {name: _SimRun(w, n) for name, w in worlds.items()}
-    best = dict.fromkeys(runs, 0.0)
+    best, cpu = dict.fromkeys(runs, 0.0), dict.fromkeys(runs, np.inf)
     for _ in range(rounds):
         for name, run in runs.items():
-            best[name] = max(best[name], run.rate(seconds / rounds))
-    return best
+            sps, us = run.rate(seconds / rounds)
+            best[name], cpu[name] = max(best[name], sps), min(cpu[name], us)
+    return best, cpu
 
 
 def main() -> None:
@@ -422,11 +427,13 @@ def main() -> None:
             print(f"scan A/B {name}: {v}", flush=True)
         print(json.dumps(res))
         return
-    rates = bench_sim({"house": house, "building": world, "clean": worlds["clean"]},
-                      args.envs, args.seconds, args.rounds)
+    rates, cpu = bench_sim({"house": house, "building": world, "clean": worlds["clean"]},
+                           args.envs, args.seconds, args.rounds)
     for name, sps in rates.items():
         res.setdefault("sim_steps_per_s", {})[name] = round(sps)
-        print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s", flush=True)
+        res.setdefault("sim_cpu_us_per_env_step", {})[name] = round(cpu[name], 2)
+        print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s, {cpu[name]:.2f} us CPU "
+              "per env-step", flush=True)
     res["scan_cpu_us"] = bench_scans({"house": house, "building": world,
                                       "clean": worlds["clean"]}, max(args.rounds, 3))
     print(f"scan CPU per 360-beam scan [us]: {res['scan_cpu_us']}", flush=True)
