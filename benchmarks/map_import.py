@@ -315,48 +315,68 @@ def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
     return {name: round(t / poses * 1e6, 2) for name, t in best.items()}
 
 
-def _lidar_at(rev: str):
-    """navdata/sim/lidar.py as committed at git revision `rev`, imported as a separate
-    module (its kernels compiled apart from the working tree's)."""
+def _module_at(rev: str, name: str):
+    """navdata/sim/<name>.py as committed at git revision `rev`, imported as a separate
+    module (its kernels compiled apart from the working tree's), or None if it has none."""
     import importlib.util
     import subprocess
 
     root = Path(__file__).resolve().parent.parent
-    src = subprocess.run(["git", "show", f"{rev}:navdata/sim/lidar.py"], cwd=root, check=True,
-                         capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp(prefix="lidar_ab_")) / "lidar_at_rev.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("lidar_at_rev", path)
+    got = subprocess.run(["git", "show", f"{rev}:navdata/sim/{name}.py"], cwd=root,
+                         capture_output=True, text=True)
+    if got.returncode:
+        return None
+    path = Path(tempfile.mkdtemp(prefix="lidar_ab_")) / f"{name}_at_rev.py"
+    path.write_text(got.stdout)
+    spec = importlib.util.spec_from_file_location(f"{name}_at_rev", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
 
 
+def _packs_at(rev: str, worlds: dict, poses: int, list_range: float) -> dict:
+    """`_scan_runs` with the visit lists of navdata/sim/visibility.py at `rev` (none
+    before it existed)."""
+    from navdata.sim import visibility
+
+    old = _module_at(rev, "visibility")
+    keep = visibility.visit_lists
+    visibility.visit_lists = old.visit_lists if old else (lambda cw, reach: None)
+    try:
+        return _scan_runs(worlds, poses, list_range)
+    finally:
+        visibility.visit_lists = keep
+
+
 def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dict:
-    """Per-scan CPU [us] of the lidar committed at `rev` against the working tree's, in one
-    process over the same task starts, rounds interleaved (old, new, next world, ...),
-    best of `rounds`; asserts both give the same bytes."""
+    """Per-scan CPU [us] of the lidar (lidar.py and its visit lists, visibility.py)
+    committed at `rev` against the working tree's, in one process over the same task
+    starts, best of `rounds` rounds, the order of the two swapped every round; asserts
+    both give the same bytes."""
     from navdata.sim import lidar as new
     from navdata.sim.config import LidarConfig
 
-    old = _lidar_at(rev)
+    old = _module_at(rev, "lidar")
     lid = LidarConfig()
     dirs = new.beam_table(lid.beams)
-    runs = _scan_runs(worlds, poses, lid.range_max)
-    res: dict = {}
+    both = {"old": (old, _packs_at(rev, worlds, poses, lid.range_max)),
+            "new": (new, _scan_runs(worlds, poses, lid.range_max))}
+    res: dict = {name: {} for name in worlds}
     for r in range(rounds + 1):
-        for name, (pack, slots, starts) in runs.items():
-            got = []
-            for tag, mod in (("old", old), ("new", new)):
+        for name in worlds:
+            got = {}
+            for tag in ("old", "new") if r % 2 else ("new", "old"):
+                mod, runs = both[tag]
+                pack, slots, starts = runs[name]
                 out, clear = np.empty((poses, lid.beams)), np.empty(poses)
                 t = _scan_call(mod._scan_batch_culled_serial, pack, slots, starts, dirs, lid,
                                out, clear)
-                got.append((out, clear))
+                got[tag] = (out, clear)
                 if r:
-                    row, key = res.setdefault(name, {}), f"{tag}_us"
-                    row[key] = min(row.get(key, np.inf), round(t / poses * 1e6, 2))
-            if not (np.array_equal(got[0][0], got[1][0]) and
-                    np.array_equal(got[0][1], got[1][1])):
+                    key = f"{tag}_us"
+                    res[name][key] = min(res[name].get(key, np.inf), round(t / poses * 1e6, 2))
+            if not (np.array_equal(got["old"][0], got["new"][0]) and
+                    np.array_equal(got["old"][1], got["new"][1])):
                 raise AssertionError(f"{name}: the two lidars differ")
     for v in res.values():
         v["ratio"] = round(v["new_us"] / v["old_us"], 3)
