@@ -169,34 +169,12 @@ _SCALAR_MAX = 16
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _chained_beams(ax, ay, bx, by, a0, a1, beams):
-    """`_segment_beams` from the angles a0, a1 of a and b (each within _ATAN_ERR, so a
-    chain's shared vertex is measured once); the span is a1 - a0 wrapped, or as in
-    `_segment_beams` when that is within 0.1 rad of ±π (where the wrap may flip)."""
-    step = 2.0 * math.pi / beams
-    span = a1 - a0
-    if span > math.pi:
-        span -= 2.0 * math.pi
-    elif span < -math.pi:
-        span += 2.0 * math.pi
-    if abs(span) > math.pi - 0.1:
-        span = fast_atan2(ax * by - ay * bx, ax * bx + ay * by)
-    lo = a0 if span >= 0.0 else a0 + span
-    if lo < 0.0:
-        lo += 2.0 * math.pi
-    k0 = int(math.ceil((lo - 2.0 * _ATAN_ERR) / step))
-    k1 = int(math.floor((lo + abs(span) + 2.0 * _ATAN_ERR) / step))
-    return _wrap_index(k0, beams), min(k1 - k0 + 1, beams)
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _sweep_segment_scalar(ax, ay, bx, by, a0, a1, cosb, sinb, out):
+def _sweep_segment_scalar(ax, ay, bx, by, cosb, sinb, out):
     """`_sweep_segment` without the skip test, one beam at a time: the same formula for
     every beam (so the same readings), cheaper than the sliced, vectorised run for the
-    few beams a wall piece of a culled scan usually subtends. a0, a1: the angles of a
-    and b (`fast_atan2`, `_chained_beams`)."""
+    few beams a wall piece of a culled scan usually subtends."""
     beams = out.shape[0]
-    k, n = _chained_beams(ax, ay, bx, by, a0, a1, beams)
+    k, n = _segment_beams(ax, ay, bx, by, beams)
     ex, ey = bx - ax, by - ay
     nt = ax * ey - ay * ex
     if n > _SCALAR_MAX:
@@ -403,7 +381,6 @@ def scan_env_culled(seg, cir, cs, items, vs, vc, meta_row, ox, oy, list_range, x
     else:
         cx, cy = min(max(cx, ix0), ix1), min(max(cy, iy0), iy1)
         cells = _ring_cells(cs, c0, ny, cx, cy, ix0, ix1, iy0, iy1)
-    j_prev, a_end = -2, 0.0  # the last segment swept and its end's angle
     for q in range(cells.shape[0]):
         cell = cells[q]
         ix = cell // ny
@@ -445,14 +422,9 @@ def scan_env_culled(seg, cir, cs, items, vs, vc, meta_row, ox, oy, list_range, x
                     continue
                 dx0, dy0 = seg[j, 0] - x, seg[j, 1] - y
                 dx1, dy1 = seg[j, 2] - x, seg[j, 3] - y
-                ax, ay = c * dx0 + s * dy0, -s * dx0 + c * dy0
-                bx, by = c * dx1 + s * dy1, -s * dx1 + c * dy1
-                # a chain's next piece (the next row, starting where this one ended): its
-                # start's angle is the last piece's end's, the same bits
-                a0 = a_end if (j == j_prev + 1 and seg[j, 0] == seg[j_prev, 2]
-                               and seg[j, 1] == seg[j_prev, 3]) else fast_atan2(ay, ax)
-                a_end, j_prev = fast_atan2(by, bx), j
-                _sweep_segment_scalar(ax, ay, bx, by, a0, a_end, dirs[0], dirs[1], out)
+                _sweep_segment_scalar(c * dx0 + s * dy0, -s * dx0 + c * dy0,
+                                      c * dx1 + s * dy1, -s * dx1 + c * dy1, dirs[0],
+                                      dirs[1], out)
             else:
                 j = k0 + k - n_seg
                 dx, dy, r = cir[j, 0] - x, cir[j, 1] - y, cir[j, 2]
