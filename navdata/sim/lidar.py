@@ -189,13 +189,10 @@ def _sweep_segment_scalar(ax, ay, bx, by, cosb, sinb, out):
         den = ux * ey - uy * ex
         ns_den = (ax * uy - ay * ux) * den
         d2 = den * den
-        # the division only where the hit may be nearer than the reading (a margin-wide
-        # test of |t| < out[k]; inf·0 = NaN fails it as t = ±inf or NaN would)
-        if (ns_den >= -_S_EPS * d2) and (ns_den <= (1.0 + _S_EPS) * d2) \
-                and abs(nt) <= out[k] * abs(den) * (1.0 + 1e-12):
-            t = nt / den
-            if (t > 0.0) and (t < out[k]):
-                out[k] = t
+        t = nt / den
+        if (t > 0.0) and (ns_den >= -_S_EPS * d2) and (ns_den <= (1.0 + _S_EPS) * d2) \
+                and (t < out[k]):
+            out[k] = t
         k += 1
         if k == beams:
             k = 0
