@@ -8,22 +8,35 @@ every point of R, and the cells whose whole square is hidden from every point of
 single segment of the world (below). A scan then reads its cell's list instead of walking
 every cell in range.
 
-Static culling (exact): a cell C (two or more rings from R) is dropped when one segment
+Static culling (exact): a cell C (two or more rings from R) is dropped when one blocker
 w of length >= `BLOCKER_MIN_LEN` has R and C strictly on opposite sides of its line, at
 least `VIS_EPS` from it, and the line meets the convex hull of R ∪ C only inside w, at
 least `VIS_EPS` from its ends. The hull is the union of the segments from points of R to
 points of C, so then every ray from any point of R to any point of C crosses w's interior
 (the ray is not parallel to w, the crossing is well inside w and well before C: the
-margins dwarf the rounding of the beam/segment formula), and w's reading on that beam is
-smaller than that of anything in C. The scan's minimum over the items it sweeps is then
-the minimum over all items: the nearest item on a beam is never dropped, since the cell
-holding its hit point is listed (the grid lists an item in every cell it touches), or
-else some nearer item's reading would be smaller. The clearance is exact by the same
-argument (the segment from the lidar to the nearest point crosses w).
+margins dwarf the rounding of the beam/segment formula). A blocker is a segment of the
+world, or a chord of a chain of segments that share their end points exactly (an
+imported map's wall faces, jittered by a pixel: `_chords`) whose vertices all lie
+within a deviation d <= `CHORD_MAX_DEV` of it; R and C must then keep d + VIS_EPS off
+the chord's line. The chain and the chord close a curve inside the chord's d-capsule,
+which R and C lie outside of, so a segment from R to C that crosses the chord crosses the
+curve twice: it crosses the chain too, before C. Either way some segment's reading on
+that beam is smaller than that of anything in C. The scan's minimum over the items it
+sweeps is then the minimum over all items: the nearest item on a beam is never dropped,
+since the cell holding its hit point is listed (the grid lists an item in every cell it
+touches), or else some nearer item's reading would be smaller. The clearance is exact by
+the same argument (the segment from the lidar to the nearest point crosses a segment).
+A ray through a chain's shared vertex hits one of its two segments (the lidar's
+segment-parameter tolerance, `navdata.sim.lidar._S_EPS`), as everywhere in the lidar.
 
-Memory: one int32 per listed (R, C) pair plus an int64 per cell, about 7 MB for a
-50 m x 60 m building at 6.5 m range (140 cells per list), built in about a second;
-worlds whose lists would exceed `VIS_MAX_ENTRIES` get none (the lidar walks the rings).
+Cost: one int32 per listed (R, C) pair plus an int64 per cell: 1.46 M entries (5.9 MB,
+115 per list instead of 225 non-empty cells in range) for the benchmark's noisy 50 m x
+60 m building at 6.5 m range, 4.6 MB for the clean one; built once per world and range
+in 1-2.5 s (one core, the shared machine), when a `WorldPack` with a list range (the
+simulator's) first takes the world in. Worlds of fewer than CULL_MIN_ITEMS items get no
+lists (they never take the culled path); worlds whose lists would exceed
+`VIS_MAX_ENTRIES` (64 MB) get none either (the lidar walks the rings, as without lists).
+`VIS_CACHE_SIZE` worlds' lists are kept in memory besides the packs' copies.
 """
 
 from __future__ import annotations
@@ -34,7 +47,14 @@ from collections import OrderedDict
 import numba
 import numpy as np
 
-from navdata.sim.geometry import GRID_CELL, CompiledWorld, point_segment_distance
+from navdata.sim.geometry import (
+    GRID_CELL,
+    CompiledWorld,
+    drop_stale_numba_cache,
+    point_segment_distance,
+)
+
+drop_stale_numba_cache(__file__, "geometry.py")
 
 VIS_EPS = 1e-6
 """Margin [m] of the static culling test (the lidar's rounding is ~1e-14 m)."""
