@@ -190,12 +190,10 @@ def _sweep_segment_scalar(ax, ay, bx, by, cosb, sinb, out):
         ns_den = (ax * uy - ay * ux) * den
         d2 = den * den
         t = nt / den
-        if (t > 0.0) and (ns_den >= -_S_EPS * d2) and (ns_den <= (1.0 + _S_EPS) * d2) \
-                and (t < out[k]):
-            out[k] = t
-        k += 1
-        if k == beams:
-            k = 0
+        v = out[k]
+        ok = (t > 0.0) & (ns_den >= -_S_EPS * d2) & (ns_den <= (1.0 + _S_EPS) * d2) & (t < v)
+        out[k] = t if ok else v  # branch-free: the beam's outcome is hard to predict
+        k = k + 1 if k + 1 < beams else 0
 
 
 @numba.njit(cache=True, error_model="numpy")
