@@ -13,6 +13,8 @@ speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
   against the plain run-merged boundary conversion and the rosmap/1 rule
   (``keep_cells``: every cell centre on its side), for the noisy building and the same
   building without SLAM noise (clean);
+* visit lists: the lidar's per-cell lists of cells to visit (`navdata.sim.visibility`):
+  build time, entries per cell before and after the static culling, memory;
 * scan: CPU time per 360-beam scan on one thread (the simulator's kernel, best of
   interleaved rounds over 1,000 task starts) and the house's over it (load-robust);
 * sim: BatchSim env-steps/s at N = 64 (random actions, 360 beams, resets included)
@@ -271,6 +273,29 @@ class _SimRun:
         return self.n * steps / (time.perf_counter() - t0), cpu
 
 
+def bench_lists(worlds: dict, list_range: float) -> dict:
+    """The lidar's per-cell visit lists (`navdata.sim.visibility`) of each world: build
+    wall time (kernels already loaded), entries against the non-empty cells in range
+    before the static culling, and memory."""
+    from navdata.sim import visibility
+    from navdata.sim.geometry import compile_world
+
+    out = {}
+    for name, w in worlds.items():
+        cw = compile_world(w)
+        visibility.visit_lists(cw, list_range)  # numba compile / cache load, not timed
+        visibility._CACHE.clear()
+        t0 = time.perf_counter()
+        start, cells = visibility.visit_lists(cw, list_range)
+        seconds = time.perf_counter() - t0
+        upper = int(visibility._upper_counts(cw.cell_start, *cw.shape, list_range).sum())
+        n = cw.shape[0] * cw.shape[1]
+        out[name] = {"build_s": round(seconds, 2), "entries": int(cells.size),
+                     "per_cell": round(cells.size / n, 1), "before_culling_per_cell":
+                     round(upper / n, 1), "mb": round((cells.nbytes + start.nbytes) / 1e6, 1)}
+    return out
+
+
 def _scan_runs(worlds: dict, poses: int, list_range: float) -> dict:
     """Per world: (pack, slots, task starts) for the scan timings."""
     from navdata.sim.geometry import WorldPack
@@ -439,6 +464,11 @@ def main() -> None:
             print(f"import {name}: {img.shape[1]}x{img.shape[0]} px -> {res['import'][name]}",
                   flush=True)
     world = worlds["building"]
+    from navdata.sim.config import LidarConfig
+
+    res["visit_lists"] = bench_lists({"building": world, "clean": worlds["clean"]},
+                                     LidarConfig().range_max)
+    print(f"visit lists: {res['visit_lists']}", flush=True)
     if args.ab:
         res["scan_ab"] = bench_scan_ab({"house": house, "building": world,
                                         "clean": worlds["clean"]}, args.ab,
