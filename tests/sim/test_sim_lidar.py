@@ -324,3 +324,43 @@ def test_scans_with_visit_lists_are_bit_identical_on_cell_edges_and_corners():
     _scan_batch_culled_serial(*listed.arrays(), *listed.vis_arrays(), slots, poses,
                               beam_table(36), 0.12, 9.0, out, clear)
     np.testing.assert_array_equal(out, cast_scans([world], poses, 36, 0.12, 9.0)[0])
+
+
+def test_pack_with_visit_lists_compacts_and_falls_back_when_too_large(monkeypatch):
+    """Visit lists survive `WorldPack.compact` (their offsets move with the slots), and a
+    world whose lists would exceed VIS_MAX_ENTRIES gets none (ring walk, same scans)."""
+    from collections import OrderedDict
+
+    from navdata.sim import geometry, visibility
+    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
+
+    big, jit = _big_world(), _jittered_world()
+    rng = np.random.default_rng(8)
+    poses = np.concatenate([rng.uniform([0, 0], [15, 12], (60, 2)),
+                            rng.uniform(-3, 3, (60, 1))], axis=1)
+    ref, cref = cast_scans([jit], poses, 36, 0.1, 6.5)
+
+    def scan(pack, slot):
+        out, clear = np.empty((60, 36)), np.empty(60)
+        _scan_batch_culled_serial(*pack.arrays(), *pack.vis_arrays(),
+                                  np.full(60, slot, np.int64), poses, beam_table(36), 0.1, 6.5,
+                                  out, clear)
+        return out, clear
+
+    monkeypatch.setattr(geometry, "COMPACT_MIN_ROWS", 10)
+    pack = geometry.WorldPack(6.5)
+    a, b = pack.acquire(big), pack.acquire(jit)
+    assert pack._meta[b][geometry.M_VIS_OFF] > 0  # the second world's lists sit after the first's
+    pack.release(a)
+    assert pack.needs_compaction()
+    slot = int(pack.compact()[b])
+    assert slot == 0 and pack._meta[0][geometry.M_VIS_OFF] == 0
+    np.testing.assert_array_equal(scan(pack, slot)[0], ref)
+    np.testing.assert_array_equal(scan(pack, slot)[1], cref)
+
+    monkeypatch.setattr(visibility, "_CACHE", OrderedDict())
+    monkeypatch.setattr(visibility, "VIS_MAX_ENTRIES", 1000)
+    small = geometry.WorldPack(6.5)
+    slot = small.acquire(jit)
+    assert small._meta[slot][geometry.M_VIS_OFF] == -1 and small.vis_cells.size == 0
+    np.testing.assert_array_equal(scan(small, slot)[0], ref)
