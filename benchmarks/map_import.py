@@ -13,20 +13,27 @@ speckle in free space and walls, like a gmapping / slam_toolbox map. It reports:
   against the plain run-merged boundary conversion and the rosmap/1 rule
   (``keep_cells``: every cell centre on its side), for the noisy building and the same
   building without SLAM noise (clean);
+* visit lists: the lidar's per-cell lists of cells to visit (`navdata.sim.visibility`):
+  build time, entries per cell before and after the static culling, memory;
 * scan: CPU time per 360-beam scan on one thread (the simulator's kernel, best of
   interleaved rounds over 1,000 task starts) and the house's over it (load-robust);
 * sim: BatchSim env-steps/s at N = 64 (random actions, 360 beams, resets included)
   in both imported buildings and in a generated house, interleaved in rounds in the
   same process (best round each, so a burst of load elsewhere hits all alike), and the
-  ratio to the house;
+  ratio to the house; also the process CPU time per env-step (both threads, least
+  over the rounds);
 * shortest path: `shortest_path_length` between two far apart free points, first call
   (builds the planning grid; numba kernels already loaded by a query on a small map)
   and a second pair (grid cached), against the house;
 * suite sample: `sample_suite(world, 50 tasks)` wall time;
 * with --brute-reference, the first building query with the grid search off (minutes).
 
+With --ab REV it only times the scan, the lidar committed at git revision REV against
+the working tree's, in one process over the same poses (interleaved rounds, the same
+bytes asserted): the load-robust way to compare two versions of the lidar.
+
 Usage: python benchmarks/map_import.py [--seconds 3] [--rounds 3] [--seed 0]
-       [--resolution 0.05] [--brute-reference]
+       [--resolution 0.05] [--brute-reference] [--ab REV]
 The last printed line is JSON.
 """
 
@@ -251,9 +258,10 @@ class _SimRun:
         k = self.rng.integers(len(self.pool), size=len(ids))
         self.sim.reset(ids, self.world, self.pool.starts[k], self.pool.goals[k])
 
-    def rate(self, seconds: float) -> float:
-        """env-steps/s over about `seconds` of stepping."""
-        steps, t0 = 0, time.perf_counter()
+    def rate(self, seconds: float) -> tuple[float, float]:
+        """env-steps/s over about `seconds` of stepping, and the process CPU time per
+        env-step [us] (all threads; less sensitive to other processes than the rate)."""
+        steps, t0, c0 = 0, time.perf_counter(), time.process_time()
         while time.perf_counter() - t0 < seconds:
             out = self.sim.step(self.actions[self.steps % 64])
             steps += 1
@@ -261,45 +269,155 @@ class _SimRun:
             ended = np.flatnonzero(out.terminated | out.truncated)
             if ended.size:
                 self._reset(ended)
-        return self.n * steps / (time.perf_counter() - t0)
+        cpu = (time.process_time() - c0) / (self.n * steps) * 1e6
+        return self.n * steps / (time.perf_counter() - t0), cpu
+
+
+def bench_lists(worlds: dict, list_range: float) -> dict:
+    """The lidar's per-cell visit lists (`navdata.sim.visibility`) of each world: build
+    wall time (kernels already loaded), entries against the non-empty cells in range
+    before the static culling, and memory."""
+    from navdata.sim import visibility
+    from navdata.sim.geometry import compile_world
+
+    out = {}
+    for name, w in worlds.items():
+        cw = compile_world(w)
+        visibility.visit_lists(cw, list_range)  # numba compile / cache load, not timed
+        visibility._CACHE.clear()
+        t0 = time.perf_counter()
+        start, cells = visibility.visit_lists(cw, list_range)
+        seconds = time.perf_counter() - t0
+        upper = int(visibility._upper_counts(cw.cell_start, *cw.shape, list_range).sum())
+        n = cw.shape[0] * cw.shape[1]
+        out[name] = {"build_s": round(seconds, 2), "entries": int(cells.size),
+                     "per_cell": round(cells.size / n, 1), "before_culling_per_cell":
+                     round(upper / n, 1), "mb": round((cells.nbytes + start.nbytes) / 1e6, 1)}
+    return out
+
+
+def _scan_runs(worlds: dict, poses: int, list_range: float) -> dict:
+    """Per world: (pack, slots, task starts) for the scan timings."""
+    from navdata.sim.geometry import WorldPack
+    from navdata.worlds import sample_tasks
+
+    runs = {}
+    for name, w in worlds.items():
+        pack = WorldPack(list_range)
+        slots = np.full(poses, pack.acquire(w), np.int64)
+        runs[name] = (pack, slots, np.ascontiguousarray(sample_tasks(w, poses, 1).starts))
+    return runs
+
+
+def _scan_call(kernel, pack, slots, starts, dirs, lid, out, clear) -> float:
+    """Process CPU seconds of one serial batch scan; a kernel from before the visit lists
+    (13 arguments) is called without them."""
+    extra = pack.vis_arrays() if kernel.py_func.__code__.co_argcount > 13 else ()
+    t0 = time.process_time()
+    kernel(*pack.arrays(), *extra, slots, starts, dirs, lid.range_min, lid.range_max, out,
+           clear)
+    return time.process_time() - t0
 
 
 def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
     """CPU microseconds per 360-beam scan on one thread (best of `rounds` interleaved
-    rounds over `poses` task starts), the simulator's own kernel (`scan_env_culled`):
-    less sensitive to other processes than env-steps/s."""
+    rounds over `poses` task starts), the simulator's own kernel (`scan_env_culled`,
+    with the visit lists the simulator builds): less sensitive to other processes than
+    env-steps/s."""
     from navdata.sim.config import LidarConfig
-    from navdata.sim.geometry import WorldPack
     from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
-    from navdata.worlds import sample_tasks
 
-    lid, dirs = LidarConfig(), beam_table(LidarConfig().beams)
-    runs = {}
-    for name, w in worlds.items():
-        pack = WorldPack()
-        slots = np.full(poses, pack.acquire(w), np.int64)
-        starts = np.ascontiguousarray(sample_tasks(w, poses, 1).starts)
-        runs[name] = (pack.arrays(), slots, starts)
+    lid = LidarConfig()
+    dirs = beam_table(lid.beams)
+    runs = _scan_runs(worlds, poses, lid.range_max)
     out, clear = np.empty((poses, lid.beams)), np.empty(poses)
     best = dict.fromkeys(runs, np.inf)
     for r in range(rounds + 1):
-        for name, (arrays, slots, starts) in runs.items():
-            t0 = time.process_time()
-            _scan_batch_culled_serial(*arrays, slots, starts, dirs, lid.range_min,
-                                      lid.range_max, out, clear)
+        for name, (pack, slots, starts) in runs.items():
+            t = _scan_call(_scan_batch_culled_serial, pack, slots, starts, dirs, lid, out, clear)
             if r:  # round 0 compiles / warms up
-                best[name] = min(best[name], time.process_time() - t0)
+                best[name] = min(best[name], t)
     return {name: round(t / poses * 1e6, 2) for name, t in best.items()}
 
 
-def bench_sim(worlds: dict, n: int, seconds: float, rounds: int) -> dict:
-    """Best env-steps/s of each world over `rounds` interleaved rounds of seconds/rounds."""
+def _module_at(rev: str, name: str):
+    """navdata/sim/<name>.py as committed at git revision `rev`, imported as a separate
+    module (its kernels compiled apart from the working tree's), or None if it has none."""
+    import importlib.util
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    got = subprocess.run(["git", "show", f"{rev}:navdata/sim/{name}.py"], cwd=root,
+                         capture_output=True, text=True)
+    if got.returncode:
+        return None
+    path = Path(tempfile.mkdtemp(prefix="lidar_ab_")) / f"{name}_at_rev.py"
+    path.write_text(got.stdout)
+    spec = importlib.util.spec_from_file_location(f"{name}_at_rev", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _packs_at(rev: str, worlds: dict, poses: int, list_range: float) -> dict:
+    """`_scan_runs` with the visit lists of navdata/sim/visibility.py at `rev` (none
+    before it existed)."""
+    from navdata.sim import visibility
+
+    old = _module_at(rev, "visibility")
+    keep = visibility.visit_lists
+    visibility.visit_lists = old.visit_lists if old else (lambda cw, reach: None)
+    try:
+        return _scan_runs(worlds, poses, list_range)
+    finally:
+        visibility.visit_lists = keep
+
+
+def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dict:
+    """Per-scan CPU [us] of the lidar (lidar.py and its visit lists, visibility.py)
+    committed at `rev` against the working tree's, in one process over the same task
+    starts, best of `rounds` rounds, the order of the two swapped every round; asserts
+    both give the same bytes."""
+    from navdata.sim import lidar as new
+    from navdata.sim.config import LidarConfig
+
+    old = _module_at(rev, "lidar")
+    lid = LidarConfig()
+    dirs = new.beam_table(lid.beams)
+    both = {"old": (old, _packs_at(rev, worlds, poses, lid.range_max)),
+            "new": (new, _scan_runs(worlds, poses, lid.range_max))}
+    res: dict = {name: {} for name in worlds}
+    for r in range(rounds + 1):
+        for name in worlds:
+            got = {}
+            for tag in ("old", "new") if r % 2 else ("new", "old"):
+                mod, runs = both[tag]
+                pack, slots, starts = runs[name]
+                out, clear = np.empty((poses, lid.beams)), np.empty(poses)
+                t = _scan_call(mod._scan_batch_culled_serial, pack, slots, starts, dirs, lid,
+                               out, clear)
+                got[tag] = (out, clear)
+                if r:
+                    key = f"{tag}_us"
+                    res[name][key] = min(res[name].get(key, np.inf), round(t / poses * 1e6, 2))
+            if not (np.array_equal(got["old"][0], got["new"][0]) and
+                    np.array_equal(got["old"][1], got["new"][1])):
+                raise AssertionError(f"{name}: the two lidars differ")
+    for v in res.values():
+        v["ratio"] = round(v["new_us"] / v["old_us"], 3)
+    return res
+
+
+def bench_sim(worlds: dict, n: int, seconds: float, rounds: int) -> tuple[dict, dict]:
+    """Best env-steps/s of each world over `rounds` interleaved rounds of seconds/rounds,
+    and the least process CPU per env-step [us] over the same rounds."""
     runs = {name: _SimRun(w, n) for name, w in worlds.items()}
-    best = dict.fromkeys(runs, 0.0)
+    best, cpu = dict.fromkeys(runs, 0.0), dict.fromkeys(runs, np.inf)
     for _ in range(rounds):
         for name, run in runs.items():
-            best[name] = max(best[name], run.rate(seconds / rounds))
-    return best
+            sps, us = run.rate(seconds / rounds)
+            best[name], cpu[name] = max(best[name], sps), min(cpu[name], us)
+    return best, cpu
 
 
 def main() -> None:
@@ -310,6 +428,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resolution", type=float, default=0.05)
     ap.add_argument("--envs", type=int, default=64)
+    ap.add_argument("--ab", metavar="REV",
+                    help="only compare the per-scan CPU of the lidar committed at git REV "
+                    "with the working tree's (same process, same poses) and exit")
     ap.add_argument("--brute-reference", action="store_true",
                     help="also time one building query with every item measured (the code "
                     "before the grid search; minutes)")
@@ -343,11 +464,26 @@ def main() -> None:
             print(f"import {name}: {img.shape[1]}x{img.shape[0]} px -> {res['import'][name]}",
                   flush=True)
     world = worlds["building"]
-    rates = bench_sim({"house": house, "building": world, "clean": worlds["clean"]},
-                      args.envs, args.seconds, args.rounds)
+    from navdata.sim.config import LidarConfig
+
+    res["visit_lists"] = bench_lists({"building": world, "clean": worlds["clean"]},
+                                     LidarConfig().range_max)
+    print(f"visit lists: {res['visit_lists']}", flush=True)
+    if args.ab:
+        res["scan_ab"] = bench_scan_ab({"house": house, "building": world,
+                                        "clean": worlds["clean"]}, args.ab,
+                                       max(args.rounds, 3))
+        for name, v in res["scan_ab"].items():
+            print(f"scan A/B {name}: {v}", flush=True)
+        print(json.dumps(res))
+        return
+    rates, cpu = bench_sim({"house": house, "building": world, "clean": worlds["clean"]},
+                           args.envs, args.seconds, args.rounds)
     for name, sps in rates.items():
         res.setdefault("sim_steps_per_s", {})[name] = round(sps)
-        print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s", flush=True)
+        res.setdefault("sim_cpu_us_per_env_step", {})[name] = round(cpu[name], 2)
+        print(f"sim N={args.envs} {name}: {sps:,.0f} env-steps/s, {cpu[name]:.2f} us CPU "
+              "per env-step", flush=True)
     res["scan_cpu_us"] = bench_scans({"house": house, "building": world,
                                       "clean": worlds["clean"]}, max(args.rounds, 3))
     print(f"scan CPU per 360-beam scan [us]: {res['scan_cpu_us']}", flush=True)
