@@ -297,6 +297,11 @@ def _f(x: Any, nd: int = 2) -> str:
     return f"{x:,}" if isinstance(x, int) else str(x)
 
 
+def family_cells(fam: dict[str, Any]) -> str:
+    """"corridor / house / office / maze" figures of a per-family dict (— where missing)."""
+    return " / ".join(_f(fam.get(k)) for k in ("corridor", "house", "office", "maze"))
+
+
 def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
            test: list[dict[str, Any]] | None = None, lr: dict[str, Any] | None = None,
            wall: dict[str, Any] | None = None, prec: dict[str, Any] | None = None) -> None:
@@ -326,7 +331,7 @@ def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
             f"| {r['algo']} | {r['dataset']['name']} | {_f(r['updates'])} | {_f(r['wall_s'], 0)} | "
             f"{_f(al.get('min'))} / {_f(al.get('max'))} / {_f(al.get('end'))} | "
             f"{_f(cl.get('min'))} / {_f(cl.get('max'))} / {_f(cl.get('end'))} | "
-            + " / ".join(_f(fam.get(k)) for k in ("corridor", "house", "office", "maze")) + " |")
+            + family_cells(fam) + " |")
     seen = {r["dataset"]["name"]: r["dataset"] for r in off["runs"]}
     lines += ["", "Datasets: " + "; ".join(
         f"`{d['name']}` v{d['version']}: {_f(d['episodes'])} episodes, {_f(d['frames'])} "

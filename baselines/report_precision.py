@@ -15,7 +15,7 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from baselines.report import _f, _mean, _online_row, finished_runs
+from baselines.report import _f, _mean, _online_row, family_cells, finished_runs
 
 PRECISIONS = ("fp32", "bf16")
 
@@ -83,8 +83,7 @@ def precision_section(prec: dict[str, Any] | None) -> list[str]:
                    f"{_f(r['success_at_switch'])} | {_f(r['env_steps_to_target'])} | "
                    f"{_f(r['wall_s_to_target'], 0)} | {_f(r['best_success'])} | "
                    f"{_f(r['final_success'])} | "
-                   + " / ".join(_f(fam.get(k)) for k in ("corridor", "house", "office", "maze"))
-                   + " |")
+                   + family_cells(fam) + " |")
     rat = prec["per_seed_ratios"]
     out += ["", "Per seed, bf16 / fp32 updates per training second: "
             + ", ".join(_f(x, 2) for x in rat["updates_per_train_s_bf16_over_fp32"])
