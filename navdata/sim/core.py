@@ -146,15 +146,15 @@ def _drive_env(seg, cir, cs, items, mrow, ox, oy, pose, vel, goal, cv, cw, prm):
 
 
 @numba.njit(cache=True)
-def _step_env(i, seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd, prm, dirs,
-              scan64, clear, cause, finish, obs):
-    """Env i: drive, scan and (when `finish`, i.e. no noise) its observation row; vis is
-    `WorldPack.vis_arrays()`."""
+def _step_env(i, seg, cir, cs, items, meta, origin, vs, vc, vr, slot, pose, vel, goal, cmd, prm,
+              dirs, scan64, clear, cause, finish, obs):
+    """Env i: drive, scan and (when `finish`, i.e. no noise) its observation row; (vs, vc,
+    vr) is `WorldPack.vis_arrays()`."""
     s = slot[i]
     cause[i] = _drive_env(seg, cir, cs, items, meta[s], origin[s, 0], origin[s, 1], pose[i],
                           vel[i], goal[i], cmd[i, 0], cmd[i, 1], prm)
-    clear[i] = scan_env_culled(seg, cir, cs, items, vis[0], vis[1], meta[s], origin[s, 0],
-                               origin[s, 1], vis[2], pose[i, 0], pose[i, 1], pose[i, 2], dirs,
+    clear[i] = scan_env_culled(seg, cir, cs, items, vs, vc, meta[s], origin[s, 0],
+                               origin[s, 1], vr, pose[i, 0], pose[i, 1], pose[i, 2], dirs,
                                prm[6], prm[7], scan64[i])
     if finish:
         _finish_row(i, scan64, pose, goal, vel, obs[0], obs[1], obs[2])
@@ -163,18 +163,18 @@ def _step_env(i, seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, 
 # The same loop twice: threads pay off only for many envs (a parallel region costs a
 # thread wake-up, which on a loaded machine can be a scheduler quantum).
 @numba.njit(cache=True, parallel=True)
-def _step_parallel(ids, seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd, prm,
-                   dirs, scan64, clear, cause, finish, obs):
+def _step_parallel(ids, seg, cir, cs, items, meta, origin, vs, vc, vr, slot, pose, vel, goal, cmd,
+                   prm, dirs, scan64, clear, cause, finish, obs):
     for j in numba.prange(ids.shape[0]):
-        _step_env(ids[j], seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd,
+        _step_env(ids[j], seg, cir, cs, items, meta, origin, vs, vc, vr, slot, pose, vel, goal, cmd,
                   prm, dirs, scan64, clear, cause, finish, obs)
 
 
 @numba.njit(cache=True)
-def _step_serial(ids, seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd, prm,
-                 dirs, scan64, clear, cause, finish, obs):
+def _step_serial(ids, seg, cir, cs, items, meta, origin, vs, vc, vr, slot, pose, vel, goal, cmd,
+                 prm, dirs, scan64, clear, cause, finish, obs):
     for j in range(ids.shape[0]):
-        _step_env(ids[j], seg, cir, cs, items, meta, origin, vis, slot, pose, vel, goal, cmd,
+        _step_env(ids[j], seg, cir, cs, items, meta, origin, vs, vc, vr, slot, pose, vel, goal, cmd,
                   prm, dirs, scan64, clear, cause, finish, obs)
 
 
@@ -444,7 +444,7 @@ class BatchSim(SimBase):
         seg, cir, cs, items, meta, origin = self._pack.arrays()
         ids = np.flatnonzero(active)
         kernel = _step_parallel if ids.size >= PARALLEL_MIN_ENVS else _step_serial
-        kernel(ids, seg, cir, cs, items, meta, origin, self._pack.vis_arrays(), self._slot,
+        kernel(ids, seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), self._slot,
                self._pose, self._vel, self._goal, cmd, self._prm, self._dirs, self._scan64,
                self._clear, cause, not self._noisy, (self._scan, self._state, self._scan_min))
         if self._noisy:
