@@ -32,8 +32,12 @@ With --ab REV it only times the scan, the lidar committed at git revision REV ag
 the working tree's, in one process over the same poses (interleaved rounds, the same
 bytes asserted): the load-robust way to compare two versions of the lidar.
 
+With --threads-probe it also steps the house and the noisy building at one numba thread
+and at all of them, interleaved: how much the second core gives the simulator right now
+(on the shared build machine that varies from hour to hour).
+
 Usage: python benchmarks/map_import.py [--seconds 3] [--rounds 3] [--seed 0]
-       [--resolution 0.05] [--brute-reference] [--ab REV]
+       [--resolution 0.05] [--brute-reference] [--ab REV] [--threads-probe]
 The last printed line is JSON.
 """
 
@@ -420,6 +424,27 @@ def bench_sim(worlds: dict, n: int, seconds: float, rounds: int) -> tuple[dict, 
     return best, cpu
 
 
+def bench_threads(worlds: dict, n: int, seconds: float, rounds: int) -> dict:
+    """BatchSim env-steps/s at 1 numba thread and at all of them (best of `rounds`
+    interleaved rounds of seconds/rounds each) and their ratio: how much of a second core
+    the simulator gets on this machine now."""
+    import numba
+
+    top = numba.config.NUMBA_NUM_THREADS
+    runs = {name: _SimRun(w, n) for name, w in worlds.items()}
+    best = {name: {1: 0.0, top: 0.0} for name in runs}
+    try:
+        for _ in range(rounds):
+            for th in (1, top):
+                numba.set_num_threads(th)
+                for name, run in runs.items():
+                    best[name][th] = max(best[name][th], run.rate(seconds / rounds)[0])
+    finally:
+        numba.set_num_threads(top)
+    return {name: {"threads": top, "one_thread": round(b[1]), "all_threads": round(b[top]),
+                   "gain": round(b[top] / b[1], 3)} for name, b in best.items()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0,
@@ -431,6 +456,9 @@ def main() -> None:
     ap.add_argument("--ab", metavar="REV",
                     help="only compare the per-scan CPU of the lidar committed at git REV "
                     "with the working tree's (same process, same poses) and exit")
+    ap.add_argument("--threads-probe", action="store_true",
+                    help="also step the house and the noisy building at 1 numba thread and "
+                    "at all of them (does the second core deliver?)")
     ap.add_argument("--brute-reference", action="store_true",
                     help="also time one building query with every item measured (the code "
                     "before the grid search; minutes)")
@@ -441,7 +469,8 @@ def main() -> None:
     from navdata.worlds.rosmap import ImportConfig, import_map
 
     house = generate("house", 1_000_000)
-    res: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores (shared, loaded)",
+    res: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores",
+                 "load_avg_1m_at_start": round(os.getloadavg()[0], 2),
                  "map": {"size_m": [50.0, 60.0], "resolution_m": args.resolution},
                  "house": {"segments": len(house.segments)}, "import": {}}
     worlds = {}
@@ -493,6 +522,10 @@ def main() -> None:
     for name in ("building", "clean"):
         res.setdefault("sim_ratio_over_house", {})[name] = round(
             res["sim_steps_per_s"][name] / res["sim_steps_per_s"]["house"], 3)
+    if args.threads_probe:
+        res["sim_threads"] = bench_threads({"house": house, "building": world}, args.envs,
+                                           args.seconds, args.rounds)
+        print(f"sim threads: {res['sim_threads']}", flush=True)
     _warm_paths(house)
     for name, w in (("house", house), ("building", world)):
         res.setdefault("shortest_path", {})[name] = bench_paths(w)
