@@ -347,7 +347,8 @@ class WorldPack:
         return cw
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """(segments, circles, cell_start, items, meta (W, 8) int64, origin (W, 2)) for kernels."""
+        """(segments, circles, cell_start, items, meta (W, 10) int64, origin (W, 2)) for
+        kernels."""
         if self._arrays is None:
             meta = np.array(self._meta, np.int64).reshape(-1, 10)
             origin = np.array(self._origin, np.float64).reshape(-1, 2)

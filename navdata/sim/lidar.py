@@ -110,6 +110,18 @@ def _segment_run(ax, ay, ex, ey, nt, cosb, sinb, out):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
+def _segment_run_wrapped(ax, ay, ex, ey, nt, cosb, sinb, out, k0, n):
+    """`_segment_run` over beams k0..k0+n-1 modulo the beam count (0 <= k0 < beams,
+    n <= beams): the slice up to the last beam, then the wrapped rest from beam 0."""
+    beams = out.shape[0]
+    hi = min(k0 + n, beams)
+    _segment_run(ax, ay, ex, ey, nt, cosb[k0:hi], sinb[k0:hi], out[k0:hi])
+    if k0 + n > beams:
+        hi = k0 + n - beams
+        _segment_run(ax, ay, ex, ey, nt, cosb[:hi], sinb[:hi], out[:hi])
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _segment_beams(ax, ay, bx, by, beams):
     """(first beam, count) of the beams the robot-frame segment a-b may subtend."""
     step = 2.0 * math.pi / beams
@@ -148,7 +160,6 @@ def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
     beams swept, k0..k1-1 (modulo the beam count; empty if skipped)."""
     beams = out.shape[0]
     k0, n = _segment_beams(ax, ay, bx, by, beams)
-    hi = min(k0 + n, beams)
     if dist >= 0.0:
         # a hit is never nearer than dist; the margin covers t's rounding, so a skip never
         # changes a reading
@@ -156,11 +167,7 @@ def _sweep_segment(ax, ay, bx, by, cosb, sinb, out, dist=-1.0):
         if _all_below(out, k0, k0 + n, below):
             return 0, 0
     ex, ey = bx - ax, by - ay
-    nt = ax * ey - ay * ex
-    _segment_run(ax, ay, ex, ey, nt, cosb[k0:hi], sinb[k0:hi], out[k0:hi])
-    if k0 + n > beams:
-        hi = k0 + n - beams
-        _segment_run(ax, ay, ex, ey, nt, cosb[:hi], sinb[:hi], out[:hi])
+    _segment_run_wrapped(ax, ay, ex, ey, ax * ey - ay * ex, cosb, sinb, out, k0, n)
     return k0, k0 + n
 
 
@@ -178,11 +185,7 @@ def _sweep_segment_scalar(ax, ay, bx, by, cosb, sinb, out):
     ex, ey = bx - ax, by - ay
     nt = ax * ey - ay * ex
     if n > _SCALAR_MAX:
-        hi = min(k + n, beams)
-        _segment_run(ax, ay, ex, ey, nt, cosb[k:hi], sinb[k:hi], out[k:hi])
-        if k + n > beams:
-            hi = k + n - beams
-            _segment_run(ax, ay, ex, ey, nt, cosb[:hi], sinb[:hi], out[:hi])
+        _segment_run_wrapped(ax, ay, ex, ey, nt, cosb, sinb, out, k, n)
         return
     for _ in range(n):
         ux, uy = cosb[k], sinb[k]

@@ -53,8 +53,9 @@ from navdata.sim.geometry import (
     drop_stale_numba_cache,
     point_segment_distance,
 )
+from navdata.sim.lidar import _ring_cells
 
-drop_stale_numba_cache(__file__, "geometry.py")
+drop_stale_numba_cache(__file__, "geometry.py", "lidar.py")
 
 VIS_EPS = 1e-6
 """Margin [m] of the static culling test (the lidar's rounding is ~1e-14 m)."""
@@ -211,27 +212,24 @@ def _fill_cell(r, cs, bt, nx, ny, ox, oy, reach, out, base):
     order = near[:k][np.argsort(dist[:k])]
     nb = min(k, BLOCKERS_PER_CELL)
     m = 0
-    for ring in range(rings + 1):
-        for jx in range(max(ix - ring, 0), min(ix + ring, nx - 1) + 1):
-            step = 1 if (jx == ix - ring or jx == ix + ring) else 2 * ring
-            jy = iy - ring
-            while jy <= iy + ring:
-                c = jx * ny + jy
-                ok = 0 <= jy < ny and cs[c + 1] > cs[c] and _in_reach(jx - ix, jy - iy, reach2)
-                jy += max(step, 1)
-                if not ok:
-                    continue
-                if ring >= 2:
-                    bx, by = ox + jx * g, oy + (c - jx * ny) * g
-                    hidden = False
-                    for q in range(nb):
-                        if _blocks(bt[order[q]], rx, ry, bx, by, g):
-                            hidden = True
-                            break
-                    if hidden:
-                        continue
-                out[base + m] = c
-                m += 1
+    # the lidar's own ring walk (so the list order is the scan's by construction)
+    for c in _ring_cells(cs, 0, ny, ix, iy, max(ix - rings, 0), min(ix + rings, nx - 1),
+                         max(iy - rings, 0), min(iy + rings, ny - 1)):
+        jx = c // ny
+        jy = c - jx * ny
+        if not _in_reach(jx - ix, jy - iy, reach2):
+            continue
+        if max(abs(jx - ix), abs(jy - iy)) >= 2:
+            bx, by = ox + jx * g, oy + jy * g
+            hidden = False
+            for q in range(nb):
+                if _blocks(bt[order[q]], rx, ry, bx, by, g):
+                    hidden = True
+                    break
+            if hidden:
+                continue
+        out[base + m] = c
+        m += 1
     return m
 
 
