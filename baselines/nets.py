@@ -59,9 +59,10 @@ class Normalizer(nn.Module):
 
 LOWP_MIN_WIDTH = 128
 """A layer whose input and output widths are both at least this runs its matmuls in the
-low-precision dtype when one is asked for: the 256 x 256 layers (about 88 % of an
-update's FLOPs). Narrow layers (40 or 42 inputs, 1 or 2 outputs) stay float32: bfloat16
-is no faster there on this CPU (docs/bench/train.md)."""
+low-precision dtype when one is asked for: the 256 x 256 layers (94 % of an update's
+matmul FLOPs by `benchmarks/train_throughput.py`'s `update_matmuls`). Narrow layers
+(40 or 42 inputs, 1 or 2 outputs) stay float32: bfloat16 is no faster there on this CPU
+(docs/bench/train.md)."""
 
 
 def _cast_pair(w: torch.Tensor, b: torch.Tensor, lowp: torch.dtype | None

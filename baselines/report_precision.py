@@ -18,6 +18,8 @@ from typing import Any
 from baselines.report import _f, _mean, _online_row, family_cells, finished_runs
 
 PRECISIONS = ("fp32", "bf16")
+"""`--precision` values in report order (the trainer's are `baselines.td3.PRECISIONS`;
+this module stays free of torch)."""
 
 
 def collect_precision(runs: Path) -> dict[str, Any] | None:

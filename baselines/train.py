@@ -45,7 +45,6 @@ log = logging.getLogger("baselines.train")
 
 ALGOS = ("td3", "ddpg", "sac", "td3bc")
 REGIMES = ("offline", "scratch", "per-expert", "pretrain-per", "rlpd")
-PRECISIONS = ("fp32", "bf16")
 PRETRAINED = ("offline", "pretrain-per")
 RESUME_MAY_CHANGE = ("resume", "online_env_steps", "offline_updates", "stop_at_target",
                      "compile", "threads")
@@ -149,6 +148,8 @@ class TrainArgs:
             raise TrainError(f"unknown regime {self.regime!r} (known: {', '.join(REGIMES)})")
         if not self.dataset:
             raise TrainError("--dataset is required")
+        from baselines.td3 import PRECISIONS
+
         if self.precision not in PRECISIONS:
             raise TrainError(f"unknown precision {self.precision!r} "
                              f"(known: {', '.join(PRECISIONS)})")
