@@ -1,7 +1,8 @@
 """Weights-only submissions: a safetensors file plus a JSON config of a standard MLP.
 
 No submitted code runs: the weights are read with `safetensors.numpy` (no pickle)
-and the network is evaluated with numpy — in an evaluation inside the same sandboxed
+and the network is evaluated by the exact forward pass of `navdata.eval.exact` (the same
+float32 bits on every CPU, batch size and thread count) — in an evaluation inside the same sandboxed
 worker as code submissions (`navdata.eval.sandbox`), so that the same time and memory
 limits apply; the config is read first and bounds how many bytes of weights are ever
 read (`weights_bound`). The config::
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -32,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from navdata.eval import exact
 from navdata.sim.config import STATE_DIM
 
 ARCHITECTURES = ("mlp",)
@@ -48,13 +51,16 @@ def _natural_key(name: str) -> list[Any]:
 
 
 def _activation(name: str, x: np.ndarray) -> np.ndarray:
+    """Apply a hidden activation in place, exactly (`navdata.eval.exact`)."""
     if name == "relu":
-        return np.maximum(x, 0.0, out=x)
+        return np.maximum(x, np.float32(0.0), out=x)
     if name == "tanh":
-        return np.tanh(x, out=x)
+        exact.tanh32(x)
+        return x
     if name == "leaky_relu":
-        return np.where(x > 0, x, 0.01 * x)
-    return np.where(x > 0, x, np.expm1(np.minimum(x, 0.0)))
+        return np.where(x > 0, x, np.float32(0.01) * x)
+    exact.elu32(x)
+    return x
 
 
 def check_config(config: Mapping[str, Any]) -> dict[str, Any]:
@@ -74,7 +80,18 @@ def check_config(config: Mapping[str, Any]) -> dict[str, Any]:
     for key, allowed in (("activation", ACTIVATIONS), ("output", OUTPUTS), ("inputs", ("state",))):
         if cfg[key] not in allowed:
             raise WeightsError(f"unknown {key} {cfg[key]!r} (supported: {', '.join(allowed)})")
+    scale = cfg.get("input_scale", 1.0)
+    values = scale if isinstance(scale, list) else [scale]
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+               and math.isfinite(v) and abs(v) <= 3.0e38 for v in values):
+        raise WeightsError("config 'input_scale' must hold finite numbers (float32 range), "
+                           f"got {_short(scale)}")
     return cfg
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class MLPPolicy:
@@ -94,15 +111,21 @@ class MLPPolicy:
     def reset(self, env_ids: np.ndarray, *, worlds: Any = None, goals: Any = None) -> None:
         return None
 
+    batch_invariant = True
+    """Actions are a pure function of each row's state: the same bits for any batch, CPU
+    and thread count (`navdata.eval.exact`)."""
+
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         x = np.asarray(obs["state"], np.float32) * self._scale
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(self.weights):
-            x = x @ w
-            x += b
+            x = exact.linear(x, w, b)
             if i < last:
                 x = _activation(self.config["activation"], x)
-        return np.tanh(x) if self.config["output"] == "tanh" else np.clip(x, -1.0, 1.0)
+        if self.config["output"] == "tanh":
+            exact.tanh32(x)
+            return x
+        return np.clip(x, np.float32(-1.0), np.float32(1.0))
 
 
 def match_tensors(tensors: Mapping[str, np.ndarray], layers: Sequence[int]) -> list[tuple]:

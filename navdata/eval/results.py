@@ -38,6 +38,24 @@ class ResultFileError(ValueError):
     """A result directory that cannot be read (one-line message)."""
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; else `platform.processor`), e.g.
+    "AMD EPYC" or "Intel(R) Xeon(R) Platinum 8480C", plus the machine architecture."""
+    import platform
+
+    name = ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith(("model name", "Model")):
+                    name = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    name = name or platform.processor() or "unknown CPU"
+    return f"{name} ({platform.machine()})"
+
+
 def summary_dict(result: EvalResult) -> dict[str, Any]:
     """The JSON summary of a result (see module docstring)."""
     from navdata import __version__

@@ -204,6 +204,9 @@ def _weights_submission(path: Path, config_path: str | Path | None, sandbox: San
     cpath = Path(config_path) if config_path is not None else default_config_path(wpath)
     # validated now (bounded reads, no code runs): one-line errors before anything starts
     _, h = load_weights_policy(wpath, cpath, max_bytes=sandbox.copy_limit)
+    from navdata.eval import exact
+
+    exact.warm()  # compiled here, where numba can cache it for the sandboxed workers
     derived = path.resolve().name if path.is_dir() else wpath.stem
     name = check_policy_name(policy_id or default_policy_name(derived), "weights")
     wabs, cabs = wpath.resolve(), cpath.resolve()

@@ -46,6 +46,35 @@ def _set_limits(mem_bytes: int, cpu_s: int, fsize_bytes: int, nproc: int = 0) ->
         resource.setrlimit(resource.RLIMIT_FSIZE, (fsize_bytes, fsize_bytes))
 
 
+def _load_exact_evaluator() -> None:
+    """Weights submissions: load the exact evaluator's compiled kernels (navdata's own code)
+    before the limits, so that the address-space limit bounds the weights, not the JIT.
+
+    The sandbox mounts the package read-only, where numba cannot use its cache and would
+    recompile every kernel (about 4 s per worker): the kernels an unsandboxed run wrote to
+    the package's ``__pycache__`` are copied into a cache under the private /tmp first
+    (numba's ``NUMBA_CACHE_DIR`` layout). None there: numba compiles (same bits, slower start).
+    """
+    import hashlib
+    import shutil
+
+    import navdata.eval
+
+    src = Path(os.path.abspath(os.path.dirname(navdata.eval.__file__)))  # as numba sees it
+    cache = Path(os.environ.get("TMPDIR", "/tmp")) / "navdata-numba-cache"
+    dest = cache / f"{src.name}_{hashlib.sha1(str(src).encode()).hexdigest()}"
+    try:
+        dest.mkdir(parents=True, exist_ok=True)
+        for f in (src / "__pycache__").glob("exact.*.nb[ic]"):
+            shutil.copyfile(f, dest / f.name)
+        os.environ["NUMBA_CACHE_DIR"] = str(cache)
+    except OSError:
+        pass  # no writable /tmp: numba picks its own locator
+    from navdata.eval import exact  # numba reads NUMBA_CACHE_DIR on import
+
+    exact.warm()
+
+
 def network_isolated() -> bool:
     """True when the only network interface is loopback (a fresh network namespace)."""
     try:
@@ -118,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--spec", required=True, help="JSON: submission spec and limits")
     args = ap.parse_args(argv)
     spec = json.loads(args.spec)
+    if spec["kind"] == "weights":
+        _load_exact_evaluator()
     _set_limits(int(spec["mem_bytes"]), int(spec["cpu_s"]), int(spec["fsize_bytes"]),
                 int(spec.get("nproc", 0)))
     hello = {"type": "hello", "pid": os.getpid(), "network_isolated": network_isolated(),
