@@ -112,6 +112,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--max-processes", default="64", help="processes and threads of a "
                    "sandboxed policy together [count], in [1, 4096]")
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    e.add_argument("--check-determinism", action=argparse.BooleanOptionalAction, default=None,
+                   help="re-run 16 of the tasks in reverse order at batch size 3 and compare "
+                   "them with the scored episodes; the result and its leaderboard row say "
+                   "whether the policy is deterministic and batch-independent (default: on "
+                   "with --out for code and weights submissions, off otherwise)")
     e.add_argument("--record", default=None, metavar="OUT.rrd",
                    help="also write a Rerun recording of some rollouts, failed ones first "
                    "(re-simulated; needs navdata[viz])")
@@ -259,6 +264,18 @@ def _eval(args: argparse.Namespace) -> int:
     finally:
         if client is not None:
             client.close()
+    check = args.check_determinism
+    if check is None:
+        check = args.out is not None and sub.kind in ("code", "weights")
+    if check:
+        from navdata.eval.determinism import check_determinism, describe
+
+        record = check_determinism(sub, suite, result, sim_config=_sim_config(args.sim_config),
+                                   config=EvalConfig(batch_size=batch, seed=seed,
+                                                     backend=backend))
+        result.extra["determinism"] = record
+        (log.info if record["identical"] else log.warning)("%s: %s", sub.policy_id,
+                                                           describe(record))
     if args.out is not None:
         write_result(result, args.out)
         log.info("wrote %s", args.out)

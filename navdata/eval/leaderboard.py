@@ -10,6 +10,16 @@ Results on another simulator backend than the exact kinematic one (``"backend":
 per suite, and a "physics transfer" table per suite puts each policy's kinematic and
 pybullet success side by side with the gap.
 
+Within a suite section the rows are grouped by **track** (`track_of`; the rules are in
+docs/official-eval.md): *mapless reactive* (weights-only MLP actors: the state in, an
+action out, nothing kept between steps: the paper's setting), *learned with memory*
+(weights-only actors with a history or a recurrent state) and *open* (any code, which
+may build a map from its own scans and odometry and plan on it; the privileged expert
+is this track's reference). The ``checks`` column says whether a row can be reproduced:
+``exact`` (weights scored with the exact evaluator `navdata.eval.exact`, or navdata's
+own builtins), ``non-exact`` (weights scored before it), ``deterministic`` /
+``NOT deterministic`` (code, from `navdata.eval.determinism`), ``unchecked``.
+
 Integrity: every summary must be well-formed (`read_summary`); two result files for
 the same policy name, suite and backend are refused (`ResultFileError` naming both); the
 reference names (``expert``, ``goal-seeker``, ``random``) belong to the built-in
@@ -86,7 +96,50 @@ INTRO = (
     "sandboxed. The row name is `--name`, else the `--out` directory's name (`NAME`); one "
     "row per name and suite. Tune on `navdata-v1-val` (the default suite); "
     "`navdata-v1-test` is for the final number; then `navdata leaderboard`.\n",
+    "Tracks: *mapless reactive* (weights-only MLP actors, the paper's setting), *learned "
+    "with memory* (weights-only actors with a history or recurrent state), *open* (any "
+    "code; mapping from its own scans allowed). `checks`: `exact` (the exact weights "
+    "evaluator or a builtin: the same episodes on every x86-64 CPU), `deterministic` "
+    "(code re-run on a sample in other batch positions: identical), `NOT deterministic`, "
+    "`non-exact`, `unchecked`. Rules: docs/official-eval.md.\n",
 )
+
+
+TRACKS = ("mapless reactive", "learned with memory", "open")
+"""Leaderboard tracks, in display order (docs/official-eval.md)."""
+MEMORY_ARCHITECTURES = ("history-mlp", "gru", "lstm")
+"""Weights architectures that carry information between steps (the memory track)."""
+
+
+def track_of(summary: dict[str, Any]) -> str:
+    """The track of a result: weights MLP → mapless reactive, weights with memory → learned
+    with memory, code → open; builtins by what they use (the expert sees the map: open)."""
+    kind = summary.get("policy_kind")
+    if kind == "builtin":
+        return "open" if summary.get("policy") == "expert" else "mapless reactive"
+    if kind == "weights":
+        arch = (summary.get("policy_config") or {}).get("architecture")
+        return "learned with memory" if arch in MEMORY_ARCHITECTURES else "mapless reactive"
+    return "open"
+
+
+def checks_of(summary: dict[str, Any]) -> str:
+    """The ``checks`` cell: can this row be reproduced (module docstring)."""
+    from navdata.eval.exact import EVALUATOR_VERSION
+
+    kind = summary.get("policy_kind")
+    evaluator = summary.get("evaluator")
+    det = summary.get("determinism")
+    if isinstance(det, dict) and det.get("identical") is False:
+        first = (det.get("first_difference") or {}).get("task_id", "?")
+        return f"NOT deterministic (task {_md(first, 40)})"
+    if kind == "builtin":
+        return "exact"
+    if kind == "weights":
+        return "exact" if evaluator == EVALUATOR_VERSION else "non-exact"
+    if isinstance(det, dict):
+        return f"deterministic ({int(det.get('checked') or 0)} re-run)"
+    return "unchecked"
 
 
 def _cells(r: dict[str, Any], rank: int, fams: list[str], base: Path | None) -> list[str]:
@@ -101,7 +154,8 @@ def _cells(r: dict[str, Any], rank: int, fams: list[str], base: Path | None) -> 
     return [str(rank), f"`{_md(r['policy'])}`", _md(r.get("policy_kind") or "?", 16),
             *fam_cells, f"{_fmt(o['success'])} [{_fmt(ci[0])}, {_fmt(ci[1])}]",
             _fmt(o["spl"]), _fmt(o.get("barn")), _fmt(o.get("collision")),
-            _fmt(o.get("timeout")), str(o.get("episodes", "?")), f"`{_md(rel.as_posix(), 200)}`"]
+            _fmt(o.get("timeout")), str(o.get("episodes", "?")), checks_of(r),
+            f"`{_md(rel.as_posix(), 200)}`"]
 
 
 def _score_cells(x: tuple[str, dict] | None) -> tuple[str, str]:
@@ -202,13 +256,18 @@ def render(entries: list[tuple[Path, dict[str, Any]]], base: Path | None = None)
         lines.append(f"## {_md(suite)} (suite version {version}, hash `{_md(shash[:12])}`"
                      f"{private})\n")
         head = ["#", "policy", "kind", *fams, "success (95% CI)", "SPL", "BARN", "collision",
-                "timeout", "episodes", "result"]
-        lines.append("| " + " | ".join(head) + " |")
-        lines.append("|" + "|".join(["---"] * len(head)) + "|")
-        for rank, r in enumerate(rows, 1):
-            r = r | {"families": {_md(k, 32): v for k, v in r["families"].items()}}
-            lines.append("| " + " | ".join(_cells(r, rank, fams, base)) + " |")
-        lines.append("")
+                "timeout", "episodes", "checks", "result"]
+        for track in TRACKS:
+            in_track = [r for r in rows if track_of(r) == track]
+            if not in_track:
+                continue
+            lines.append(f"### Track: {track}\n")
+            lines.append("| " + " | ".join(head) + " |")
+            lines.append("|" + "|".join(["---"] * len(head)) + "|")
+            for rank, r in enumerate(in_track, 1):
+                r = r | {"families": {_md(k, 32): v for k, v in r["families"].items()}}
+                lines.append("| " + " | ".join(_cells(r, rank, fams, base)) + " |")
+            lines.append("")
     return "\n".join(lines).rstrip() + "\n"
 
 

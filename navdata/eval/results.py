@@ -15,6 +15,15 @@ Step limits come from the suite's tasks (``max_steps`` each), not from
 A result on a private suite (`navdata.eval.standard.build_private_suite`) also holds
 ``"private": true``.
 
+``evaluator`` says how the policy's actions were computed: ``exact-1`` (weights: the
+exact forward pass of `navdata.eval.exact`, the same bits on every CPU), ``builtin``
+(navdata's own policies, exact by construction) or ``code`` (submitted code: navdata
+cannot vouch for its bits; see ``determinism``). ``determinism`` (when checked:
+`navdata.eval.determinism`) holds ``checked``, ``identical`` and ``first_difference``.
+``scored_on`` records the machine (``cpu``: `cpu_model`); it is the one field that
+differs between machines, so it is left out of the copy of the summary stored in the
+metadata of ``episodes.parquet``, whose bytes are the same everywhere.
+
 ``episodes.parquet`` has one row per task (`navdata.eval.harness.EPISODE_COLUMNS`).
 """
 
@@ -56,12 +65,35 @@ def cpu_model() -> str:
     return f"{name} ({platform.machine()})"
 
 
-def summary_dict(result: EvalResult) -> dict[str, Any]:
-    """The JSON summary of a result (see module docstring)."""
+MACHINE_FIELDS = ("scored_on",)
+"""Summary fields that describe the machine, not the result (`comparable` drops them)."""
+
+
+def evaluator_of(kind: str | None) -> str:
+    """The ``evaluator`` a policy of this kind is scored with (module docstring)."""
+    from navdata.eval.exact import EVALUATOR_VERSION
+
+    return {"weights": EVALUATOR_VERSION, "builtin": "builtin"}.get(str(kind), "code")
+
+
+def comparable(summary: dict[str, Any]) -> dict[str, Any]:
+    """`summary` without the machine's fields: equal for the same run on any machine."""
+    return {k: v for k, v in summary.items() if k not in MACHINE_FIELDS}
+
+
+def summary_dict(result: EvalResult, *, machine: bool = True) -> dict[str, Any]:
+    """The JSON summary of a result (see module docstring); `machine` False leaves out
+    `MACHINE_FIELDS`."""
     from navdata import __version__
 
     sub = result.extra.get("submission", {})
-    return {
+    extra: dict[str, Any] = {}
+    if "determinism" in result.extra:
+        extra["determinism"] = result.extra["determinism"]
+    if machine:
+        extra["scored_on"] = {"cpu": cpu_model()}
+    return extra | {
+        "evaluator": evaluator_of(sub.get("kind")),
         "format": RESULT_FORMAT,
         "navdata_version": __version__,
         "suite": result.suite_name,
@@ -95,8 +127,9 @@ def result_backend(summary: dict[str, Any]) -> str:
     return str(backend)
 
 
-def summary_json(result: EvalResult) -> str:
-    return json.dumps(summary_dict(result), indent=1, sort_keys=True, allow_nan=False) + "\n"
+def summary_json(result: EvalResult, *, machine: bool = True) -> str:
+    return json.dumps(summary_dict(result, machine=machine), indent=1, sort_keys=True,
+                      allow_nan=False) + "\n"
 
 
 def check_out_dir(out_dir: str | Path) -> Path:
@@ -129,7 +162,8 @@ def write_result(result: EvalResult, out_dir: str | Path) -> Path:
     cols = {c: result.episodes[c] for c in EPISODE_COLUMNS}
     table = pa.table({c: pa.array(np.asarray(v).tolist()) for c, v in cols.items()})
     text = summary_json(result)
-    table = table.replace_schema_metadata({"navdata.result": text})
+    table = table.replace_schema_metadata({"navdata.result": summary_json(result,
+                                                                          machine=False)})
     for name, write in ((EPISODES_FILE, lambda f: pq.write_table(table, f)),
                         (SUMMARY_FILE, lambda f: f.write(text.encode()))):
         fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
@@ -198,6 +232,12 @@ def read_summary(path: str | Path) -> dict[str, Any]:
         raise ResultFileError(f"{p}: field 'backend' is not a string")
     if not isinstance(d.get("private", False), bool):
         raise ResultFileError(f"{p}: field 'private' is not true/false")
+    if d.get("evaluator") is not None and not isinstance(d["evaluator"], str):
+        raise ResultFileError(f"{p}: field 'evaluator' is not a string")
+    det = d.get("determinism")
+    if det is not None and not (isinstance(det, dict)
+                                and isinstance(det.get("identical"), bool)):
+        raise ResultFileError(f"{p}: field 'determinism' has no true/false 'identical'")
     return d
 
 

@@ -2,10 +2,14 @@
 
 `record_eval` takes an `EvalResult` and re-simulates the chosen tasks with a fresh
 copy of the evaluated policy (same suite worlds, starts, goals, step limits and
-lidar-noise seeds as the harness), recording every frame. For deterministic policies
-whose actions do not depend on the batch (the harness's own assumption), the replay
-is the evaluated episode; when the replay ends differently from the result (a
-stochastic or batch-dependent policy) the episode's info says so.
+lidar-noise seeds as the harness), recording every frame. Weights are evaluated
+exactly and row by row (`navdata.eval.exact`: an action depends only on its own state),
+so for them only the chosen tasks are re-run, together. Any other policy may depend on
+its batch (code can do anything; `navdata.eval.determinism` checks it), so its whole
+evaluated batch layout is re-run: every task of the recorded task's chunk, in the
+evaluated order, with the evaluated batch size and worker split, keeping the frames of
+the chosen tasks only. Either way a deterministic policy's replay is the scored episode;
+when a replay still ends differently (a stochastic policy) the episode's info says so.
 """
 
 from __future__ import annotations
@@ -43,30 +47,66 @@ def _row(episodes: dict[str, np.ndarray], r: int) -> dict[str, Any]:
     return {k: v[r] for k, v in episodes.items()}
 
 
-def replay_tasks(submission: Any, suite: Any, result: Any, rows: list[int],
-                 sim_config: Any, seed: int) -> list[EpisodeFrames]:
-    """Re-run the result rows `rows` with a fresh `submission.build(...)`; labelled frames."""
+def _label(row: dict[str, Any], t: Any) -> str:
+    reason = f" ({row['failure_reason']})" if row["failure_reason"] else ""
+    return f"{t.id} ({t.family}): {outcome(row)}{reason}"
+
+
+def _drive(submission: Any, suite: Any, tasks: list[int], keep: list[int] | None,
+           labels: list[str], sim_config: Any, seed: int, batch_size: int | None
+           ) -> list[EpisodeFrames]:
+    """Run `tasks` (suite indices, in this order) as the harness does; frames of `keep`
+    (positions in `tasks`; None: all)."""
     from navdata.viz.rollout import drive
 
-    eps = result.episodes
-    tasks = [int(eps["task_index"][r]) for r in rows]
     st = [suite.tasks[i] for i in tasks]
     cfg = dataclasses.replace(sim_config, max_steps=max(t.max_steps for t in st))
-    labels = []
-    for r, t in zip(rows, st, strict=True):
-        row = _row(eps, r)
-        reason = f" ({row['failure_reason']})" if row["failure_reason"] else ""
-        labels.append(f"{t.id} ({t.family}): {outcome(row)}{reason}")
-    policy = submission.build(len(tasks), cfg)
+    n = len(tasks) if batch_size is None else max(1, min(batch_size, len(tasks)))
+    policy = submission.build(n, cfg)
     try:
-        frames = drive(policy, [suite.worlds[i] for i in tasks],
-                       np.array([t.start for t in st]), np.array([t.goal for t in st]), cfg,
-                       max_steps=[t.max_steps for t in st],
-                       seeds=[seed * 1_000_003 + i for i in tasks],  # as EvalConfig.seed
-                       labels=labels, progress=True)
+        return drive(policy, [suite.worlds[i] for i in tasks],
+                     np.array([t.start for t in st]), np.array([t.goal for t in st]), cfg,
+                     max_steps=[t.max_steps for t in st],
+                     seeds=[seed * 1_000_003 + i for i in tasks],  # as EvalConfig.seed
+                     labels=labels, progress=True, batch_size=n, keep=keep)
     finally:
         if hasattr(policy, "close"):
             policy.close()
+
+
+def evaluated_layout(result: Any) -> list[list[int]]:
+    """The chunks of task indices the harness ran, each in its order (`workers` chunks
+    split round-robin from the evaluated tasks in suite order)."""
+    indices = [int(i) for i in result.episodes["task_index"]]
+    workers = max(1, int(result.extra.get("workers", 1)))
+    return [indices[k::workers] for k in range(workers)]
+
+
+def replay_tasks(submission: Any, suite: Any, result: Any, rows: list[int],
+                 sim_config: Any, seed: int) -> list[EpisodeFrames]:
+    """Re-run the result rows `rows` with a fresh `submission.build(...)`; labelled frames
+    (in the order of `rows`). Weights: the chosen tasks alone; anything else: in the
+    evaluated batch layout (module docstring)."""
+    eps = result.episodes
+    tasks = [int(eps["task_index"][r]) for r in rows]
+    row_of = {int(eps["task_index"][r]): r for r in range(len(eps["task_index"]))}
+    if getattr(submission, "kind", None) == "weights":
+        labels = [_label(_row(eps, r), suite.tasks[i]) for r, i in zip(rows, tasks, strict=True)]
+        frames = _drive(submission, suite, tasks, None, labels, sim_config, seed, None)
+    else:
+        batch = int(result.eval_config.get("batch_size", 400))
+        by_task: dict[int, EpisodeFrames] = {}
+        for chunk in evaluated_layout(result):
+            keep = [j for j, i in enumerate(chunk) if i in tasks]
+            if not keep:
+                continue
+            log.info("re-running %d episodes in the evaluated batch layout to record %d",
+                     len(chunk), len(keep))
+            labels = [_label(_row(eps, row_of[i]), suite.tasks[i]) for i in chunk]
+            got = _drive(submission, suite, chunk, keep, labels, sim_config, seed, batch)
+            by_task.update({chunk[j]: f for j, f in zip(keep, got, strict=True)})
+        frames = [by_task[i] for i in tasks]
+    st = [suite.tasks[i] for i in tasks]
     out = []
     for r, t, ep in zip(rows, st, frames, strict=True):
         row = _row(eps, r)

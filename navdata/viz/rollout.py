@@ -30,7 +30,8 @@ log = logging.getLogger(__name__)
 class _Frames(RunnerHooks):
     """Every frame of the K episodes (batched logs), the end causes and policy failures."""
 
-    def __init__(self, k: int, bar: Any) -> None:
+    def __init__(self, k: int, bar: Any, keep: np.ndarray | None = None) -> None:
+        self.keep = keep  # (k,) bool: the episodes whose frames are kept (None: all)
         self.first = StepLog(lambda step: {})  # add()-only: the start pose and scan
         self.steps = StepLog(lambda step: {
             "pose": step.result.pose, "scan": step.result.obs["scan"],
@@ -41,12 +42,21 @@ class _Frames(RunnerHooks):
         self.bar = bar
 
     def on_start(self, runner: EpisodeRunner, envs: np.ndarray, batch: EpisodeBatch) -> None:
-        self.first.add(key=batch.keys, frame=np.full(len(batch), -1, np.int64),
-                       pose=np.array(runner.sim.pose)[envs],
-                       scan=runner.sim.observe()["scan"][envs])
+        sel = np.ones(len(batch), bool) if self.keep is None else self.keep[batch.keys]
+        if sel.any():
+            self.first.add(key=batch.keys[sel], frame=np.full(int(sel.sum()), -1, np.int64),
+                           pose=np.array(runner.sim.pose)[envs][sel],
+                           scan=runner.sim.observe()["scan"][envs][sel])
 
     def on_step(self, runner: EpisodeRunner, step: Step) -> None:
-        self.steps.on_step(runner, step)
+        if self.keep is None:
+            self.steps.on_step(runner, step)
+        else:
+            ids = np.flatnonzero(step.active & self.keep[np.maximum(runner.keys, 0)])
+            if ids.size:
+                f = self.steps.fields(step)
+                self.steps.add(key=runner.keys[ids], frame=step.frame[ids],
+                               **{k: np.asarray(v)[ids] for k, v in f.items()})
         self.bar.update(1)
 
     def on_end(self, runner: EpisodeRunner, envs: np.ndarray, step: Step | None,
@@ -63,18 +73,23 @@ class _Frames(RunnerHooks):
         runner.stop(np.flatnonzero(runner.active), msg)
 
     def episodes(self, k: int) -> list[dict[str, np.ndarray]]:
-        """Per episode: pose (T + 1, 3), scan (T + 1, B), vel (T, 2), each term (T,)."""
+        """Per kept episode (in key order): pose (T + 1, 3), scan (T + 1, B), vel (T, 2),
+        each term (T,)."""
         first, log_ = self.first.sorted(), self.steps.sorted()
         keys = log_.get("key", np.zeros(0, np.int64))
+        firsts = {int(key): j for j, key in enumerate(first["key"])}
         bounds = np.searchsorted(keys, np.arange(k + 1))
         out = []
         for i in range(k):
+            if self.keep is not None and not self.keep[i]:
+                continue
             sl = slice(bounds[i], bounds[i + 1])
             steps = {n: log_[n][sl] for n in ("pose", "scan", "vel", *REWARD_TERMS)} if log_ else {
                 "pose": np.zeros((0, 3)), "scan": first["scan"][:0], "vel": np.zeros((0, 2)),
                 **{t: np.zeros(0) for t in REWARD_TERMS}}
-            steps["pose"] = np.concatenate([first["pose"][i:i + 1], steps["pose"]])
-            steps["scan"] = np.concatenate([first["scan"][i:i + 1], steps["scan"]])
+            j = firsts[i]
+            steps["pose"] = np.concatenate([first["pose"][j:j + 1], steps["pose"]])
+            steps["scan"] = np.concatenate([first["scan"][j:j + 1], steps["scan"]])
             out.append(steps)
         return out
 
@@ -90,8 +105,10 @@ def drive(
     seeds: Sequence[int] | None = None,
     labels: Sequence[str] | None = None,
     progress: bool = False,
+    batch_size: int | None = None,
+    keep: Sequence[int] | None = None,
 ) -> list[EpisodeFrames]:
-    """Run K episodes with `policy` (built for K envs) and record every frame.
+    """Run K episodes with `policy` (built for K envs, or `batch_size`) and record every frame.
 
     Args:
         policy: a `navdata.policy.Policy` over K envs.
@@ -102,6 +119,12 @@ def drive(
         seeds: per-episode lidar-noise seeds (as `BatchSim.reset`).
         labels: per-episode titles.
         progress: show a tqdm bar on stderr (steps of the longest episode; TTY only).
+        batch_size: step this many envs together, refilling slots in list order as
+            episodes end, as the eval harness does (default: K, all at once); with the
+            evaluated batch size and task order a batch-dependent policy sees what it saw
+            when it was scored.
+        keep: indices of the episodes to record (default all): the others run (they shape
+            the batch) but keep no frames; only the kept ones are returned, in order.
     """
     from tqdm import tqdm
 
@@ -115,12 +138,19 @@ def drive(
                          max_steps=limit)
     bar = tqdm(total=int(limit.max()), desc="recording", unit="step",
                disable=None if progress else True)
-    rec = _Frames(k, bar)
-    EpisodeRunner(BatchSim(k, cfg), policy, source, [rec], on_error=rec.on_error).run()
+    mask = None
+    if keep is not None:
+        mask = np.zeros(k, bool)
+        mask[np.asarray(list(keep), np.int64)] = True
+    rec = _Frames(k, bar, mask)
+    n = k if batch_size is None else max(1, min(int(batch_size), k))
+    EpisodeRunner(BatchSim(n, cfg), policy, source, [rec], on_error=rec.on_error).run()
     bar.close()
     eps = rec.episodes(k)
-    return [_episode(rec, eps[i], i, worlds[i], goals[i], cfg,
-                     labels[i] if labels else f"episode {i}") for i in range(k)]
+    kept = range(k) if mask is None else np.flatnonzero(mask)
+    return [_episode(rec, ep, int(i), worlds[i], goals[i], cfg,
+                     labels[i] if labels else f"episode {i}") for ep, i in zip(eps, kept,
+                                                                               strict=True)]
 
 
 def _episode(rec: _Frames, ep: dict[str, np.ndarray], i: int, world: World, goal: np.ndarray,

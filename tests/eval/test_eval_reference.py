@@ -16,7 +16,7 @@ import pytest
 
 from navdata.eval.harness import evaluate
 from navdata.eval.leaderboard import collect, render
-from navdata.eval.results import read_episodes, read_summary, summary_dict
+from navdata.eval.results import comparable, read_episodes, read_summary, summary_dict
 from navdata.eval.submission import load_submission
 from navdata.eval.suite import REPO_SUITES_DIR, load_suite
 
@@ -52,8 +52,8 @@ def test_reference_results_are_on_the_shipped_suite(suite_name):
 
 def test_val_reference_reproduces():
     val = load_suite("navdata-v1-val")
-    assert summary_dict(evaluate("goal-seeker", val)) == read_summary(
-        SUITE_DIRS["navdata-v1-val"] / "goal-seeker")
+    assert comparable(summary_dict(evaluate("goal-seeker", val))) == comparable(read_summary(
+        SUITE_DIRS["navdata-v1-val"] / "goal-seeker"))
 
 
 def test_demo_and_user_val_results_share_a_section(tmp_path, capsys):
@@ -78,7 +78,8 @@ def test_demo_and_user_val_results_share_a_section(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["goal-seeker", "random"])
 def test_cheap_reference_results_reproduce(test_suite, name):
-    assert summary_dict(evaluate(name, test_suite)) == read_summary(RESULTS / name)
+    assert comparable(summary_dict(evaluate(name, test_suite))) == comparable(
+        read_summary(RESULTS / name))
 
 
 def test_expert_results_reproduce_on_a_sample(test_suite):
@@ -96,18 +97,35 @@ def test_results_dir_has_only_readable_results():
         read_summary(p)
 
 
-@pytest.mark.parametrize("name", sorted(
+PUBLISHED = sorted(
     p.name for p in (RESULTS / "baselines" / "policies").glob("*")
     if (p / "actor.safetensors").is_file()
-    and (RESULTS / "baselines" / f"test-{p.name}" / "summary.json").is_file()))
+    and (RESULTS / "baselines" / f"test-{p.name}" / "summary.json").is_file())
+
+
+@pytest.mark.parametrize("name", PUBLISHED)
 def test_published_learned_policies_reproduce_their_rows(test_suite, name):
-    """The weights committed beside a learned leaderboard row give its episodes (the first
-    task of every family) and its policy hash."""
+    """The weights committed beside a learned leaderboard row give its 400 episodes, episode
+    by episode and bit for bit (the exact evaluator: on any x86-64 CPU), and its policy
+    hash; the row says it was scored exactly and checked for determinism."""
+    from navdata.eval.exact import EVALUATOR_VERSION
+
     row = RESULTS / "baselines" / f"test-{name}"
     sub = load_submission(str(RESULTS / "baselines" / "policies" / name), policy_id=name)
-    idx = [0, 100, 200, 300]
-    res = evaluate(sub, test_suite, tasks=idx)
+    res = evaluate(sub, test_suite)
     stored = read_episodes(row)
-    for col in ("task_id", "success", "collision", "steps"):
-        np.testing.assert_array_equal(res.episodes[col], stored[col][idx])
-    assert sub.policy_hash == read_summary(row)["policy_hash"]
+    summary = read_summary(row)
+    assert summary["evaluator"] == EVALUATOR_VERSION and summary["determinism"]["identical"]
+    for col in stored:
+        if res.episodes[col].dtype.kind == "f":
+            same = (res.episodes[col].view(np.uint64) == stored[col].view(np.uint64)) | (
+                np.isnan(res.episodes[col]) & np.isnan(stored[col]))
+        else:
+            same = res.episodes[col] == stored[col]
+        bad = np.flatnonzero(~same)
+        assert bad.size == 0, (f"{name}: {bad.size} episodes differ in {col}, first "
+                               f"{stored['task_id'][bad[0]]}")
+    assert sub.policy_hash == summary["policy_hash"]
+    again = summary_dict(res)
+    for key in ("overall", "families", "env_steps", "sim_config", "suite_hash", "evaluator"):
+        assert again[key] == summary[key], key

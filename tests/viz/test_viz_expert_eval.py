@@ -148,13 +148,51 @@ def make_policy():
 """
 
 
-def test_eval_record_says_when_the_replay_differs(tmp_path, read_rrd, caplog):
+def test_eval_record_replays_the_evaluated_batch_layout(tmp_path, read_rrd, caplog):
+    """A batch-dependent code policy is re-run in the layout it was scored in (the same
+    batch size and order), so the recording shows the scored episodes."""
+    import logging
+
+    caplog.set_level(logging.INFO, logger="navdata.viz.evalrec")
     sub = tmp_path / "batchy"
     sub.mkdir()
     (sub / "policy.py").write_text(POLICY)
     out = tmp_path / "b.rrd"
     assert main(["eval", "--policy", str(sub), "--suite", "navdata-v1-test", "--limit", "1",
+                 "--out", str(tmp_path / "res"), "--no-check-determinism",
                  "--record", str(out), "--record-episodes", "2"]) == 0
     _, docs = read_rrd(out).rows("/info", "TextDocument:text")
-    assert len(docs) == 2 and all("replay: differs from the evaluation" in d[0] for d in docs)
+    assert len(docs) == 2 and not any("differs" in d[0] for d in docs)
+    assert "evaluated batch layout" in caplog.text and "the replay differs" not in caplog.text
+
+
+STOCHASTIC = POLICY.replace(
+    "return np.tile(np.array([[0.0, 0.6 if n > 2 else -0.6]], np.float32), (n, 1))",
+    "return np.random.default_rng().uniform(-1, 1, (n, 2)).astype(np.float32)")
+
+
+def test_eval_record_says_when_the_replay_differs(tmp_path, read_rrd, caplog):
+    sub = tmp_path / "dice"
+    sub.mkdir()
+    (sub / "policy.py").write_text(STOCHASTIC)
+    out = tmp_path / "b.rrd"
+    assert main(["eval", "--policy", str(sub), "--suite", "navdata-v1-test", "--limit", "1",
+                 "--record", str(out), "--record-episodes", "2"]) == 0
+    _, docs = read_rrd(out).rows("/info", "TextDocument:text")
+    assert len(docs) == 2 and any("replay: differs from the evaluation" in d[0] for d in docs)
     assert "the replay differs" in caplog.text
+
+
+def test_eval_record_of_a_learned_policy_is_the_scored_episode(tmp_path, read_rrd, caplog):
+    from pathlib import Path
+
+    policy = (Path(__file__).resolve().parents[2] / "results" / "baselines" / "policies"
+              / "pretrain-per-td3bc-all-s0")
+    if not policy.is_dir():
+        pytest.skip("published policies not in this checkout")
+    out = tmp_path / "w.rrd"
+    assert main(["eval", "--policy", str(policy), "--suite", "navdata-v1-test", "--limit",
+                 "3", "--record", str(out), "--record-episodes", "6", "--no-progress"]) == 0
+    _, docs = read_rrd(out).rows("/info", "TextDocument:text")
+    assert len(docs) == 6 and not any("differs" in d[0] for d in docs)
+    assert "the replay differs" not in caplog.text
