@@ -123,6 +123,17 @@ def runtime_paths(executable: str = sys.executable) -> list[str]:
     return out
 
 
+def worker_command(executable: str = sys.executable) -> list[str]:
+    """The command of the sandboxed worker: ``python -I`` importing the navdata package the
+    harness runs (its parent directory first on ``sys.path``; in the sandbox that directory
+    holds only the package, `runtime_paths`), whether it is installed, editable or a
+    checkout on ``PYTHONPATH``."""
+    parent = str(_navdata_dir().parent)
+    code = (f"import sys; sys.path.insert(0, {parent!r}); "
+            "from navdata.eval.worker import main; sys.exit(main())")
+    return [executable, "-I", "-c", code]
+
+
 def pick_uid() -> int:
     """A random uid in `UID_RANGE` that no running process uses."""
     used = set()

@@ -28,7 +28,6 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -341,7 +340,7 @@ class SandboxedPolicy:
         out_r, out_w = os.pipe()
         fds = (cmd_r, rep_w) + ((sec_fd,) if sec_fd is not None else ())
         try:
-            argv = [*self._argv(sec_fd), sys.executable, "-I", "-m", "navdata.eval.worker",
+            argv = [*self._argv(sec_fd), *isolation.worker_command(),
                     "--fd-in", str(cmd_r), "--fd-out", str(rep_w), "--spec", json.dumps(spec)]
             self._proc = subprocess.Popen(
                 argv, stdin=subprocess.DEVNULL, stdout=out_w, stderr=out_w, pass_fds=fds,
