@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from navdata.eval.metrics import barn_score, spl, summarize
+from navdata.eval.protocol import clean_text
 from navdata.eval.sandbox import PolicyFailure
 from navdata.eval.suite import Suite
 from navdata.sim.config import SimConfig
@@ -188,11 +189,12 @@ def _unrun_row(task_index: int, task: Any, v_max: float, reason: str) -> dict[st
 
 
 def _failure_reason(e: Exception) -> str:
-    """One line for the result table: what the policy did wrong."""
+    """One line for the result table and the log: what the policy did wrong (made safe by
+    `clean_text`: a policy's message cannot break the result files or the terminal)."""
     if isinstance(e, (PolicyFailure, ActionError)):
-        return str(e)
-    msg = f"{type(e).__name__}: {e}".strip().splitlines()[0][:300]
-    return f"policy raised {msg}"
+        return clean_text(e, 400)
+    lines = f"{type(e).__name__}: {e}".strip().splitlines()
+    return f"policy raised {clean_text(lines[0] if lines else type(e).__name__)}"
 
 
 class _Failures:
@@ -255,6 +257,8 @@ def episodes_table(rows: Mapping[int, Mapping[str, Any]]) -> dict[str, np.ndarra
                                                           "failure_reason") else None)
     for col in ("task_id", "family", "failure_reason"):
         out[col] = out[col].astype(str)
+    out["failure_reason"] = np.array([clean_text(r, 500) for r in out["failure_reason"]],
+                                     dtype=str)
     return out
 
 

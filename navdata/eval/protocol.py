@@ -51,6 +51,28 @@ class PayloadTooLarge(ProtocolError):
         self.header = header
 
 
+def clean_text(text: object, limit: int = 300) -> str:
+    """`text` made safe to log, print and store: valid UTF-8 (lone surrogates become
+    U+FFFD), control and format characters (terminal escapes, carriage returns, newlines,
+    bidi overrides) escaped as ``\\xNN``/``\\uNNNN``, at most `limit` characters. Every
+    string a worker sends goes through it before the harness logs or records it."""
+    import unicodedata
+
+    out = []
+    n = 0
+    for c in str(text):
+        o = ord(c)
+        if 0xD800 <= o <= 0xDFFF:
+            c = "\ufffd"
+        elif unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp", "Co", "Cn"):
+            c = f"\\x{o:02x}" if o < 0x100 else f"\\u{o:04x}" if o < 0x10000 else f"\\U{o:08x}"
+        out.append(c)
+        n += len(c)
+        if n >= limit:
+            break
+    return "".join(out)[:limit]
+
+
 def encode_frame(header: Mapping[str, Any], arrays: Sequence[tuple[str, np.ndarray]] = ()) -> bytes:
     """One frame: `header` plus float32 `arrays` (listed in the header as name, shape)."""
     h = dict(header)

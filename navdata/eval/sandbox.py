@@ -44,6 +44,7 @@ from navdata.eval.protocol import (
     PayloadTooLarge,
     PipeTimeout,
     ProtocolError,
+    clean_text,
     encode_frame,
     read_frame,
     write_frame,
@@ -218,7 +219,7 @@ class _OutputSink:
 
     def last_line(self) -> str:
         lines = [ln for ln in self.head.decode(errors="replace").splitlines() if ln.strip()]
-        return lines[-1][:300] if lines else ""
+        return clean_text(lines[-1]) if lines else ""
 
 
 def _grow_pipe(fd: int, size: int = 1 << 20) -> None:
@@ -362,7 +363,8 @@ class SandboxedPolicy:
             raise SandboxUnavailable(f"the sandboxed worker could not start ({e}"
                                      f"{'; ' + detail if detail else ''})") from None
         self.network_isolated = bool(hello.get("network_isolated"))
-        self.worker_uid = hello.get("uid")
+        uid = hello.get("uid")
+        self.worker_uid = uid if isinstance(uid, int) and not isinstance(uid, bool) else None
         ready = self._expect("ready", cfg.startup_timeout)
         if ready.get("privileged"):
             self._fail("code submissions cannot be privileged (privileged = True)")
@@ -448,7 +450,7 @@ class SandboxedPolicy:
         except ProtocolError as e:
             self._fail(self._death_reason(str(e)))  # waits for the exit status first
         if header.get("type") == "error":
-            message = str(header.get("message", ""))[:300]
+            message = clean_text(header.get("message", ""))
             if message.startswith("MemoryError"):
                 self._fail(f"policy exhausted its memory limit ({self.config.memory_limit} bytes)")
             self._fail(f"policy raised {message}")

@@ -330,3 +330,31 @@ def test_links_inside_the_submission_still_work(tmp_path, write_policy):
     os.symlink("../../etc", d / "lib" / "up")
     with pytest.raises(SubmissionError, match="leaving the directory"):
         SandboxedPolicy(str(d), FAST).start()
+
+
+# --- a policy can neither veto its score nor reach the operator's terminal -------------------
+
+
+@pytest.mark.parametrize("message", [
+    "x\ud800",  # a lone surrogate: not encodable as UTF-8 (pyarrow, the terminal)
+    "\x1b[2K\r\x1b[1Asuccess 1.000\u202e\n",  # erase the line, print a fake score
+], ids=["lone-surrogate", "terminal-escapes"])
+def test_hostile_exception_messages_are_recorded_safely(tmp_path, write_policy, tiny_suite_file,
+                                                        capsys, caplog, message):
+    from navdata.cli import main
+    from navdata.eval.results import read_episodes, read_summary
+
+    d = write_policy(tmp_path, f"raise ValueError({message!r})")
+    out = tmp_path / "res"
+    rc = main(["eval", "--policy", str(d), "--suite", str(tiny_suite_file), "--out", str(out),
+               "--limit", "1", "--no-progress", "--step-timeout", "5"])
+    err = capsys.readouterr().err
+    assert rc == 0, err  # the policy's failure, not a harness error (exit 2)
+    logged = err + "".join(r.getMessage() for r in caplog.records)
+    assert "policy failure" in logged
+    assert "\x1b" not in logged and "\r" not in logged and "\u202e" not in logged
+    reasons = read_episodes(out)["failure_reason"]
+    assert read_summary(out)["overall"]["failed"] == 1.0
+    assert all("ValueError: x" in r or "\\x1b[2K" in r for r in reasons), reasons
+    for r in reasons:
+        assert r.encode("utf-8") and not any(ord(c) < 32 for c in r), r
