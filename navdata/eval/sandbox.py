@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import shutil
 import signal
@@ -158,6 +159,39 @@ def parse_submission(spec: str) -> CodeSubmission:
     return CodeSubmission(spec, "module", None, target, factory)
 
 
+FLOAT32_MAX = 3.4028234663852886e38
+"""Largest magnitude of a number in a weights config (what float32 holds)."""
+
+
+def check_config_values(config: Any, what: str = "weights config") -> None:
+    """Refuse (one-line `SubmissionError`) a parsed JSON config holding a number that is not
+    finite or beyond float32 (``NaN``, ``Infinity``, ``1e400``: the result files could not
+    record it) or a string that is not valid UTF-8 (a lone surrogate)."""
+    todo: list[tuple[str, Any]] = [("", config)]
+    while todo:
+        where, v = todo.pop()
+        if isinstance(v, dict):
+            todo += [(f"{where}.{k}" if where else str(k), x) for k, x in v.items()]
+            todo += [(where, k) for k in v if isinstance(k, str)]
+        elif isinstance(v, list):
+            todo += [(f"{where}[{i}]", x) for i, x in enumerate(v)]
+        elif isinstance(v, str):
+            try:
+                v.encode("utf-8")
+            except UnicodeEncodeError:
+                raise SubmissionError(f"{what}: {clean_text(where, 80)!r} holds a string "
+                                      "that is not valid UTF-8") from None
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            try:
+                ok = math.isfinite(float(v)) and abs(float(v)) <= FLOAT32_MAX
+            except OverflowError:
+                ok = False
+            if not ok:
+                raise SubmissionError(f"{what}: {clean_text(where, 80)!r} must be a finite "
+                                      f"number (at most {FLOAT32_MAX:.4g} in magnitude), "
+                                      f"got {clean_text(v, 40)}")
+
+
 def prepare(sub: CodeSubmission, workdir: Path, config: SandboxConfig) -> CodeSubmission:
     """Snapshot `sub` into `workdir`/submission (once per evaluation) and hash the copy."""
     import hashlib
@@ -169,10 +203,11 @@ def prepare(sub: CodeSubmission, workdir: Path, config: SandboxConfig) -> CodeSu
     assert sub.root is not None
     try:
         if sub.kind == "weights":
-            from navdata.eval.mlp import snapshot_weights
+            from navdata.eval.mlp import _read_config, snapshot_weights
 
             digest = snapshot_weights(sub.root / sub.entry, sub.root / sub.config, dest,
                                       config.copy_limit)
+            check_config_values(_read_config(dest / "actor.json"))  # the copy that runs
             return replace(sub, root=dest, entry="actor.safetensors", config="actor.json",
                            snapshot=dest, policy_hash=digest)
         limits = SnapshotLimits(max_bytes=config.copy_limit, max_file_bytes=config.copy_limit)

@@ -358,3 +358,30 @@ def test_hostile_exception_messages_are_recorded_safely(tmp_path, write_policy, 
     assert all("ValueError: x" in r or "\\x1b[2K" in r for r in reasons), reasons
     for r in reasons:
         assert r.encode("utf-8") and not any(ord(c) < 32 for c in r), r
+
+
+@pytest.mark.parametrize("scale", ["NaN", "Infinity", "-Infinity", "1e400", "1" + "0" * 400,
+                                   "[" + "1.0, " * 39 + "NaN]"])
+def test_non_finite_numbers_in_a_weights_config_are_refused(tmp_path, tiny_suite_file, capsys,
+                                                            scale):
+    from navdata.cli import main
+    from navdata.eval.mlp import random_mlp_weights, save_mlp
+    from navdata.eval.sandbox import CodeSubmission
+
+    d = tmp_path / "actor"
+    save_mlp(d / "actor.safetensors", random_mlp_weights([40, 8, 2], 0),
+             {"architecture": "mlp", "layers": [40, 8, 2]})
+    text = (d / "actor.json").read_text()
+    (d / "actor.json").write_text(text.replace('"activation"', f'"input_scale": {scale}, '
+                                               '"activation"'))
+    out = tmp_path / "res"
+    t0 = time.monotonic()
+    assert main(["eval", "--policy", str(d), "--suite", str(tiny_suite_file), "--out", str(out),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("navdata: error: weights config") and "finite" in err, err
+    assert "\n" not in err and not out.exists() and time.monotonic() - t0 < 10
+    # the sandbox refuses it too, whoever builds the submission
+    target = CodeSubmission(str(d), "weights", d, "actor.safetensors", "", "actor.json")
+    with pytest.raises(SubmissionError, match="finite"):
+        SandboxedPolicy(target, FAST).start()
