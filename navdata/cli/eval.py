@@ -82,7 +82,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "tune on it, and score navdata-v1-test or a private suite only for the "
                    "final number)")
     e.add_argument("--out", type=Path, default=None,
-                   help="result directory (not a symlink; files replaced atomically)")
+                   help="result directory (no symlink in its path; files replaced "
+                   "atomically); one holding another policy's result is refused")
+    e.add_argument("--force", action="store_true",
+                   help="let --out replace another policy's result (never a reference "
+                   "policy's)")
     e.add_argument("--config", type=Path, default=None,
                    help="MLP config JSON of a .safetensors policy (default: NAME.json beside it)")
     e.add_argument("--name", default=None,
@@ -233,6 +237,7 @@ def _eval(args: argparse.Namespace) -> int:
     backend = checked_backend(args.backend)
     sandbox = _sandbox_config(args)
     if args.out is not None:
+        check_out_path(args.out)
         check_out_dir(args.out)
     from navdata.cli.view import check_record_option
 
@@ -250,6 +255,8 @@ def _eval(args: argparse.Namespace) -> int:
         name = args.out.resolve().name
     sub = load_submission(args.policy, config_path=args.config, sandbox=sandbox,
                           policy_id=name)
+    if args.out is not None:
+        check_out_owner(args.out, sub.policy_id, force=args.force)
     client = None
     if args.dask:
         try:
@@ -277,6 +284,7 @@ def _eval(args: argparse.Namespace) -> int:
         (log.info if record["identical"] else log.warning)("%s: %s", sub.policy_id,
                                                            describe(record))
     if args.out is not None:
+        check_out_path(args.out)  # again: the run took a while
         write_result(result, args.out)
         log.info("wrote %s", args.out)
     if args.record is not None:
@@ -295,6 +303,41 @@ def _eval(args: argparse.Namespace) -> int:
               f"timeout {o['timeout']:.3f}, failed {o['failed']:.3f} "
               f"({o['episodes']} episodes, {result.seconds:.1f} s)")
     return 0
+
+
+def check_out_path(out: Path) -> None:
+    """Refuse an ``--out`` with a symlink anywhere in its path (every component of the
+    absolute path as given, not only the last: a linked parent would redirect the write)."""
+    import os
+
+    path = Path(os.path.abspath(out))
+    for p in (*reversed(path.parents), path):
+        if p.is_symlink():
+            raise ValueError(f"--out {str(out)!r}: {p} is a symlink: refusing to write "
+                             "through it (give the real path)")
+
+
+def check_out_owner(out: Path, policy_id: str, *, force: bool) -> None:
+    """Refuse an ``--out`` that holds another policy's result (unless `force`), and a
+    reference policy's result always: a rerun replaces only its own row."""
+    from navdata.eval.results import SUMMARY_FILE, ResultFileError, read_summary
+    from navdata.eval.submission import BUILTINS
+
+    if not (out / SUMMARY_FILE).exists():
+        return
+    try:
+        owner = read_summary(out).get("policy")
+    except ResultFileError:
+        owner = None
+    if owner == policy_id:
+        return
+    shown = "an unreadable result" if owner is None else f"the result of {owner!r}"
+    if owner in BUILTINS:
+        raise ValueError(f"--out {str(out)!r} holds {shown}, a reference policy: it is never "
+                         f"replaced by {policy_id!r} (give another --out)")
+    if not force:
+        raise ValueError(f"--out {str(out)!r} holds {shown}, not {policy_id!r}: give another "
+                         "--out, or --force to replace it")
 
 
 def _sim_config(path: Path | None) -> SimConfig:

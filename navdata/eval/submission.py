@@ -47,14 +47,33 @@ NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+@/-]{0,95}")
 of a Hub id (``ORG/NAME@v1.0.0``), at most 96."""
 
 
+def _folded(name: str) -> str:
+    """`name` case-folded with its punctuation removed: ``Expert.`` and ``goal_seeker-``
+    read as ``expert`` and ``goalseeker``."""
+    return re.sub(r"[^0-9a-z]+", "", name.casefold())
+
+
+def reserved_look_alike(name: str) -> str | None:
+    """The reserved name that `name` is, or looks like on a leaderboard (case, punctuation,
+    a first path component: ``Expert``, ``expert+``, ``expert/../random``), else None."""
+    for part in (name, name.split("/", 1)[0]):
+        for builtin in BUILTINS:
+            if _folded(part) == _folded(builtin):
+                return builtin
+    return None
+
+
 def check_policy_name(name: str, kind: str) -> str:
-    """`name` if it is a valid, unreserved row name for a `kind` submission (one line)."""
-    if not NAME_RE.fullmatch(name):
+    """`name` if it is a valid, unreserved row name for a `kind` submission (one line):
+    neither a reserved name nor a look-alike of one (`reserved_look_alike`), no empty,
+    ``.`` or ``..`` path component."""
+    if not NAME_RE.fullmatch(name) or any(p in ("", ".", "..") for p in name.split("/")):
         raise SubmissionError(f"policy name {name[:80]!r} is not allowed: use 1-96 letters, "
                               "digits and ._+-/@ (give --name)")
-    if name in BUILTINS and kind != "builtin":
-        raise SubmissionError(f"policy name {name!r} is reserved for the reference policy "
-                              "(give another --name)")
+    if kind != "builtin" and reserved_look_alike(name) is not None:
+        what = "reserved for" if name in BUILTINS else "too much like the name of"
+        raise SubmissionError(f"policy name {name!r} is {what} the reference policy "
+                              f"{reserved_look_alike(name)!r} (give another --name)")
     return name
 
 

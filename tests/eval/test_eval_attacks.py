@@ -385,3 +385,57 @@ def test_non_finite_numbers_in_a_weights_config_are_refused(tmp_path, tiny_suite
     target = CodeSubmission(str(d), "weights", d, "actor.safetensors", "", "actor.json")
     with pytest.raises(SubmissionError, match="finite"):
         SandboxedPolicy(target, FAST).start()
+
+
+# --- --out and row names: a submission cannot take another's row -----------------------------
+
+
+def _cli_error(capsys, argv, match):
+    from navdata.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("navdata: error:") and "\n" not in err, err
+    assert match in err, err
+
+
+def test_out_never_replaces_another_policys_result_silently(tmp_path, tiny_suite_file, capsys):
+    from navdata.cli import main
+    from navdata.eval.results import read_summary
+
+    suite = ["--suite", str(tiny_suite_file), "--limit", "1", "--no-progress"]
+    ref, mine = tmp_path / "val" / "goal-seeker", tmp_path / "val" / "mine"
+    assert main(["eval", "--policy", "goal-seeker", "--out", str(ref), *suite]) == 0
+    assert main(["eval", "--policy", "random", "--name", "mine", "--out", str(mine),
+                 *suite]) == 0
+    assert main(["eval", "--policy", "random", "--name", "mine", "--out", str(mine),
+                 *suite]) == 0  # its own row: rerun in place
+    before = (ref / "summary.json").read_bytes()
+    _cli_error(capsys, ["eval", "--policy", "random", "--name", "weights-ok", "--out",
+                        str(ref), *suite], "a reference policy")
+    _cli_error(capsys, ["eval", "--policy", "random", "--name", "weights-ok", "--out",
+                        str(ref), "--force", *suite], "never replaced")
+    assert (ref / "summary.json").read_bytes() == before
+    _cli_error(capsys, ["eval", "--policy", "random", "--name", "other", "--out", str(mine),
+                        *suite], "--force to replace it")
+    assert read_summary(mine)["policy"] == "mine"
+    assert main(["eval", "--policy", "random", "--name", "other", "--out", str(mine),
+                 "--force", *suite]) == 0
+    assert read_summary(mine)["policy"] == "other"
+
+
+def test_out_refuses_a_symlinked_parent(tmp_path, tiny_suite_file, capsys):
+    victim = tmp_path / "victim"
+    (victim / "sub").mkdir(parents=True)
+    (tmp_path / "results").symlink_to(victim)
+    _cli_error(capsys, ["eval", "--policy", "random", "--suite", str(tiny_suite_file),
+                        "--limit", "1", "--out", str(tmp_path / "results" / "sub" / "mine")],
+               "is a symlink")
+    assert list((victim / "sub").iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["Expert", "expert.", "expert+", "goal-seeker-", "RANDOM",
+                                  "Goal-Seeker", "expert/../random", "a/./b", "a//b"])
+def test_look_alikes_of_reserved_names_are_refused(tmp_path, tiny_suite_file, capsys, name):
+    _cli_error(capsys, ["eval", "--policy", "random", "--name", name, "--suite",
+                        str(tiny_suite_file), "--limit", "1"], f"policy name {name!r}")
