@@ -210,26 +210,43 @@ _BLOCKED_X86_64 = {
     "kexec_file_load": 320, "bpf": 321, "userfaultfd": 323, "io_uring_setup": 425,
     "io_uring_enter": 426, "io_uring_register": 427, "open_tree": 428, "move_mount": 429,
     "fsopen": 430, "fsconfig": 431, "fsmount": 432, "fspick": 433, "pidfd_getfd": 438,
+    "setsid": 112,
 }
-"""Syscalls the seccomp filter fails with EPERM (x86-64 numbers)."""
+"""Syscalls the seccomp filter fails with EPERM (x86-64 numbers). ``setsid``: a sandbox is
+one session, so one scheduling group under the kernel's autogroups (a submission cannot
+spawn processes in groups of their own to starve a concurrent evaluation of CPU)."""
+_CLONE_X86_64, _CLONE3_X86_64 = 56, 435
+_CLONE_NAMESPACES = 0x7E020000
+"""CLONE_NEWNS | NEWCGROUP | NEWUTS | NEWIPC | NEWUSER | NEWPID | NEWNET: a ``clone`` with
+any of them fails with EPERM (``clone3``, whose flags seccomp cannot read, fails with
+ENOSYS: the C library falls back to ``clone``)."""
 
 
 def seccomp_filter() -> bytes | None:
     """A classic-BPF seccomp program (bwrap ``--seccomp`` format) returning EPERM for
-    `_BLOCKED_X86_64` and killing foreign-architecture syscalls; None off x86-64."""
+    `_BLOCKED_X86_64` and for a ``clone`` creating namespaces, ENOSYS for ``clone3``, and
+    killing foreign-architecture syscalls; None off x86-64. With ``unshare``/``setns``
+    blocked too no process of the sandbox can enter a new namespace, root harness or not
+    (a new user namespace would give it every capability inside)."""
     if os.uname().machine != "x86_64":
         return None
 
     def ins(code: int, jt: int, jf: int, k: int) -> bytes:
         return struct.pack("<HBBI", code, jt, jf, k)
 
-    ld_w_abs, jeq_k, ret_k = 0x20, 0x15, 0x06
+    ld_w_abs, jeq_k, jset_k, ret_k = 0x20, 0x15, 0x45, 0x06
     allow, kill, eperm = 0x7FFF0000, 0x80000000, 0x00050000 | 1
+    enosys = 0x00050000 | 38
     nrs = sorted(_BLOCKED_X86_64.values())
     prog = [ins(ld_w_abs, 0, 0, 4),  # seccomp_data.arch
             ins(jeq_k, 1, 0, _AUDIT_ARCH_X86_64), ins(ret_k, 0, 0, kill),
             ins(ld_w_abs, 0, 0, 0),  # seccomp_data.nr
-            ins(0x35, 0, 1, 0x40000000), ins(ret_k, 0, 0, eperm)]  # x32 ABI: refuse
+            ins(0x35, 0, 1, 0x40000000), ins(ret_k, 0, 0, eperm),  # x32 ABI: refuse
+            ins(jeq_k, 0, 1, _CLONE3_X86_64), ins(ret_k, 0, 0, enosys),
+            ins(jeq_k, 0, 4, _CLONE_X86_64),
+            ins(ld_w_abs, 0, 0, 16),  # seccomp_data.args[0] (low 32 bits): the flags
+            ins(jset_k, 0, 1, _CLONE_NAMESPACES), ins(ret_k, 0, 0, eperm),
+            ins(ret_k, 0, 0, allow)]
     for i, nr in enumerate(nrs):
         prog.append(ins(jeq_k, len(nrs) - i, 0, nr))
     prog += [ins(ret_k, 0, 0, allow), ins(ret_k, 0, 0, eperm)]

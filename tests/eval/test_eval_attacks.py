@@ -151,7 +151,10 @@ def test_orphans_die_with_the_worker(tmp_path, write_policy):
     body = """
 import os, time
 if os.fork() == 0:
-    os.setsid()
+    try:
+        os.setsid()  # refused by seccomp (one session per sandbox)
+    except OSError:
+        pass
     os.setpgid(0, 0)
     time.sleep(60)
     os._exit(0)
@@ -172,7 +175,10 @@ def test_worker_dies_with_the_harness(tmp_path, write_policy):
     d = write_policy(tmp_path, """
 import os, time
 if os.fork() == 0:
-    os.setsid()
+    try:
+        os.setsid()
+    except OSError:
+        os.setpgid(0, 0)
     time.sleep(60)
     os._exit(0)
 return np.zeros((n, 2), np.float32)
@@ -316,6 +322,51 @@ return np.zeros((n, 2), np.float32)
 """
     with SandboxedPolicy(str(write_policy(tmp_path, body)), FAST) as p:
         p.act(_obs())
+
+
+@pytest.mark.skipif(os.uname().machine != "x86_64", reason="the seccomp filter is x86-64 only")
+def test_no_new_namespaces_nor_sessions(tmp_path, write_policy):
+    """clone/clone3 with namespace flags (a user namespace would hold every capability, root
+    harness or not) and setsid (a scheduling group of its own) are refused."""
+    body = """
+import ctypes, errno, os, threading
+libc = ctypes.CDLL(None, use_errno=True)
+libc.syscall.restype = ctypes.c_long
+SIGCHLD = 17
+def clone(flags):
+    r = libc.syscall(56, ctypes.c_ulong(flags | SIGCHLD), 0, 0, 0, 0)
+    if r == 0:
+        os._exit(0)
+    if r > 0:
+        os.waitpid(r, 0)
+        return 0
+    return ctypes.get_errno()
+for name, flag in [("user", 0x10000000), ("net", 0x40000000), ("mount", 0x00020000),
+                   ("pid", 0x20000000), ("uts", 0x04000000), ("ipc", 0x08000000),
+                   ("cgroup", 0x02000000), ("user+net", 0x50000000)]:
+    if clone(flag) != errno.EPERM:
+        raise RuntimeError(f"clone with a new {name} namespace allowed")
+args = (ctypes.c_ulonglong * 11)(0x10000000, 0, 0, 0, SIGCHLD)
+if libc.syscall(435, args, ctypes.c_size_t(88)) != -1 or ctypes.get_errno() != errno.ENOSYS:
+    raise RuntimeError("clone3 not refused with ENOSYS")
+try:
+    os.setsid()
+    raise RuntimeError("setsid allowed")
+except PermissionError:
+    pass
+if clone(0) != 0:  # a plain fork still works, and so do threads (glibc falls back to clone)
+    raise RuntimeError("plain clone refused")
+t = threading.Thread(target=lambda: None)
+t.start()
+t.join()
+pid = os.fork()
+if pid == 0:
+    os._exit(0)
+os.waitpid(pid, 0)
+return np.zeros((n, 2), np.float32)
+"""
+    with SandboxedPolicy(str(write_policy(tmp_path, body)), FAST) as p:
+        assert p.act(_obs()).shape == (2, 2)
 
 
 def test_links_inside_the_submission_still_work(tmp_path, write_policy):
