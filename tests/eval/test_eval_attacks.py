@@ -246,6 +246,22 @@ return np.zeros((n, 2), np.float32)
     assert_act_fails(write_policy(tmp_path, body), cfg, "memory limit .* over all its processes")
 
 
+def test_shared_memory_counts_against_the_limit(tmp_path, write_policy):
+    body = """
+import mmap, os, time
+for _ in range(3):
+    if os.fork() == 0:
+        m = mmap.mmap(-1, 450 << 20)  # MAP_SHARED | MAP_ANONYMOUS: shmem pages
+        np.frombuffer(m, np.uint8)[::4096] = 1
+        time.sleep(20)
+        os._exit(0)
+time.sleep(20)
+return np.zeros((n, 2), np.float32)
+"""
+    cfg = SandboxConfig(step_timeout=15.0, startup_timeout=30.0, memory_limit=1 << 30)
+    assert_act_fails(write_policy(tmp_path, body), cfg, "memory limit .* over all its processes")
+
+
 @pytest.mark.parametrize("make, reason", [
     (lambda d, t: os.mkfifo(d / "pipe"), "not a regular file"),
     (lambda d, t: open(d / "big.bin", "wb").truncate(4 << 30), "larger than"),
