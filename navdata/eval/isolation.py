@@ -211,11 +211,15 @@ _BLOCKED_X86_64 = {
     "kexec_file_load": 320, "bpf": 321, "userfaultfd": 323, "io_uring_setup": 425,
     "io_uring_enter": 426, "io_uring_register": 427, "open_tree": 428, "move_mount": 429,
     "fsopen": 430, "fsconfig": 431, "fsmount": 432, "fspick": 433, "pidfd_getfd": 438,
-    "setsid": 112,
+    "setsid": 112, "socketpair": 53,
 }
 """Syscalls the seccomp filter fails with EPERM (x86-64 numbers). ``setsid``: a sandbox is
 one session, so one scheduling group under the kernel's autogroups (a submission cannot
 spawn processes in groups of their own to starve a concurrent evaluation of CPU)."""
+_SOCKET_X86_64, _AF_NETLINK = 41, 16
+"""``socket`` fails with EPERM for every family but netlink (the C library's
+``if_nameindex``): kernel socket buffers are memory no watcher sees (128 socket pairs queue
+a gigabyte), and the sandbox has no network to use them on; its processes talk over pipes."""
 _CLONE_X86_64, _CLONE3_X86_64 = 56, 435
 _CLONE_NAMESPACES = 0x7E020000
 """CLONE_NEWNS | NEWCGROUP | NEWUTS | NEWIPC | NEWUSER | NEWPID | NEWNET: a ``clone`` with
@@ -247,6 +251,10 @@ def seccomp_filter() -> bytes | None:
             ins(jeq_k, 0, 4, _CLONE_X86_64),
             ins(ld_w_abs, 0, 0, 16),  # seccomp_data.args[0] (low 32 bits): the flags
             ins(jset_k, 0, 1, _CLONE_NAMESPACES), ins(ret_k, 0, 0, eperm),
+            ins(ret_k, 0, 0, allow),
+            ins(jeq_k, 0, 4, _SOCKET_X86_64),
+            ins(ld_w_abs, 0, 0, 16),  # args[0]: the address family
+            ins(jeq_k, 1, 0, _AF_NETLINK), ins(ret_k, 0, 0, eperm),
             ins(ret_k, 0, 0, allow)]
     for i, nr in enumerate(nrs):
         prog.append(ins(jeq_k, len(nrs) - i, 0, nr))

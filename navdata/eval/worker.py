@@ -33,9 +33,15 @@ import numpy as np
 
 from navdata.eval.protocol import decode_arrays, encode_frame, read_frame, write_frame
 
+MAX_OPEN_FILES = 1024
+"""Open files of each sandboxed process (RLIMIT_NOFILE)."""
+
 
 def _set_limits(mem_bytes: int, cpu_s: int, fsize_bytes: int, nproc: int = 0) -> None:
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    _, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    files = MAX_OPEN_FILES if hard == resource.RLIM_INFINITY else min(hard, MAX_OPEN_FILES)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (files, files))  # bounds pipe buffers too
     if nproc > 0:  # counts every process and thread of this (unique) identity
         resource.setrlimit(resource.RLIMIT_NPROC, (nproc, nproc))
     if mem_bytes > 0:

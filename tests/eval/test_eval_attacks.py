@@ -262,6 +262,44 @@ return np.zeros((n, 2), np.float32)
     assert_act_fails(write_policy(tmp_path, body), cfg, "memory limit .* over all its processes")
 
 
+def test_socket_buffers_cannot_hide_memory(tmp_path, write_policy):
+    body = """
+import socket, time
+pairs = []
+for _ in range(128):  # about 1 GB of kernel socket buffers, under a 512 MiB limit
+    a, b = socket.socketpair()
+    a.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 8 << 20)
+    a.setblocking(False)
+    try:
+        while True:
+            a.send(b"x" * 65536)
+    except BlockingIOError:
+        pass
+    pairs.append((a, b))
+time.sleep(3)
+return np.zeros((n, 2), np.float32)
+"""
+    cfg = SandboxConfig(step_timeout=10.0, startup_timeout=30.0, memory_limit=512 << 20)
+    assert_act_fails(write_policy(tmp_path, body), cfg, "PermissionError|memory limit")
+
+
+def test_sockets_are_refused_but_the_worker_runs(tmp_path, write_policy):
+    body = """
+import socket
+for family, kind in [(socket.AF_UNIX, socket.SOCK_STREAM), (socket.AF_INET, socket.SOCK_DGRAM),
+                     (socket.AF_INET6, socket.SOCK_STREAM)]:
+    try:
+        socket.socket(family, kind)
+        raise RuntimeError(f"socket {family} allowed")
+    except PermissionError:
+        pass
+socket.if_nameindex()  # netlink: still there
+return np.zeros((n, 2), np.float32)
+"""
+    with SandboxedPolicy(str(write_policy(tmp_path, body)), FAST) as p:
+        assert p.act(_obs()).shape == (2, 2) and p.network_isolated
+
+
 @pytest.mark.parametrize("make, reason", [
     (lambda d, t: os.mkfifo(d / "pipe"), "not a regular file"),
     (lambda d, t: open(d / "big.bin", "wb").truncate(4 << 30), "larger than"),
