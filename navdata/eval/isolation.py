@@ -262,6 +262,80 @@ def seccomp_filter() -> bytes | None:
     return b"".join(prog)
 
 
+# --- a delegated cgroup v2 subtree: memory the kernel enforces ----------------------------------
+
+CGROUP_ENV = "NAVDATA_SANDBOX_CGROUP"
+"""Environment variable naming a cgroup v2 directory delegated to the harness (writable, with
+``memory`` in its ``cgroup.subtree_control``; e.g. made by ``systemd-run --user --scope -p
+Delegate=yes`` or by root): each sandbox then runs in a child cgroup of its own."""
+
+
+def delegated_cgroup() -> Path | None:
+    """The cgroup v2 directory of `CGROUP_ENV`, checked; None when the variable is unset.
+    A directory that cannot take sandboxes is a `SandboxUnavailable` (the operator asked
+    for kernel-enforced limits: never silently fall back)."""
+    text = os.environ.get(CGROUP_ENV, "")
+    if not text:
+        return None
+    path = Path(text)
+    try:
+        controllers = (path / "cgroup.subtree_control").read_text().split()
+    except OSError as e:
+        raise SandboxUnavailable(f"{CGROUP_ENV}={text}: not a cgroup v2 directory "
+                                 f"({e.strerror})") from None
+    if "memory" not in controllers or not os.access(path, os.W_OK):
+        raise SandboxUnavailable(f"{CGROUP_ENV}={text}: not writable or no 'memory' in its "
+                                 "cgroup.subtree_control (delegate it to the harness)")
+    return path
+
+
+class SandboxCgroup:
+    """A child cgroup of `delegated_cgroup()` for one sandbox: ``memory.max`` (shared memory,
+    page cache and kernel socket buffers included), no swap, the whole group killed on
+    out-of-memory, ``pids.max``; ``cpu.weight`` stays the default, so concurrent sandboxes
+    share the CPU equally whatever each runs."""
+
+    def __init__(self, parent: Path, memory_limit: int, max_processes: int) -> None:
+        self.path = parent / f"navdata-{os.getpid()}-{secrets.token_hex(4)}"
+        self.path.mkdir(mode=0o755)
+        try:
+            self._write("memory.max", str(memory_limit), required=True)
+            self._write("memory.swap.max", "0")
+            self._write("memory.oom.group", "1")
+            self._write("pids.max", str(max_processes))
+        except BaseException:
+            self.remove()
+            raise
+
+    def _write(self, name: str, value: str, required: bool = False) -> None:
+        target = self.path / name
+        if not required and not target.exists():
+            return
+        try:
+            target.write_text(value)
+        except OSError as e:
+            raise SandboxUnavailable(f"cannot set {target}: {e.strerror}") from None
+
+    def command(self) -> list[str]:
+        """A prefix that moves the process into this cgroup before it execs the sandbox (so
+        that everything bwrap spawns starts there)."""
+        return ["/bin/sh", "-c", 'echo 0 > "$0/cgroup.procs" && exec "$@"', str(self.path)]
+
+    def oom_killed(self) -> bool:
+        try:
+            text = (self.path / "memory.events").read_text()
+        except OSError:
+            return False
+        counts = dict(line.split() for line in text.splitlines() if len(line.split()) == 2)
+        return any(int(counts.get(k, "0")) > 0 for k in ("oom_kill", "oom_group_kill"))
+
+    def remove(self) -> None:
+        try:
+            self.path.rmdir()
+        except OSError:
+            log.debug("cgroup %s not removed", self.path)
+
+
 # --- memory over the whole process tree --------------------------------------------------------
 
 

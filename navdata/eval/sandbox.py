@@ -296,6 +296,8 @@ class SandboxedPolicy:
         self._sink: _OutputSink | None = None
         self._watch: MemoryWatcher | None = None
         self._own_dir: Path | None = None
+        self._cgroup: isolation.SandboxCgroup | None = None
+        self._cgroup_used = False
         self._deadline: float | None = None
         self.network_isolated: bool | None = None
         self.worker_uid: int | None = None
@@ -376,7 +378,13 @@ class SandboxedPolicy:
         out_r, out_w = os.pipe()
         fds = (cmd_r, rep_w) + ((sec_fd,) if sec_fd is not None else ())
         try:
-            argv = [*self._argv(sec_fd), *isolation.worker_command(),
+            parent = isolation.delegated_cgroup()
+            if parent is not None:
+                self._cgroup = isolation.SandboxCgroup(parent, cfg.memory_limit,
+                                                       cfg.max_processes)
+                self._cgroup_used = True
+            prefix = self._cgroup.command() if self._cgroup is not None else []
+            argv = [*prefix, *self._argv(sec_fd), *isolation.worker_command(),
                     "--fd-in", str(cmd_r), "--fd-out", str(rep_w), "--spec", json.dumps(spec)]
             self._proc = subprocess.Popen(
                 argv, stdin=subprocess.DEVNULL, stdout=out_w, stderr=out_w, pass_fds=fds,
@@ -449,6 +457,9 @@ class SandboxedPolicy:
             if self._sink is not None:
                 self._sink.join()
             self._proc = None
+        if self._cgroup is not None:
+            self._cgroup.remove()
+            self._cgroup = None
         if self._own_dir is not None and not keep_snapshot:
             shutil.rmtree(self._own_dir, ignore_errors=True)
             self._own_dir = None
@@ -509,7 +520,7 @@ class SandboxedPolicy:
         if self._sink is not None:
             self._sink.join()
         tail = self._sink.last_line() if self._sink is not None else ""
-        if "MemoryError" in tail:
+        if "MemoryError" in tail or (self._cgroup is not None and self._cgroup.oom_killed()):
             return f"policy exhausted its memory limit ({self.config.memory_limit} bytes)"
         if rc == -signal.SIGXCPU or "CPU time limit" in tail:
             return f"policy exceeded its CPU limit ({self.config.cpu_limit} s)"
@@ -547,6 +558,17 @@ class SandboxedPolicy:
         except OSError:
             self._fail(self._death_reason("pipe closed"))
 
+    @property
+    def enforcement(self) -> dict[str, str]:
+        """Who enforces the memory limit and the CPU share: ``cgroup`` (the kernel, in a
+        delegated cgroup v2: `isolation.delegated_cgroup`) or, on a host without one, the
+        harness's ``watcher`` (its anonymous and shared memory; not the kernel's own
+        buffers: sockets are refused, pipes bounded by RLIMIT_NOFILE) and ``one session``
+        (one scheduling group per sandbox: setsid refused)."""
+        cg = self._cgroup_used
+        return {"memory": "cgroup" if cg else "watcher",
+                "cpu_share": "cgroup" if cg else "one session"}
+
     def isolation(self) -> dict[str, Any]:
         """What the result metadata records about this sandbox."""
         return {
@@ -556,5 +578,6 @@ class SandboxedPolicy:
             "worker_uid": None if self.host_uid is not None else self.worker_uid,
             "pid_namespace": True,
             "seccomp": self.config.seccomp and isolation.seccomp_filter() is not None,
+            "enforcement": self.enforcement,
             "limits": self.config.to_dict(),
         }

@@ -117,3 +117,46 @@ def test_bad_submission_specs(tmp_path, write_policy):
     sub = parse_submission(f"{write_policy(tmp_path, GOOD)}/policy.py:make_policy")
     assert sub.kind == "file" and sub.factory == "make_policy"
     assert parse_submission("some.module:factory").kind == "module"
+
+
+def test_limits_record_who_enforces_them(tmp_path, write_policy, monkeypatch):
+    from navdata.eval import isolation
+
+    monkeypatch.delenv(isolation.CGROUP_ENV, raising=False)
+    with SandboxedPolicy(str(write_policy(tmp_path, GOOD)), FAST) as p:
+        p.act(_obs())
+        iso = p.isolation()
+    assert iso["enforcement"] == {"memory": "watcher", "cpu_share": "one session"}
+    # a delegated cgroup v2 directory (here a stand-in: this host delegates none): each
+    # sandbox gets a child with the memory limit, and its processes are moved into it first
+    fake = tmp_path / "cg"
+    fake.mkdir()
+    (fake / "cgroup.subtree_control").write_text("cpu memory pids\n")
+    monkeypatch.setenv(isolation.CGROUP_ENV, str(fake))
+    made = []
+    real = isolation.SandboxCgroup.__init__
+
+    def init(self, parent, memory_limit, max_processes):
+        made.append(self)
+        real(self, parent, memory_limit, max_processes)
+
+    monkeypatch.setattr(isolation.SandboxCgroup, "__init__", init)
+    monkeypatch.setattr(isolation.SandboxCgroup, "remove", lambda self: None)
+    orig_write = isolation.SandboxCgroup._write
+
+    def write(self, name, value, required=False):  # a real cgroup has these files already
+        (self.path / name).touch()
+        orig_write(self, name, value, required)
+
+    monkeypatch.setattr(isolation.SandboxCgroup, "_write", write)
+    with SandboxedPolicy(str(write_policy(tmp_path, GOOD, name="b")), FAST) as p:
+        p.act(_obs())
+        iso = p.isolation()
+    assert iso["enforcement"] == {"memory": "cgroup", "cpu_share": "cgroup"}
+    (cg,) = made
+    assert (cg.path / "memory.max").read_text() == str(FAST.memory_limit)
+    assert (cg.path / "memory.oom.group").read_text() == "1"
+    assert (cg.path / "cgroup.procs").read_text().strip() == "0"  # written by the sandbox's sh
+    monkeypatch.setenv(isolation.CGROUP_ENV, str(tmp_path / "none"))
+    with pytest.raises(isolation.SandboxUnavailable, match="not a cgroup v2 directory"):
+        SandboxedPolicy(str(write_policy(tmp_path, GOOD, name="c")), FAST).start()
