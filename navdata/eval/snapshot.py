@@ -10,8 +10,10 @@ harness owns) and returns the sha256 of what it wrote. It refuses, with a one-li
   or directory swapped for a link during the copy is never followed;
 * hard links (a regular file with more than one link: it may be a link to a file the
   submitter could not read, made in a shared directory);
-* symbolic links that leave the directory (absolute, or ``..`` past its top); links
-  inside it are copied as links (in the sandbox they resolve within the snapshot);
+* symbolic links that leave the directory (absolute, ``..`` past its top, or through other
+  links: every link of the copy is resolved as the kernel will, `_resolves_inside`) and
+  link loops; links inside it are copied as links;
+* names (and link targets) that are not valid UTF-8, naming the file;
 * files or totals larger than `SnapshotLimits` — sizes are the real ones: the bytes read
   are counted while copying (at most the limit plus one byte is ever read, in 1 MiB chunks),
   so a sparse multi-GiB file fails fast and never lands in memory.
@@ -98,6 +100,53 @@ def _link_target(name: str, dir_fd: int, rel: str) -> str:
     return target
 
 
+def _utf8(rel: str, what: str = "name") -> None:
+    try:
+        rel.encode()
+    except UnicodeEncodeError:
+        raise SnapshotError(f"submission file {os.fsencode(rel)!r} has a {what} that is not "
+                            "valid UTF-8 (rename it)") from None
+
+
+MAX_LINK_HOPS = 40
+"""Symbolic links followed while resolving one link of a snapshot (as the kernel does)."""
+
+
+def _resolves_inside(dest: Path, rel: str) -> bool:
+    """Whether the link `rel` of the snapshot `dest` resolves inside it, following every link
+    on the way as the kernel will in the sandbox (``d -> .`` then ``x -> d/d/../..``: outside,
+    although ``x`` alone reads as inside); a loop or more than `MAX_LINK_HOPS` links: no."""
+    hops = 0
+
+    def walk(stack: list[str], target: str) -> list[str] | None:
+        nonlocal hops
+        if posixpath.isabs(target):
+            return None
+        stack = list(stack)
+        for comp in target.split("/"):
+            if comp in ("", "."):
+                continue
+            if comp == "..":
+                if not stack:
+                    return None
+                stack.pop()
+                continue
+            stack.append(comp)
+            here = dest.joinpath(*stack)
+            if here.is_symlink():
+                hops += 1
+                if hops > MAX_LINK_HOPS:
+                    return None
+                resolved = walk(stack[:-1], os.readlink(here))
+                if resolved is None:
+                    return None
+                stack = resolved
+        return stack
+
+    return walk(posixpath.dirname(rel).split("/") if "/" in rel else [],
+                posixpath.basename(rel)) is not None
+
+
 def take_snapshot(src: str | Path, dest: str | Path,
                   limits: SnapshotLimits | None = None) -> str:
     """Copy `src` into the new directory `dest` (see module docstring); return the sha256
@@ -111,6 +160,7 @@ def take_snapshot(src: str | Path, dest: str | Path,
     dest = Path(dest)
     dest.mkdir(mode=0o755)
     total = count = 0
+    links: list[str] = []
     digest = hashlib.sha256()
     for dirpath, dirnames, filenames, dir_fd in os.fwalk(root, follow_symlinks=False):
         here = posixpath.relpath(dirpath, root) if dirpath != str(root) else ""
@@ -123,10 +173,14 @@ def take_snapshot(src: str | Path, dest: str | Path,
             if count > limits.max_files:
                 raise SnapshotError(f"submission has more than {limits.max_files} files")
             rel = posixpath.join(here, name) if here else name
+            _utf8(rel)
             st = os.stat(name, dir_fd=dir_fd, follow_symlinks=False)
             if stat.S_ISLNK(st.st_mode):
                 target = _link_target(name, dir_fd, rel)
+                _utf8(rel, "link target")
+                _utf8(target, "link target")
                 os.symlink(target, dest / rel)
+                links.append(rel)
                 digest.update(rel.encode() + b"\0->" + target.encode() + b"\0")
             elif stat.S_ISDIR(st.st_mode):
                 (dest / rel).mkdir(mode=0o755)
@@ -139,6 +193,10 @@ def take_snapshot(src: str | Path, dest: str | Path,
                 finally:
                     os.close(fd)
                 digest.update(rel.encode() + b"\0" + h.digest())
+    for rel in links:  # in the copy, which nobody else can change
+        if not _resolves_inside(dest, rel):
+            raise SnapshotError(f"submission file {rel} is a link leaving the directory "
+                                "(through other links) or a link loop")
     return digest.hexdigest()
 
 

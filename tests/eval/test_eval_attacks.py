@@ -8,6 +8,7 @@ sockets, fork/thread bombs, memory spread over children, hostile files, forged f
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -544,3 +545,27 @@ def test_out_refuses_a_symlinked_parent(tmp_path, tiny_suite_file, capsys):
 def test_look_alikes_of_reserved_names_are_refused(tmp_path, tiny_suite_file, capsys, name):
     _cli_error(capsys, ["eval", "--policy", "random", "--name", name, "--suite",
                         str(tiny_suite_file), "--limit", "1"], f"policy name {name!r}")
+
+
+@pytest.mark.parametrize("links", [
+    [("d", "."), ("x", "d/d/d/../../../../etc/shadow")],
+    [("d", "."), ("x", "d/d/d/../../../etc/passwd")],
+    [("a", "b"), ("b", "a")],
+    [("up", "lib/.."), ("x", "up/../etc")],
+], ids=["dot-chain", "dot-chain-lexically-inside", "loop", "parent-chain"])
+def test_chained_links_leaving_the_submission_are_refused(tmp_path, write_policy, links):
+    d = write_policy(tmp_path, "return np.zeros((n, 2), np.float32)")
+    (d / "lib").mkdir()
+    for name, target in links:
+        os.symlink(target, d / name)
+    with pytest.raises(SubmissionError, match="leaving the directory|link loop"):
+        SandboxedPolicy(str(d), FAST).start()
+
+
+def test_a_file_name_that_is_not_utf8_is_named(tmp_path, write_policy):
+    d = write_policy(tmp_path, "return np.zeros((n, 2), np.float32)")
+    name = b"bad\xff.txt"
+    (d / os.fsdecode(name)).write_text("x")
+    with pytest.raises(SubmissionError, match=re.escape(f"{name!r} has a name that is not "
+                                                        "valid UTF-8")):
+        SandboxedPolicy(str(d), FAST).start()
