@@ -46,9 +46,11 @@ class PipeTimeout(ProtocolError):
 class PayloadTooLarge(ProtocolError):
     """A frame announced a bigger payload than allowed (`header` is what it said)."""
 
-    def __init__(self, message: str, header: dict[str, Any]) -> None:
+    def __init__(self, message: str, header: dict[str, Any], size: int = 0) -> None:
         super().__init__(message)
         self.header = header
+        self.size = size
+        """The payload size the frame announced [bytes]."""
 
 
 def clean_text(text: object, limit: int = 300) -> str:
@@ -176,7 +178,7 @@ def read_frame(
     header = parse_header(_read_exact(fd, hlen, deadline))
     if plen > max_payload:
         raise PayloadTooLarge(
-            f"frame payload too large ({plen} bytes, at most {max_payload})", header
+            f"frame payload too large ({plen} bytes, at most {max_payload})", header, plen
         )
     payload = _read_exact(fd, plen, deadline) if plen else b""
     return header, payload

@@ -490,8 +490,9 @@ class SandboxedPolicy:
         except PayloadTooLarge as e:
             self._kill()
             if kind == "action" and e.header.get("type") == "action":
-                self._fail(f"policy returned actions of shape {_shape(e.header)}, "
-                           f"expected ({max_payload // 8}, 2)")
+                self._fail(f"policy returned {e.size} bytes of actions (said shape "
+                           f"{_shape(e.header)}), expected ({max_payload // 8}, 2) float32, "
+                           f"{max_payload} bytes")
             self._fail(f"worker protocol error: {e}")
         except ProtocolError as e:
             self._fail(self._death_reason(str(e)))  # waits for the exit status first
@@ -543,6 +544,9 @@ class SandboxedPolicy:
         spec = header.get("arrays")
         if not (isinstance(spec, list) and len(spec) == 1 and isinstance(spec[0], list)
                 and len(spec[0]) == 2 and spec[0][1] == [n, 2] and len(payload) == n * 8):
+            if _shape(header) == str((n, 2)):  # the header's shape, not the bytes sent
+                self._fail(f"policy returned {len(payload)} bytes of actions (said shape "
+                           f"({n}, 2)), expected ({n}, 2) float32, {n * 8} bytes")
             self._fail(f"policy returned actions of shape {_shape(header)}, expected ({n}, 2)")
         return np.frombuffer(payload, "<f4").reshape(n, 2).copy()
 

@@ -569,3 +569,19 @@ def test_a_file_name_that_is_not_utf8_is_named(tmp_path, write_policy):
     with pytest.raises(SubmissionError, match=re.escape(f"{name!r} has a name that is not "
                                                         "valid UTF-8")):
         SandboxedPolicy(str(d), FAST).start()
+
+
+@pytest.mark.parametrize("size, reason", [
+    (1000, r"returned 1000 bytes of actions \(said shape \(2, 2\)\), expected \(2, 2\) float32, "
+           "16 bytes"),
+    (8, r"returned 8 bytes of actions \(said shape \(2, 2\)\), expected \(2, 2\) float32"),
+], ids=["oversized", "short"])
+def test_a_payload_of_the_wrong_size_is_named_as_such(tmp_path, write_policy, size, reason):
+    body = f"""
+import json, struct, sys, time
+fd = int(sys.argv[sys.argv.index("--fd-out") + 1])
+header = json.dumps({{"type": "action", "arrays": [["action", [n, 2]]]}}).encode()
+os.write(fd, struct.pack("<4sII", b"NDP1", len(header), {size}) + header + bytes({size}))
+time.sleep(30)
+"""
+    assert_act_fails(write_policy(tmp_path, body, header="import os"), FAST, reason)
