@@ -26,10 +26,8 @@ import json
 import logging
 import math
 import os
-import shutil
 import signal
 import subprocess
-import tempfile
 import threading
 import time
 from collections.abc import Mapping, Sequence
@@ -50,7 +48,13 @@ from navdata.eval.protocol import (
     read_frame,
     write_frame,
 )
-from navdata.eval.snapshot import SnapshotError, SnapshotLimits, take_snapshot
+from navdata.eval.snapshot import (
+    SnapshotError,
+    SnapshotLimits,
+    make_workdir,
+    remove_workdir,
+    take_snapshot,
+)
 
 log = logging.getLogger(__name__)
 
@@ -328,11 +332,11 @@ class SandboxedPolicy:
         if self._deadline is None:
             self._deadline = time.monotonic() + cfg.total_timeout
         if self.submission.snapshot is None and self.submission.kind != "module":
-            self._own_dir = Path(tempfile.mkdtemp(prefix="navdata-sub-"))
+            self._own_dir = make_workdir()
             try:
                 self.submission = prepare(self.submission, self._own_dir, cfg)
             except BaseException:
-                shutil.rmtree(self._own_dir, ignore_errors=True)
+                remove_workdir(self._own_dir)
                 self._own_dir = None
                 raise
         self.starts += 1
@@ -461,7 +465,7 @@ class SandboxedPolicy:
             self._cgroup.remove()
             self._cgroup = None
         if self._own_dir is not None and not keep_snapshot:
-            shutil.rmtree(self._own_dir, ignore_errors=True)
+            remove_workdir(self._own_dir)
             self._own_dir = None
             self.submission = replace(self.submission, snapshot=None)
 

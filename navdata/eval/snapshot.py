@@ -200,6 +200,70 @@ def take_snapshot(src: str | Path, dest: str | Path,
     return digest.hexdigest()
 
 
+WORKDIR_PREFIX = "navdata-snap-"
+"""Prefix of the harness's private snapshot directories (in the temporary directory)."""
+_held: dict[str, int] = {}
+
+
+def make_workdir(parent: str | Path | None = None) -> Path:
+    """A fresh private (0700) directory for snapshots, locked (``flock`` on the directory,
+    released by the kernel when the harness dies, however it dies). Directories of dead
+    harnesses (unlocked, owned by this user) are removed first: a killed harness leaves
+    nothing behind for long."""
+    import fcntl
+    import tempfile
+
+    sweep_workdirs(parent)
+    path = tempfile.mkdtemp(prefix=WORKDIR_PREFIX, dir=parent)
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    _held[path] = fd
+    return Path(path)
+
+
+def remove_workdir(path: str | Path) -> None:
+    """Remove a `make_workdir` directory and release its lock."""
+    import shutil
+
+    shutil.rmtree(path, ignore_errors=True)
+    fd = _held.pop(str(path), None)
+    if fd is not None:
+        os.close(fd)
+
+
+def sweep_workdirs(parent: str | Path | None = None) -> list[str]:
+    """Remove the `make_workdir` directories that no live process holds; return them."""
+    import fcntl
+    import shutil
+    import tempfile
+
+    root = str(parent) if parent is not None else tempfile.gettempdir()
+    removed = []
+    try:
+        entries = list(os.scandir(root))
+    except OSError:
+        return removed
+    for entry in entries:
+        if not entry.name.startswith(WORKDIR_PREFIX) or entry.path in _held:
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.geteuid():
+                continue
+            fd = os.open(entry.path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            continue  # a live harness holds it
+        finally:
+            os.close(fd)
+        shutil.rmtree(entry.path, ignore_errors=True)
+        removed.append(entry.path)
+    return removed
+
+
 def read_bounded(path: str | Path, limit: int) -> bytes:
     """The bytes of the regular file `path`, refusing links, hard links, special files and
     anything longer than `limit` bytes (never reads more than ``limit + 1``)."""

@@ -23,8 +23,6 @@ import contextlib
 import hashlib
 import json
 import re
-import shutil
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -111,12 +109,14 @@ class Submission:
         if self.target is None or self.target.snapshot is not None:
             yield self
             return
-        work = Path(tempfile.mkdtemp(prefix="navdata-sub-"))
+        from navdata.eval.snapshot import make_workdir, remove_workdir
+
+        work = make_workdir()
         try:
             target = prepare(self.target, work, self.sandbox)
             yield replace(self, target=target, policy_hash=target.policy_hash)
         finally:
-            shutil.rmtree(work, ignore_errors=True)
+            remove_workdir(work)
 
     def build(self, n_envs: int = 1, sim_config: SimConfig | None = None) -> Any:
         """Instantiate the policy for `n_envs` envs of `sim_config` (starts the sandbox

@@ -585,3 +585,30 @@ os.write(fd, struct.pack("<4sII", b"NDP1", len(header), {size}) + header + bytes
 time.sleep(30)
 """
     assert_act_fails(write_policy(tmp_path, body, header="import os"), FAST, reason)
+
+
+def test_a_killed_harness_leaves_no_snapshot_behind(tmp_path):
+    from navdata.eval.snapshot import make_workdir, remove_workdir
+
+    script = textwrap.dedent(f"""
+        import sys, time
+        from navdata.eval.snapshot import make_workdir
+        d = make_workdir({str(tmp_path)!r})
+        (d / "submission").mkdir()
+        print(d, flush=True)
+        time.sleep(60)
+    """)
+    procs = [subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    dead, alive = (p.stdout.readline().strip() for p in procs)
+    procs[0].send_signal(signal.SIGKILL)
+    procs[0].wait()
+    try:
+        mine = make_workdir(tmp_path)  # the next harness sweeps what dead ones left
+        assert not os.path.exists(dead)
+        assert os.path.isdir(alive) and oct(os.stat(alive).st_mode & 0o777) == "0o700"
+        remove_workdir(mine)
+        assert not mine.exists()
+    finally:
+        procs[1].kill()
+        procs[1].wait()
