@@ -167,18 +167,25 @@ FLOAT32_MAX = 3.4028234663852886e38
 """Largest magnitude of a number in a weights config (what float32 holds)."""
 
 
+MAX_CONFIG_DEPTH = 16
+"""Deepest nesting of lists/objects accepted in a weights config."""
+
+
 def check_config_values(config: Any, what: str = "weights config") -> None:
     """Refuse (one-line `SubmissionError`) a parsed JSON config holding a number that is not
     finite or beyond float32 (``NaN``, ``Infinity``, ``1e400``: the result files could not
-    record it) or a string that is not valid UTF-8 (a lone surrogate)."""
-    todo: list[tuple[str, Any]] = [("", config)]
+    record it), a string that is not valid UTF-8 (a lone surrogate) or nesting deeper than
+    `MAX_CONFIG_DEPTH` (writing the result would exceed the recursion limit)."""
+    todo: list[tuple[str, Any, int]] = [("", config, 0)]
     while todo:
-        where, v = todo.pop()
+        where, v, depth = todo.pop()
+        if depth > MAX_CONFIG_DEPTH:
+            raise SubmissionError(f"{what} is nested deeper than {MAX_CONFIG_DEPTH} levels")
         if isinstance(v, dict):
-            todo += [(f"{where}.{k}" if where else str(k), x) for k, x in v.items()]
-            todo += [(where, k) for k in v if isinstance(k, str)]
+            todo += [(f"{where}.{k}" if where else str(k), x, depth + 1) for k, x in v.items()]
+            todo += [(where, k, depth + 1) for k in v if isinstance(k, str)]
         elif isinstance(v, list):
-            todo += [(f"{where}[{i}]", x) for i, x in enumerate(v)]
+            todo += [(f"{where}[{i}]", x, depth + 1) for i, x in enumerate(v)]
         elif isinstance(v, str):
             try:
                 v.encode("utf-8")

@@ -467,7 +467,8 @@ def test_hostile_exception_messages_are_recorded_safely(tmp_path, write_policy, 
 
 
 @pytest.mark.parametrize("scale", ["NaN", "Infinity", "-Infinity", "1e400", "1" + "0" * 400,
-                                   "[" + "1.0, " * 39 + "NaN]"])
+                                   "[" + "1.0, " * 39 + "NaN]", "1, \"x\": " + "[" * 100
+                                   + "]" * 100])
 def test_non_finite_numbers_in_a_weights_config_are_refused(tmp_path, tiny_suite_file, capsys,
                                                             scale):
     from navdata.cli import main
@@ -485,11 +486,12 @@ def test_non_finite_numbers_in_a_weights_config_are_refused(tmp_path, tiny_suite
     assert main(["eval", "--policy", str(d), "--suite", str(tiny_suite_file), "--out", str(out),
                  "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("navdata: error: weights config") and "finite" in err, err
+    assert err.startswith("navdata: error: weights config"), err
+    assert "must be a finite number" in err or "is nested deeper than 16" in err, err
     assert "\n" not in err and not out.exists() and time.monotonic() - t0 < 10
     # the sandbox refuses it too, whoever builds the submission
     target = CodeSubmission(str(d), "weights", d, "actor.safetensors", "", "actor.json")
-    with pytest.raises(SubmissionError, match="finite"):
+    with pytest.raises(SubmissionError, match="must be a finite number|nested deeper"):
         SandboxedPolicy(target, FAST).start()
 
 
