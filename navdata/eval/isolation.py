@@ -387,15 +387,15 @@ def _proc_kib(path: str, keys: tuple[bytes, ...]) -> int | None:
     return total
 
 
-def memory_bytes(pids: Sequence[int]) -> int:
+def memory_bytes(pids: Sequence[int], *, exact: bool = False) -> int:
     """Memory `pids` hold together: private anonymous memory, shared memory (``MAP_SHARED``
-    anonymous mappings, tmpfs and memfd pages they map) and what of it is swapped out, each
-    page shared between processes counted once (proportional set sizes of
-    ``/proc/PID/smaps_rollup``; without it, ``/proc/PID/status``'s resident anonymous and
-    shared-memory pages, a shared page then counting in every process mapping it)."""
+    anonymous mappings, tmpfs and memfd pages they map) and what of it is swapped out.
+    Quick (``/proc/PID/status``: a page shared by several processes counts in each) or,
+    with `exact`, each shared page once (proportional set sizes of ``/proc/PID/smaps_rollup``,
+    about 2 ms per GiB mapped; never more than the quick count)."""
     total = 0
     for pid in pids:
-        kib = _proc_kib(f"/proc/{pid}/smaps_rollup", _COUNTED)
+        kib = _proc_kib(f"/proc/{pid}/smaps_rollup", _COUNTED) if exact else None
         if kib is None:
             kib = _proc_kib(f"/proc/{pid}/status", _COUNTED_FALLBACK) or 0
         total += kib << 10
@@ -419,7 +419,10 @@ class MemoryWatcher:
 
     def _run(self) -> None:
         while not self._stop.wait(self.period):
-            used = memory_bytes(tree_pids(self.root_pid))
+            pids = tree_pids(self.root_pid)
+            used = memory_bytes(pids)
+            if used > self.limit:  # shared pages counted once before deciding
+                used = memory_bytes(pids, exact=True)
             self.peak = max(self.peak, used)
             if used > self.limit:
                 self.exceeded = True
