@@ -203,6 +203,20 @@ def check_config_values(config: Any, what: str = "weights config") -> None:
                                       f"got {clean_text(v, 40)}")
 
 
+def check_config_file(path: Path) -> None:
+    """`check_config_values` on the JSON file `path` as parsed (before any other check of it:
+    a number no float holds must be refused here, with its key, not fail a conversion later);
+    a file that cannot be read or parsed is left to the weights loader's own errors."""
+    from navdata.eval.mlp import CONFIG_MAX_BYTES
+    from navdata.eval.snapshot import read_bounded
+
+    try:
+        doc = json.loads(read_bounded(path, CONFIG_MAX_BYTES).decode())
+    except (SnapshotError, UnicodeDecodeError, ValueError, RecursionError):
+        return
+    check_config_values(doc)
+
+
 def prepare(sub: CodeSubmission, workdir: Path, config: SandboxConfig) -> CodeSubmission:
     """Snapshot `sub` into `workdir`/submission (once per evaluation) and hash the copy."""
     import hashlib
@@ -216,6 +230,7 @@ def prepare(sub: CodeSubmission, workdir: Path, config: SandboxConfig) -> CodeSu
         if sub.kind == "weights":
             from navdata.eval.mlp import _read_config, snapshot_weights
 
+            check_config_file(sub.root / sub.config)
             digest = snapshot_weights(sub.root / sub.entry, sub.root / sub.config, dest,
                                       config.copy_limit)
             check_config_values(_read_config(dest / "actor.json"))  # the copy that runs

@@ -33,7 +33,7 @@ from navdata.eval.sandbox import (
     SandboxConfig,
     SandboxedPolicy,
     SubmissionError,
-    check_config_values,
+    check_config_file,
     parse_submission,
     prepare,
 )
@@ -218,13 +218,13 @@ def load_submission(policy: Any, *, config_path: str | Path | None = None,
 
 def _weights_submission(path: Path, config_path: str | Path | None, sandbox: SandboxConfig,
                         policy_id: str | None) -> Submission:
-    from navdata.eval.mlp import _read_config, default_config_path, load_weights_policy
+    from navdata.eval.mlp import default_config_path, load_weights_policy
 
     wpath = path / "actor.safetensors" if path.is_dir() else path
     cpath = Path(config_path) if config_path is not None else default_config_path(wpath)
     # validated now (bounded reads, no code runs): one-line errors before anything starts
     if cpath.is_file():
-        check_config_values(_read_config(cpath))
+        check_config_file(cpath)
     _, h = load_weights_policy(wpath, cpath, max_bytes=sandbox.copy_limit)
     from navdata.eval import exact
 

@@ -487,11 +487,11 @@ def test_non_finite_numbers_in_a_weights_config_are_refused(tmp_path, tiny_suite
                  "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("navdata: error: weights config"), err
-    assert "must be a finite number" in err or "is nested deeper than 16" in err, err
+    assert re.search(r"must (be a|hold) finite number|is nested deeper than 16", err), err
     assert "\n" not in err and not out.exists() and time.monotonic() - t0 < 10
     # the sandbox refuses it too, whoever builds the submission
     target = CodeSubmission(str(d), "weights", d, "actor.safetensors", "", "actor.json")
-    with pytest.raises(SubmissionError, match="must be a finite number|nested deeper"):
+    with pytest.raises(ValueError, match="must (be a|hold) finite number|nested deeper"):
         SandboxedPolicy(target, FAST).start()
 
 
