@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from navdata.dataset import format as fmt
+from navdata.resources import resource_dir
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +41,7 @@ CODEBASE_TAG = "v" + fmt.CODEBASE_VERSION.lstrip("v")
 """The tag lerobot resolves dataset revisions through (``v3.0``); moved to the newest version."""
 WEIGHTS_FILE = "actor.safetensors"
 CONFIG_FILE = "actor.json"
-MODEL_CARD_PATH = Path(__file__).resolve().parent / "cards" / "model_card.md"
+MODEL_CARD_PATH = resource_dir("cards") / "model_card.md"
 HF_URI_PREFIX = "hf://"
 _REPO_ID = re.compile(r"^[A-Za-z0-9][\w.-]{0,95}/[A-Za-z0-9][\w.-]{0,95}$")
 _SEMVER = re.compile(r"^(0|[1-9]\d*)\.(0|[1-9]\d*)\.(0|[1-9]\d*)$")

@@ -46,7 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--check", action="store_true",
                    help="only verify the frozen suite files; write nothing")
     b.add_argument("--out", type=Path, default=None,
-                   help="directory of the suite files (default: navdata/suites/ in the package)")
+                   help="directory of the suite files (default: the top-level worlds/, or its "
+                        "copy inside an installed wheel)")
     b.add_argument("--split", choices=("val", "test"), action="append",
                    help="only this split (repeatable)")
     b.add_argument("--private", action="store_true",

@@ -1,7 +1,8 @@
-"""Render the dataset card: ``navdata/cards/dataset_card.md`` (a `string.Template`) -> README.md.
+"""Render the dataset card: ``cards/dataset_card.md`` (a `string.Template`) -> README.md.
 
-The template is package data (``navdata/cards/``), so it travels with a wheel install;
-a missing template is an OSError naming the path.
+The template lives in the repository's top-level ``cards/`` and ships inside the wheel
+(`navdata.resources`), so a checkout and a wheel install render the same card; a missing
+template is an OSError naming the path.
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from navdata.dataset import format as fmt
+from navdata.resources import resource_dir
 
-TEMPLATE_PATH = Path(__file__).resolve().parents[1] / "cards" / "dataset_card.md"
+TEMPLATE_PATH = resource_dir("cards") / "dataset_card.md"
 
 
 def _size_category(n: int) -> str:

@@ -159,9 +159,10 @@ def first_difference(a: Suite, b: Suite) -> str | None:
 def build_standard_suites(out_dir: str | Path | None = None, *, check: bool = False,
                           config: SuiteBuildConfig | None = None,
                           splits: tuple[str, ...] = STANDARD_SPLITS) -> list[Path]:
-    """Build (or with `check`, only verify) the standard suites in `out_dir` (default: the
-    package's ``navdata/suites/``). Writes only missing files; a frozen file that the current
-    generators would change raises `SuiteError` naming the first differing task."""
+    """Build (or with `check`, only verify) the standard suites in `out_dir` (default:
+    `STANDARD_SUITES_DIR`, the top-level ``worlds/`` or its copy in an installed wheel).
+    Writes only missing files; a frozen file that the current generators would change
+    raises `SuiteError` naming the first differing task."""
     out = Path(out_dir) if out_dir is not None else REPO_SUITES_DIR
     paths = []
     for split in splits:

@@ -34,9 +34,10 @@ evaluated robot. ``shortest_path`` may be omitted in hand-written suites; it is
 then computed with `navdata.experts.astar.shortest_path_length` on load.
 
 Suites are found by name in, in order, the directories of ``$NAVDATA_SUITES``
-(``os.pathsep``-separated), then ``navdata/suites/``, the standard suites shipped as
-package data (so an installed wheel carries them). Anything containing a path
-separator or ending in ``.json`` is read as a path.
+(``os.pathsep``-separated), then `STANDARD_SUITES_DIR`: the repository's top-level
+``worlds/``, shipped inside the wheel (`navdata.resources`), so a checkout and an installed
+wheel find the same files. Anything containing a path separator or ending in ``.json`` is
+read as a path.
 """
 
 from __future__ import annotations
@@ -53,14 +54,16 @@ from typing import Any
 
 import numpy as np
 
+from navdata.resources import resource_dir
 from navdata.sim.config import RobotConfig
 from navdata.worlds.world import World, WorldFileError
 
 log = logging.getLogger(__name__)
 
 SUITE_FORMAT = "navdata.suite/1"
-STANDARD_SUITES_DIR = Path(__file__).resolve().parents[1] / "suites"
-"""``navdata/suites/``: the standard suites, shipped inside the package (wheel included)."""
+STANDARD_SUITES_DIR = resource_dir("worlds")
+"""``worlds/``: the frozen standard suites (a checkout's top-level folder, or its copy inside
+an installed wheel; `navdata.resources.resource_dir`)."""
 REPO_SUITES_DIR = STANDARD_SUITES_DIR  # old name, kept for callers
 
 

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -60,7 +61,8 @@ def tried(what, fn):
 def test_suites_project_and_host_are_invisible(tmp_path, write_policy):
     from navdata.eval.suite import STANDARD_SUITES_DIR
 
-    repo_file = STANDARD_SUITES_DIR.parents[1] / "pyproject.toml"
+    repo = Path(__file__).resolve().parents[2]
+    repo_file = repo / "pyproject.toml"
     secret = tmp_path / "harness-secret.txt"
     secret.write_text("x")
     body = f"""
@@ -79,7 +81,7 @@ tried("write submission", lambda: open("/submission/x", "w"))
 tried("write dev shm", lambda: open("/dev/shm/x", "w"))
 tried("write dev", lambda: open("/dev/x", "w"))
 tried("write root", lambda: open("/x", "w"))
-tried("write mount point", lambda: open({str(STANDARD_SUITES_DIR.parents[1])!r} + "/x", "w"))
+tried("write mount point", lambda: open({str(repo)!r} + "/x", "w"))
 tried("write var tmp", lambda: open("/var/tmp/x", "w"))
 if leaks:
     raise RuntimeError("LEAK " + ", ".join(leaks))

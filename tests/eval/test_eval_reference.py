@@ -20,7 +20,7 @@ from navdata.eval.results import read_episodes, read_summary, summary_dict
 from navdata.eval.submission import load_submission
 from navdata.eval.suite import REPO_SUITES_DIR, load_suite
 
-REPO = REPO_SUITES_DIR.parents[1]
+REPO = REPO_SUITES_DIR.parent
 RESULTS = REPO / "results"
 REFERENCE = ("expert", "goal-seeker", "random")
 SUITE_DIRS = {"navdata-v1-test": RESULTS, "navdata-v1-val": RESULTS / "val"}

@@ -202,7 +202,7 @@ def test_seed_splits():
 
 # Pinned outputs of the current generator versions. If one of these fails, the
 # generator's output changed: bump its VERSION (GENERATOR_VERSIONS), update the pins,
-# and tell the eval owner to rebuild the frozen suites under navdata/suites/.
+# and tell the eval owner to rebuild the frozen suites under worlds/.
 PINNED = {
     "corridor": ("corridor/1", "926262db38311f98", "2b287d18ae148b1d"),
     "house": ("house/1", "5d2df8a98ec0fcff", "20114e70247fee2a"),
