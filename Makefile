@@ -12,7 +12,7 @@ DEMO_ARGS ?=
 setup: $(STAMP)
 
 # torch first, pinned: it is a CPU build on local disk; an open range pulls a multi-GB CUDA build.
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q torch==2.13.0
