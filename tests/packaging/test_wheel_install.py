@@ -8,12 +8,14 @@ pip resolves every dependency itself, through the machine's own pip configuratio
 (index, find-links, cache), as a user's install would; only torch is pinned to the
 version the running interpreter has, because an open ``torch>=2.1`` pulls a multi-GB
 CUDA build (the Makefile pins it the same way). Measured on the shared 2-core machine
-with a warm pip cache: about 20 s for the base dependencies, 35 s more for torch.
+with a warm pip cache: about 20 s for the base dependencies and 35 s more for torch when it
+was quiet; 2 min for the whole venv and 1 min to delete it again (1.5 GB) at load 7.
 
 Every command then runs in that venv with a working directory outside the checkout and
 without ``PYTHONPATH``: the suites, the example worlds and the card templates come from
 the wheel's ``navdata/_data/``, and ``python -m baselines.train`` from the wheel's
-``baselines`` package.
+``baselines`` package; ``navdata suite build --check`` verifies the wheel's frozen test suite
+against the installed generators.
 """
 
 from __future__ import annotations
@@ -132,6 +134,8 @@ def test_generate_validate_eval_train_from_the_wheel(wheel_venv):
     assert summary["overall"]["episodes"] == 8
     assert 0.0 <= summary["overall"]["success"] <= 1.0
     _run([nav, "suite", "show", "navdata-v1-val"], cwd=work, env=env)
+    checked = _run([nav, "suite", "build", "--check", "--split", "test"], cwd=work, env=env)
+    assert checked.strip().endswith("navdata/_data/worlds/navdata-v1-test.json: ok"), checked
 
     assert "--offline-updates" in _run([py, "-m", "baselines.train", "--help"], cwd=work, env=env)
     examples = Path(_run([py, "-c", "from navdata.resources import resource_dir; "
