@@ -18,7 +18,9 @@ may build a map from its own scans and odometry and plan on it; the privileged e
 is this track's reference). The ``checks`` column says whether a row can be reproduced:
 ``exact`` (weights scored with the exact evaluator `navdata.eval.exact`, or navdata's
 own builtins), ``non-exact`` (weights scored before it), ``deterministic`` /
-``NOT deterministic`` (code, from `navdata.eval.determinism`), ``unchecked``.
+``NOT deterministic`` (code, from `navdata.eval.determinism`), ``unchecked``; for a
+sandboxed row it adds who enforced the memory limit when the kernel did not (``memory
+limit: watcher``: the harness's own count, on a host without a delegated cgroup).
 
 Integrity: every summary must be well-formed (`read_summary`); two result files for
 the same policy name, suite and backend are refused (`ResultFileError` naming both); the
@@ -33,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from navdata.eval.results import ResultFileError, read_summary, result_backend
+from navdata.eval.submission import reserved_look_alike
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +68,7 @@ def _fmt(v: Any, digits: int = 2) -> str:
 def _rows(entries: list[tuple[Path, dict[str, Any]]]) -> list[dict[str, Any]]:
     best: dict[str, tuple[Path, dict[str, Any]]] = {}
     for p, d in entries:
-        if d["policy"] in REFERENCE_POLICIES and d.get("policy_kind") != "builtin":
+        if reserved_look_alike(d["policy"]) is not None and d.get("policy_kind") != "builtin":
             raise ResultFileError(f"{p}: the name {d['policy']!r} is reserved for the "
                                   f"reference policy (this result is a {d.get('policy_kind')!r}"
                                   " submission)")
@@ -136,10 +139,17 @@ def checks_of(summary: dict[str, Any]) -> str:
     if kind == "builtin":
         return "exact"
     if kind == "weights":
-        return "exact" if evaluator == EVALUATOR_VERSION else "non-exact"
-    if isinstance(det, dict):
-        return f"deterministic ({int(det.get('checked') or 0)} re-run)"
-    return "unchecked"
+        cell = "exact" if evaluator == EVALUATOR_VERSION else "non-exact"
+    elif isinstance(det, dict):
+        cell = f"deterministic ({int(det.get('checked') or 0)} re-run)"
+    else:
+        cell = "unchecked"
+    iso = summary.get("isolation") or {}
+    if iso.get("kind") == "bubblewrap":
+        memory = (iso.get("enforcement") or {}).get("memory")
+        if memory != "cgroup":  # the harness's watcher, or a result from before it was recorded
+            cell += "; memory limit: " + ("watcher" if memory == "watcher" else "not recorded")
+    return cell
 
 
 def _cells(r: dict[str, Any], rank: int, fams: list[str], base: Path | None) -> list[str]:

@@ -83,10 +83,17 @@ def check_config(config: Mapping[str, Any]) -> dict[str, Any]:
     scale = cfg.get("input_scale", 1.0)
     values = scale if isinstance(scale, list) else [scale]
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-               and math.isfinite(v) and abs(v) <= 3.0e38 for v in values):
+               and _finite32(v) for v in values):
         raise WeightsError("config 'input_scale' must hold finite numbers (float32 range), "
                            f"got {_short(scale)}")
     return cfg
+
+
+def _finite32(v: float) -> bool:
+    try:
+        return math.isfinite(v) and abs(v) <= 3.0e38
+    except OverflowError:  # an integer too large for a float
+        return False
 
 
 def _short(value: Any, limit: int = 60) -> str:
