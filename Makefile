@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e ".[dev,train,dist,eval,viz]"
+	$(BIN)/python -m pip install -q -e ".[dev,train,dist,eval,viz,ros]"
 	touch $(STAMP)
 
 # the whole pipeline in miniature (baselines/demo.py); `navdata demo` is its navdata-only part

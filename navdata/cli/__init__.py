@@ -34,6 +34,7 @@ _VERB_MODULES = (
     "navdata.cli.eval",
     "navdata.cli.view",
     "navdata.cli.hub",
+    "navdata.cli.ros",
     "navdata.cli.demo",
 )
 
@@ -51,6 +52,7 @@ OPTIONAL_EXTRAS = {
     "distributed": "dist",
     "huggingface_hub": "hub",
     "threadpoolctl": "eval",
+    "rosbags": "ros",
 }
 """Top-level module of an optional dependency -> the navdata extra that installs it."""
 

@@ -73,7 +73,7 @@ def next_scan(cols: Mapping[str, np.ndarray], last: np.ndarray,
 
 
 def check_frames(cols: dict[str, np.ndarray], eps: dict[str, np.ndarray], sim: Any,
-                 n_tasks: int, exact_motion: bool = True) -> str | None:
+                 n_tasks: int, exact_motion: bool = True, measured: bool = False) -> str | None:
     """First semantic problem of one data file's frames, or None.
 
     Args:
@@ -84,11 +84,17 @@ def check_frames(cols: dict[str, np.ndarray], eps: dict[str, np.ndarray], sim: A
         exact_motion: the kinematic backend's exact motion (poses move at most v_max·dt a
             step, the next observation's velocity is the action's command); False for a
             physics backend, whose velocity is the measured one.
+        measured: real recordings (``source: real``, `navdata.ros`): an episode may start
+            in motion (previous velocity not (0, 0)) and the odometry is not bounded by
+            v_max·dt per step.
     """
     motion = _check_motion if exact_motion else _check_motion_start
     for check in (_check_codes, _check_reward_sum, _check_time_and_task, _check_scan_state,
                   motion, _check_final, _check_terms):
-        msg = check(cols, eps, sim, n_tasks)
+        if measured and check in (_check_motion_start, _check_final):
+            msg = check(cols, eps, sim, n_tasks, measured=True)
+        else:
+            msg = check(cols, eps, sim, n_tasks)
         if msg:
             return msg
     return None
@@ -181,12 +187,14 @@ def _check_goal(ref, pose, goal, state, field) -> str | None:
     return None
 
 
-def _check_motion_start(cols, eps, sim, n_tasks) -> str | None:
-    """What holds on every backend: the first pose is the start, the goal features agree."""
-    return _check_motion(cols, eps, sim, n_tasks, exact=False)
+def _check_motion_start(cols, eps, sim, n_tasks, measured: bool = False) -> str | None:
+    """What holds on every backend: the first pose is the start, the goal features agree
+    (and, but for `measured` data, the first frame's previous velocity is (0, 0))."""
+    return _check_motion(cols, eps, sim, n_tasks, exact=False, at_rest=not measured)
 
 
-def _check_motion(cols, eps, sim, n_tasks, exact: bool = True) -> str | None:
+def _check_motion(cols, eps, sim, n_tasks, exact: bool = True,
+                  at_rest: bool = True) -> str | None:
     lengths = eps["length"]
     first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
     pose, state = cols["observation.pose"], cols["observation.state"]
@@ -213,7 +221,7 @@ def _check_motion(cols, eps, sim, n_tasks, exact: bool = True) -> str | None:
     sectors = state.shape[1] - 4
     prev = state[:, sectors + 2:sectors + 4]
     bad = np.zeros(len(pose), bool)
-    bad[first] = (prev[first] != 0).any(axis=1)
+    bad[first] = (prev[first] != 0).any(axis=1) & at_rest
     if bad.any():
         return _at(cols, bad, "observation.state", "previous velocity (prev_v, prev_w) of the "
                    "first frame is not (0, 0)")
@@ -269,8 +277,9 @@ def _check_terms(cols, eps, sim, n_tasks) -> str | None:
     return None
 
 
-def _check_final(cols, eps, sim, n_tasks) -> str | None:
-    """The episodes table's final observation against the last frame."""
+def _check_final(cols, eps, sim, n_tasks, measured: bool = False) -> str | None:
+    """The episodes table's final observation against the last frame (its pose within
+    v_max·dt of the last frame's, but for `measured` data)."""
     lengths = eps["length"]
     last = np.cumsum(lengths) - 1
     state, scan = eps["final/observation.state"], eps["final/observation.scan"]
@@ -293,7 +302,7 @@ def _check_final(cols, eps, sim, n_tasks) -> str | None:
     if msg:
         return msg
     step = np.hypot(*(pose[:, :2] - cols["observation.pose"][last, :2]).T)
-    bad = step > sim.robot.v_max * sim.dt * (1 + 1e-9) + 1e-12
+    bad = (step > sim.robot.v_max * sim.dt * (1 + 1e-9) + 1e-12) & (not measured)
     if bad.any():
         return _at(ref, bad, "final/observation.pose", "is more than v_max·dt from the last "
                    "frame's pose")

@@ -81,6 +81,10 @@ def validate(
     if problems:
         return problems
     backend = dataset_backend(meta)
+    if replay and meta.get("source") == "real":
+        raise ValueError(f"{root} holds real recordings (source: real, imported from ROS bags): "
+                         "replay does not apply, there is no simulated world to re-run "
+                         "(validate it without --replay)")
     if replay and backend != "kinematic":
         raise ValueError(f"{root} was generated on the {backend} backend: bit-exact replay "
                          "holds only for the kinematic backend (validate it without --replay)")
@@ -212,7 +216,8 @@ def _check_data_files(root: Path, info: fmt.Info, meta: dict[str, Any], eps: pa.
         sub = {k: (v[sel] if isinstance(v, np.ndarray) else
                    [x for x, s in zip(v, sel, strict=True) if s]) for k, v in ep_cols.items()}
         msg = (checks.check_frames(cols, sub, sim, len(tasks),
-                                   exact_motion=dataset_backend(meta) == "kinematic")
+                                   exact_motion=dataset_backend(meta) == "kinematic",
+                                   measured=meta.get("source") == "real")
                or checks.check_episode_outcomes(cols, sub, tasks, families))
         if msg:
             meaning.append(f"{rel}: {msg}")
