@@ -176,7 +176,7 @@ def read_bag(path: str | Path, topics: Topics = Topics(), *, clock: str = "heade
         raise ValueError(f"clock must be 'header' or 'bag', got {clock!r}")
     storage = bag_storage(path)
     store = get_typestore(Stores.ROS1_NOETIC if storage == "ros1" else Stores.ROS2_HUMBLE)
-    last = [0, "-"]
+    last = [0, "(none readable)"]
     try:
         with AnyReader([path], default_typestore=store) as reader:
             available = {c.topic: c.msgtype for c in reader.connections}

@@ -141,6 +141,8 @@ class BagReport:
     clipped_w: int = 0
     dropped_frames: int = 0
     """Grid frames after an episode's success or collision and before its next goal."""
+    note: str = ""
+    """Why the bag gave no episode (empty when it gave some)."""
 
 
 @dataclass
@@ -357,6 +359,10 @@ def import_bag_tables(path: str | Path, opts: ImportOptions, first_index: int = 
     rep.episodes = len(eps)
     rep.frames = sum(len(e["action"]) for e in eps)
     if not eps:
+        goals = ", ".join(f"{s.rel(t):.3f}" for t in s.goal_t[:3]) or "none"
+        rep.note = (f"scans {s.rel(s.scan.t[0]):.3f}-{s.rel(s.scan.t[-1]):.3f} s, odometry "
+                    f"{s.rel(s.odom_t[0]):.3f}-{s.rel(s.odom_t[-1]):.3f} s, goals at {goals} s, "
+                    f"{rep.dropped_frames} frames after successes or collisions")
         return None, None, rep
     frames, episodes = _tables(eps, first_index, world_seed, rep.sha256, opts.sim)
     return frames, episodes, rep
@@ -387,8 +393,8 @@ def import_bags(bags: Sequence[str | Path], out: str | Path, opts: ImportOptions
     if not parts:
         r = reports[-1]
         raise BagError(f"{r.name}: topic {r.used.get('scan')} at t=0.000 s: no episode of at "
-                       f"least one frame after splitting ({r.dropped_frames} frames after "
-                       "successes or collisions; check --goal, --max-gap, --split-every)")
+                       f"least one frame after splitting ({r.note}; check --goal, --dt, "
+                       "--max-gap, --split-every)")
     meta = _meta(opts, reports, __version__)
     tmp = out.with_name(f".{out.name}.importing")
     if tmp.exists():

@@ -30,10 +30,11 @@ def arc_pose(t: float, v: float, w: float) -> tuple[float, float, float]:
 
 
 def scan_msg(bw: BagWriter, t_ns: int, ranges: np.ndarray, angle_min: float, inc: float,
-             range_min: float = 0.12, range_max: float = 3.5):
+             range_min: float = 0.12, range_max: float = 3.5, angle_max: float | None = None):
     n = len(ranges)
+    angle_max = angle_min + (n - 1) * inc if angle_max is None else angle_max
     return bw.msg("sensor_msgs/msg/LaserScan", header=bw.header(t_ns, "base_scan"),
-                  angle_min=angle_min, angle_max=angle_min + (n - 1) * inc,
+                  angle_min=angle_min, angle_max=angle_max,
                   angle_increment=inc, range_min=range_min, range_max=range_max,
                   ranges=np.asarray(ranges, np.float32), scan_time=0.2)
 
@@ -64,12 +65,13 @@ def write_synthetic(
     goal_topic: str = "/goal_pose", tf: list[tuple[float, str, str, float, float, float]]
     | None = None, skip: tuple[float, float] | None = None,
     odom_jump: float | None = None, scan_type: str = "sensor_msgs/msg/LaserScan",
+    scan_angle_max: float | None = None,
 ) -> Path:
     """Write a bag: scans at scan_hz, odometry at odom_hz, commands at cmd_hz, goals
     (t [s], x, y) and tf (t [s] or -1 static, parent, child, x, y, yaw); no messages in
     the `skip` window (t0, t1) [s]; `odom_jump`: time [s] after which odometry is 5 m
     off."""
-    inc = increment if increment is not None else 2 * math.pi / beams
+    inc = increment if increment is not None else 2 * math.pi / max(beams, 1)
     goals = [(0.0, 0.4, 0.3)] if goals is None else goals
     events: list[tuple[int, str, str, object]] = []
     with BagWriter(path, storage) as bw:
@@ -84,7 +86,8 @@ def write_synthetic(
             if live(t):
                 ang = angle_min + np.arange(beams) * inc
                 if scan_type.endswith("LaserScan"):
-                    m = scan_msg(bw, at(t), ranges(ang), angle_min, inc)
+                    m = scan_msg(bw, at(t), ranges(ang), angle_min, inc,
+                                 angle_max=scan_angle_max)
                 else:
                     m = twist_msg(bw, 0.0, 0.0)
                 events.append((at(t), "/scan", scan_type, m))
