@@ -37,7 +37,10 @@ class BagWriter:
         self.store = get_typestore(Stores.ROS1_NOETIC if storage == "ros1"
                                    else Stores.ROS2_HUMBLE)
         self._conns: dict[str, Any] = {}
-        if storage == "ros1":
+        if storage == "ros1":  # rosbags' ROS 1 store lacks tf2_msgs: ROS 2's is the same
+            ros2 = get_typestore(Stores.ROS2_HUMBLE)
+            self.store.register({"tf2_msgs/msg/TFMessage":
+                                 ros2.fielddefs["tf2_msgs/msg/TFMessage"]})
             from rosbags.rosbag1 import Writer as Writer1
 
             self._w: Any = Writer1(self.path)
