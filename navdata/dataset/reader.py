@@ -170,6 +170,8 @@ class NavDataset:
         from navdata.worlds import generate
 
         row = self.episodes_table.slice(i, 1).to_pydict()
+        if self.meta.get("source") == "real":
+            return self._recording_world(i, row)
         world_file = self.meta.get("preset", {}).get("world_file")
         if world_file:  # a dataset driven in a world file (`navdata generate --world-file`)
             from navdata.worlds.worldfile import load_world_file
@@ -183,6 +185,22 @@ class NavDataset:
                 f"stored {row['navdata/world_hash'][0][:12]} (generator changed?)"
             )
         return w
+
+    def _recording_world(self, i: int, row: dict[str, Any]) -> Any:
+        """A real recording (`navdata.ros`) has no world: an empty one whose bounds hold
+        the episode's poses and everything its lidar can see (viewers draw the scans)."""
+        from navdata.worlds.world import World
+
+        ep = self.episode(i)
+        xy = np.vstack([ep.pose[:, :2], ep.final_pose[None, :2], ep.goal[None]])
+        reach = float(self.sim_config().lidar.range_max)
+        lo, hi = xy.min(axis=0) - reach, xy.max(axis=0) + reach
+        return World(family=str(row["navdata/family"][0]),
+                     seed=int(row["navdata/world_seed"][0]),
+                     generator_version=str(row["navdata/world_generator_version"][0]),
+                     bounds=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])),
+                     segments=np.zeros((0, 4)), circles=np.zeros((0, 3)),
+                     name=f"recording {str(row['navdata/world_hash'][0])[:12]}")
 
     def sim_config(self) -> Any:
         from navdata.sim.config import SimConfig

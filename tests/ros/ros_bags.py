@@ -65,7 +65,7 @@ def write_synthetic(
     goal_topic: str = "/goal_pose", tf: list[tuple[float, str, str, float, float, float]]
     | None = None, skip: tuple[float, float] | None = None,
     odom_jump: float | None = None, scan_type: str = "sensor_msgs/msg/LaserScan",
-    scan_angle_max: float | None = None,
+    scan_angle_max: float | None = None, cmd_stamped: bool = False,
 ) -> Path:
     """Write a bag: scans at scan_hz, odometry at odom_hz, commands at cmd_hz, goals
     (t [s], x, y) and tf (t [s] or -1 static, parent, child, x, y, yaw); no messages in
@@ -101,7 +101,11 @@ def write_synthetic(
                                odom_msg(bw, at(t), (x, y, th), (v, w))))
         for k in range(int(seconds * cmd_hz) + 1):
             t = k / cmd_hz
-            if live(t):
+            if live(t) and cmd_stamped:
+                m = bw.msg("geometry_msgs/msg/TwistStamped", header=bw.header(at(t), ""),
+                           twist={"linear": {"x": v}, "angular": {"z": w}})
+                events.append((at(t), "/cmd_vel", "geometry_msgs/msg/TwistStamped", m))
+            elif live(t):
                 events.append((at(t), "/cmd_vel", "geometry_msgs/msg/Twist",
                                twist_msg(bw, v, w)))
         for t, gx, gy in goals:

@@ -157,3 +157,50 @@ def test_several_bags_one_dataset(tmp_path):
     assert len(ds) == 2 and ds.episode(1).goal.tolist() == [-5.0, 5.0]
     meta = json.loads((out / "meta/navdata.json").read_text())
     assert [w["seed"] for w in meta["worlds"]] == [0, 1]
+
+
+def test_twist_stamped_commands(tmp_path):
+    bag = write_synthetic(tmp_path / "b", cmd_stamped=True, goals=[(0.0, 5, 5)])
+    ep = load(import_bags([bag], tmp_path / "ds")).episode(0)
+    np.testing.assert_allclose(ep.action[:, 1], W / 2.84, atol=1e-7)
+
+
+def test_move_base_action_goal_in_a_ros1_bag(tmp_path):
+    """The move_base action goal (its type travels in the ROS 1 bag's connection header)."""
+    from ros_bags import goal_msg, odom_msg, scan_msg, twist_msg
+    from rosbags.typesys import get_types_from_msg
+
+    from navdata.ros.messages import BagWriter
+
+    path = tmp_path / "mb.bag"
+    with BagWriter(path, "ros1") as bw:
+        types = get_types_from_msg("geometry_msgs/PoseStamped target_pose",
+                                   "move_base_msgs/msg/MoveBaseGoal")
+        types.update(get_types_from_msg(
+            "std_msgs/Header header\nactionlib_msgs/GoalID goal_id\n"
+            "move_base_msgs/MoveBaseGoal goal", "move_base_msgs/msg/MoveBaseActionGoal"))
+        bw.store.register(types)
+        goal = bw.msg("move_base_msgs/msg/MoveBaseActionGoal", header=bw.header(T0, "odom"),
+                      goal={"target_pose": goal_msg(bw, T0, 2.0, -1.0)})
+        bw.write("/move_base/goal", "move_base_msgs/msg/MoveBaseActionGoal", T0, goal)
+        ang = np.arange(360) * 2 * math.pi / 360
+        for k in range(11):
+            t = T0 + k * SEC // 5
+            bw.write("/scan", "sensor_msgs/msg/LaserScan", t,
+                     scan_msg(bw, t, ranges_of(ang), 0.0, 2 * math.pi / 360))
+            bw.write("/odom", "nav_msgs/msg/Odometry", t,
+                     odom_msg(bw, t, (0.01 * k, 0.0, 0.0), (0.05, 0.0)))
+            bw.write("/cmd_vel", "geometry_msgs/msg/Twist", t, twist_msg(bw, 0.05, 0.0))
+    out = import_bags([path], tmp_path / "ds")
+    meta = json.loads((out / "meta/navdata.json").read_text())
+    assert meta["bags"][0]["used"]["goal"] == "/move_base/goal"
+    ep = load(out).episode(0)
+    assert ep.goal.tolist() == [2.0, -1.0] and len(ep.action) == 4
+
+
+def test_view_draws_a_real_episode(tmp_path, capsys):
+    from navdata.cli import main
+
+    out = import_bags([write_synthetic(tmp_path / "b", goals=[(0.0, 5, 5)])], tmp_path / "ds")
+    assert main(["view", str(out), "--episode", "0", "--png", str(tmp_path / "v.png")]) == 0
+    assert (tmp_path / "v.png").stat().st_size > 1000

@@ -110,3 +110,14 @@ def test_adapter_replays_a_bag(sim_ds, bags, tmp_path):
         assert cmd == want
     adapter.set_goal(*ep.final_pose[:2])
     assert adapter.goal_reached() and adapter.command() == (0.0, 0.0)
+
+
+def test_node_script_parses_its_options_without_ros():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "ros2_policy_node.py"
+    spec = importlib.util.spec_from_file_location("ros2_policy_node", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)  # importable: rclpy is imported only in main()
+    args = mod.parse_args(["--weights", "a.safetensors", "--period", "0.25", "--scan-flipped"])
+    assert args.period == 0.25 and args.scan_flipped and args.cmd == "/cmd_vel"
