@@ -29,6 +29,10 @@ TF_TYPES = ("tf2_msgs/msg/TFMessage",)
 GOAL_TOPICS = ("/goal_pose", "/move_base_simple/goal", "/move_base/goal")
 """Candidates of the goal topic, in order: the first the bag has is used."""
 TF_TOPICS = ("/tf", "/tf_static")
+CLOCK_SKEW = 1.0
+"""Largest median difference between the scans' header stamps and their recording
+times [s] when the commands (Twist) have no header: beyond it the two clocks differ (sim
+time against wall time, a robot without time sync) and the actions could not be aligned."""
 
 
 class BagError(ValueError):
@@ -204,6 +208,7 @@ def _collect(reader: Any, used: dict[str, str | None], available: dict[str, str]
     odom_t, odom_pose, odom_vel, odom_frame = [], [], [], [""]
     cmd_t, cmd, goal_t, goal_xy, goal_frame, tf = [], [], [], [], [], []
     geom_cache: dict[tuple, ScanGeometry] = {}
+    scan_lag: list[int] = []  # header stamp - recording time [ns]
     t0 = int(reader.start_time)
     for conn, t_rec, raw in reader.messages(connections=conns):
         last[0], last[1] = t_rec - t0, conn.topic
@@ -220,6 +225,7 @@ def _collect(reader: Any, used: dict[str, str | None], available: dict[str, str]
                                    f": {e}") from None
                 geom_cache[key] = g
             scan_t.append(_stamp(msg, t_rec, clock))
+            scan_lag.append(scan_t[-1] - t_rec)
             geoms.append(g)
             ranges.append(np.asarray(msg.ranges, np.float32))
             limits.append((msg.range_min, msg.range_max))
@@ -249,6 +255,11 @@ def _collect(reader: Any, used: dict[str, str | None], available: dict[str, str]
         raise BagError(f"{name}: topic {used['scan']} at t=0.000 s: no LaserScan messages")
     if not odom_t:
         raise BagError(f"{name}: topic {used['odom']} at t=0.000 s: no Odometry messages")
+    lag = float(np.median(scan_lag)) * 1e-9
+    if clock == "header" and available[used["cmd_vel"]] in CMD_TYPES[:1] and abs(lag) > CLOCK_SKEW:
+        raise BagError(f"{name}: topic {used['scan']} at t=0.000 s: "
+                       f"header stamps are {lag:.1f} s from the recording time, but "
+                       f"{used['cmd_vel']} (Twist) has none to align with them: use --clock bag")
     return Streams(
         path=Path(), scan=ScanStream(*_sorted(np.array(scan_t, np.int64), geoms, ranges,
                                               np.array(limits, np.float64).reshape(-1, 2))),

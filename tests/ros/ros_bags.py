@@ -65,7 +65,7 @@ def write_synthetic(
     goal_topic: str = "/goal_pose", tf: list[tuple[float, str, str, float, float, float]]
     | None = None, skip: tuple[float, float] | None = None,
     odom_jump: float | None = None, scan_type: str = "sensor_msgs/msg/LaserScan",
-    scan_angle_max: float | None = None, cmd_stamped: bool = False,
+    scan_angle_max: float | None = None, cmd_stamped: bool = False, stamp_shift: float = 0.0,
 ) -> Path:
     """Write a bag: scans at scan_hz, odometry at odom_hz, commands at cmd_hz, goals
     (t [s], x, y) and tf (t [s] or -1 static, parent, child, x, y, yaw); no messages in
@@ -86,7 +86,7 @@ def write_synthetic(
             if live(t):
                 ang = angle_min + np.arange(beams) * inc
                 if scan_type.endswith("LaserScan"):
-                    m = scan_msg(bw, at(t), ranges(ang), angle_min, inc,
+                    m = scan_msg(bw, at(t + stamp_shift), ranges(ang), angle_min, inc,
                                  angle_max=scan_angle_max)
                 else:
                     m = twist_msg(bw, 0.0, 0.0)
@@ -98,7 +98,7 @@ def write_synthetic(
                 if odom_jump is not None and t > odom_jump:
                     x += 5.0
                 events.append((at(t), "/odom", "nav_msgs/msg/Odometry",
-                               odom_msg(bw, at(t), (x, y, th), (v, w))))
+                               odom_msg(bw, at(t + stamp_shift), (x, y, th), (v, w))))
         for k in range(int(seconds * cmd_hz) + 1):
             t = k / cmd_hz
             if live(t) and cmd_stamped:

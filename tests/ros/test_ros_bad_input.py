@@ -93,3 +93,14 @@ def test_existing_out_is_refused(capsys, tmp_path):
     rc = main(["import-bag", str(bag), "--out", str(tmp_path / "out")])
     assert rc == 2 and "exists" in capsys.readouterr().err
     assert (tmp_path / "out" / "keep").read_text() == "x"
+
+
+def test_header_clock_far_from_the_recording_clock(capsys, tmp_path):
+    """Header stamps an hour off (sim time against wall time): the headerless Twist
+    commands cannot be aligned with them; --clock bag imports the bag."""
+    bag = write_synthetic(tmp_path / "b", stamp_shift=3600.0, goals=[])
+    line = run(capsys, tmp_path, bag, "--goal-from", "final-pose")
+    assert "topic /scan at t=0.000 s: header stamps are 3600.0 s from the recording time" in line
+    assert "--clock bag" in line
+    assert main(["import-bag", str(bag), "--out", str(tmp_path / "ok"), "--clock", "bag",
+                 "--goal-from", "final-pose"]) == 0

@@ -204,3 +204,24 @@ def test_view_draws_a_real_episode(tmp_path, capsys):
     out = import_bags([write_synthetic(tmp_path / "b", goals=[(0.0, 5, 5)])], tmp_path / "ds")
     assert main(["view", str(out), "--episode", "0", "--png", str(tmp_path / "v.png")]) == 0
     assert (tmp_path / "v.png").stat().st_size > 1000
+
+
+def test_lerobot_reads_an_imported_dataset(tmp_path):
+    """The real `lerobot` 0.4.4 reader (the separate .venv-lerobot of `make lerobot-env`)."""
+    import os
+    import subprocess
+    from pathlib import Path
+
+    peer = Path(__file__).resolve().parents[2] / ".venv-lerobot" / "bin" / "python"
+    if not peer.exists() or os.environ.get("NAVDATA_SKIP_PEERS") == "1":
+        pytest.skip("no .venv-lerobot (make lerobot-env)")
+    out = import_bags([write_synthetic(tmp_path / "b", goals=[(0.0, 5, 5)])], tmp_path / "ds")
+    code = ("from lerobot.datasets.lerobot_dataset import LeRobotDataset\n"
+            f"ds = LeRobotDataset('navdata/real', root={str(out)!r})\n"
+            "print(len(ds), ds.num_episodes, tuple(ds[0]['observation.state'].shape))\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("VIRTUAL_ENV")}
+    env.update(HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", HF_HOME=str(tmp_path / "hf"))
+    res = subprocess.run([str(peer), "-c", code], capture_output=True, text=True, env=env,
+                         cwd=tmp_path, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split() == ["8", "1", "(40,)"]
