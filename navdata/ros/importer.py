@@ -150,6 +150,7 @@ class _Episode:
     t: np.ndarray  # (F + 1,) ns
     goal: np.ndarray | None  # (2,) or None: final pose
     slot: int  # goal index in the bag
+    span: int  # the (goal x data run) span it was cut from by --split-every
 
 
 def _runs(t: np.ndarray, gap_ns: int) -> list[tuple[int, int]]:
@@ -204,12 +205,12 @@ def plan_episodes(s: Streams, opts: ImportOptions) -> list[_Episode]:
                  for lo, hi in _intersect([(int(g0), int(g1))], valid)]
     chunk = None if opts.split_every is None else max(1, int(opts.split_every / opts.dt + 1e-9))
     out = []
-    for lo, hi, goal, slot in spans:
+    for span, (lo, hi, goal, slot) in enumerate(spans):
         n = (hi - lo) // dt_ns  # frames (grid times - 1)
         t = lo + dt_ns * np.arange(n + 1, dtype=np.int64)
         step = chunk or max(n, 1)
         for a in range(0, n, step):
-            out.append(_Episode(t[a:min(a + step, n) + 1], goal, slot))
+            out.append(_Episode(t[a:min(a + step, n) + 1], goal, slot, span))
     return out
 
 
@@ -354,8 +355,16 @@ def import_bag_tables(path: str | Path, opts: ImportOptions, first_index: int = 
     rep = BagReport(name=s.path.name, sha256=bag_sha256(s.path), storage=s.storage,
                     topics=dict(sorted(s.topics.items())), used=dict(s.used),
                     duration_s=(s.end_ns - s.start_ns) * 1e-9)
-    eps = [e for e in (_episode_arrays(s, ep, opts, rep) for ep in plan_episodes(s, opts))
-           if e is not None]
+    eps, ended = [], set()
+    for ep in plan_episodes(s, opts):
+        if ep.span in ended:  # the goal was reached (or the robot collided) in an earlier
+            rep.dropped_frames += len(ep.t) - 1  # --split-every piece of this span
+            continue
+        e = _episode_arrays(s, ep, opts, rep)
+        if e is not None:
+            eps.append(e)
+            if e["cause"][-1] != CAUSE_TIMEOUT and ep.goal is not None:
+                ended.add(ep.span)
     rep.episodes = len(eps)
     rep.frames = sum(len(e["action"]) for e in eps)
     if not eps:

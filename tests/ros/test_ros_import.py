@@ -225,3 +225,15 @@ def test_lerobot_reads_an_imported_dataset(tmp_path):
                          cwd=tmp_path, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.split() == ["8", "1", "(40,)"]
+
+
+def test_split_pieces_after_success_are_dropped(tmp_path):
+    reach = arc_pose(3.5, V, W)  # within the 0.2 m tolerance from about 2.2 s
+    bag = write_synthetic(tmp_path / "b", seconds=4.0, goals=[(0.0, reach[0], reach[1])])
+    out = import_bags([bag], tmp_path / "ds", ImportOptions(split_every=1.0))
+    assert validate(out) == []
+    ds = load(out)
+    causes = [int(ds.episode(i).cause[-1]) for i in range(len(ds))]
+    assert causes == [3, 3, 1]  # [0, 1], [1, 2] truncated by the split, the goal reached in
+    rep = json.loads((out / "meta/navdata.json").read_text())["bags"][0]  # [2, 3]; [3, 4]
+    assert rep["dropped_frames"] >= 2  # dropped
