@@ -104,3 +104,12 @@ def test_header_clock_far_from_the_recording_clock(capsys, tmp_path):
     assert "--clock bag" in line
     assert main(["import-bag", str(bag), "--out", str(tmp_path / "ok"), "--clock", "bag",
                  "--goal-from", "final-pose"]) == 0
+
+
+def test_missing_rosbags_names_the_extra(capsys, tmp_path, monkeypatch):
+    import sys
+
+    bag = write_synthetic(tmp_path / "b")
+    monkeypatch.setitem(sys.modules, "rosbags", None)
+    line = run(capsys, tmp_path, bag)
+    assert "pip install 'navdata[ros]'" in line
