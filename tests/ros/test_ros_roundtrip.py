@@ -121,3 +121,17 @@ def test_node_script_parses_its_options_without_ros():
     spec.loader.exec_module(mod)  # importable: rclpy is imported only in main()
     args = mod.parse_args(["--weights", "a.safetensors", "--period", "0.25", "--scan-flipped"])
     assert args.period == 0.25 and args.scan_flipped and args.cmd == "/cmd_vel"
+
+
+def test_real_dataset_round_trip(tmp_path):
+    """A real (imported) episode exports and imports back to the same frames."""
+    from ros_bags import write_synthetic
+
+    bag = write_synthetic(tmp_path / "b.bag", "ros1", odom_hz=7.0, goals=[(0.0, 5, 5)])
+    first = load(import_bags([bag], tmp_path / "real"))
+    again = load(import_bags([export_bag(tmp_path / "real", 0, tmp_path / "ep0")],
+                             tmp_path / "again"))
+    a, b = first.episode(0), again.episode(0)
+    assert np.array_equal(a.state, b.state) and np.array_equal(a.scan, b.scan)
+    np.testing.assert_allclose(b.action, a.action, rtol=0, atol=np.finfo(np.float32).eps)
+    np.testing.assert_allclose(b.pose, a.pose, atol=1e-12)
