@@ -197,78 +197,98 @@ def read_bag(path: str | Path, topics: Topics = Topics(), *, clock: str = "heade
     return s
 
 
+class _Collector:
+    """Messages of one bag, role by role, into lists (then `streams`)."""
+
+    def __init__(self, name: str, clock: str, scan_offset: float, scan_flipped: bool,
+                 t0: int) -> None:
+        self.name, self.clock, self.t0 = name, clock, t0
+        self.offset, self.flipped = scan_offset, scan_flipped
+        self.scan_t, self.geoms, self.ranges, self.limits = [], [], [], []
+        self.scan_lag: list[int] = []  # header stamp - recording time [ns]
+        self.odom_t, self.odom_pose, self.odom_vel, self.odom_frame = [], [], [], ""
+        self.cmd_t, self.cmd, self.goal_t, self.goal_xy, self.goal_frame = [], [], [], [], []
+        self.tf: list[tuple[int, str, str, float, float, float]] = []
+        self._geom: dict[tuple, ScanGeometry] = {}
+
+    def scan(self, msg: Any, t_rec: int, topic: str) -> None:
+        key = (len(msg.ranges), msg.angle_min, msg.angle_max, msg.angle_increment)
+        g = self._geom.get(key)
+        if g is None:
+            try:
+                g = self._geom[key] = ScanGeometry.from_message(msg, self.offset, self.flipped)
+            except ScanGeometryError as e:
+                raise BagError(f"{self.name}: topic {topic} at "
+                               f"t={(t_rec - self.t0) * 1e-9:.3f} s: {e}") from None
+        self.scan_t.append(_stamp(msg, t_rec, self.clock))
+        self.scan_lag.append(self.scan_t[-1] - t_rec)
+        self.geoms.append(g)
+        self.ranges.append(np.asarray(msg.ranges, np.float32))
+        self.limits.append((msg.range_min, msg.range_max))
+
+    def odom(self, msg: Any, t_rec: int, topic: str) -> None:
+        p, tw = msg.pose.pose, msg.twist.twist
+        self.odom_t.append(_stamp(msg, t_rec, self.clock))
+        self.odom_pose.append((p.position.x, p.position.y, yaw_of(p.orientation)))
+        self.odom_vel.append((tw.linear.x, tw.angular.z))
+        self.odom_frame = self.odom_frame or msg.header.frame_id
+
+    def cmd_vel(self, msg: Any, t_rec: int, topic: str) -> None:
+        tw = msg.twist if hasattr(msg, "twist") else msg  # TwistStamped or Twist
+        self.cmd_t.append(_stamp(msg, t_rec, self.clock))
+        self.cmd.append((tw.linear.x, tw.angular.z))
+
+    def goal(self, msg: Any, t_rec: int, topic: str) -> None:
+        ps = msg.goal.target_pose if hasattr(msg, "goal") else msg  # move_base action goal
+        self.goal_t.append(_stamp(ps, t_rec, self.clock))
+        self.goal_xy.append((ps.pose.position.x, ps.pose.position.y))
+        self.goal_frame.append(ps.header.frame_id)
+
+    def tf_msg(self, msg: Any, t_rec: int, topic: str) -> None:
+        for tr in msg.transforms:
+            tt = tr.transform.translation
+            stamp = -1 if topic == "/tf_static" else _stamp(tr, t_rec, self.clock)
+            self.tf.append((stamp, tr.header.frame_id, tr.child_frame_id, tt.x, tt.y,
+                            yaw_of(tr.transform.rotation)))
+
+    def streams(self) -> Streams:
+        scan = ScanStream(*_sorted(np.array(self.scan_t, np.int64), self.geoms, self.ranges,
+                                   np.array(self.limits, np.float64).reshape(-1, 2)))
+        return Streams(
+            path=Path(), scan=scan, odom_t=np.array(self.odom_t, np.int64),
+            odom_pose=np.array(self.odom_pose).reshape(-1, 3),
+            odom_vel=np.array(self.odom_vel).reshape(-1, 2), odom_frame=self.odom_frame,
+            cmd_t=np.array(self.cmd_t, np.int64),
+            cmd=np.array(self.cmd, np.float64).reshape(-1, 2),
+            goal_t=np.array(self.goal_t, np.int64),
+            goal_xy=np.array(self.goal_xy, np.float64).reshape(-1, 2),
+            goal_frame=self.goal_frame, tf=self.tf,
+        ).sort()
+
+
 def _collect(reader: Any, used: dict[str, str | None], available: dict[str, str], name: str,
              clock: str, scan_offset: float, scan_flipped: bool, last: list) -> Streams:
-    role_of = {t: r for r, t in used.items() if t is not None}
+    t0 = int(reader.start_time)
+    col = _Collector(name, clock, scan_offset, scan_flipped, t0)
+    handlers = {"scan": col.scan, "odom": col.odom, "cmd_vel": col.cmd_vel, "goal": col.goal}
+    handle = {t: handlers[r] for r, t in used.items() if t is not None}
     for t in TF_TOPICS:
         if available.get(t) in TF_TYPES:
-            role_of[t] = "tf"
-    conns = [c for c in reader.connections if c.topic in role_of]
-    scan_t, geoms, ranges, limits = [], [], [], []
-    odom_t, odom_pose, odom_vel, odom_frame = [], [], [], [""]
-    cmd_t, cmd, goal_t, goal_xy, goal_frame, tf = [], [], [], [], [], []
-    geom_cache: dict[tuple, ScanGeometry] = {}
-    scan_lag: list[int] = []  # header stamp - recording time [ns]
-    t0 = int(reader.start_time)
+            handle[t] = col.tf_msg
+    conns = [c for c in reader.connections if c.topic in handle]
     for conn, t_rec, raw in reader.messages(connections=conns):
         last[0], last[1] = t_rec - t0, conn.topic
-        role = role_of[conn.topic]
-        msg = reader.deserialize(raw, conn.msgtype)
-        if role == "scan":
-            key = (len(msg.ranges), msg.angle_min, msg.angle_max, msg.angle_increment)
-            g = geom_cache.get(key)
-            if g is None:
-                try:
-                    g = ScanGeometry.from_message(msg, scan_offset, scan_flipped)
-                except ScanGeometryError as e:
-                    raise BagError(f"{name}: topic {conn.topic} at t={(t_rec - t0) * 1e-9:.3f} s"
-                                   f": {e}") from None
-                geom_cache[key] = g
-            scan_t.append(_stamp(msg, t_rec, clock))
-            scan_lag.append(scan_t[-1] - t_rec)
-            geoms.append(g)
-            ranges.append(np.asarray(msg.ranges, np.float32))
-            limits.append((msg.range_min, msg.range_max))
-        elif role == "odom":
-            p, tw = msg.pose.pose, msg.twist.twist
-            odom_t.append(_stamp(msg, t_rec, clock))
-            odom_pose.append((p.position.x, p.position.y, yaw_of(p.orientation)))
-            odom_vel.append((tw.linear.x, tw.angular.z))
-            odom_frame[0] = odom_frame[0] or msg.header.frame_id
-        elif role == "cmd_vel":
-            tw = msg.twist if hasattr(msg, "twist") else msg
-            cmd_t.append(_stamp(msg, t_rec, clock))
-            cmd.append((tw.linear.x, tw.angular.z))
-        elif role == "goal":
-            ps = msg.goal.target_pose if hasattr(msg, "goal") else msg
-            goal_t.append(_stamp(ps, t_rec, clock))
-            goal_xy.append((ps.pose.position.x, ps.pose.position.y))
-            goal_frame.append(ps.header.frame_id)
-        else:
-            static = conn.topic == "/tf_static"
-            for tr in msg.transforms:
-                q = tr.transform.rotation
-                tf.append((-1 if static else _stamp(tr, t_rec, clock), tr.header.frame_id,
-                           tr.child_frame_id, tr.transform.translation.x,
-                           tr.transform.translation.y, yaw_of(q)))
-    if not scan_t:
+        handle[conn.topic](reader.deserialize(raw, conn.msgtype), t_rec, conn.topic)
+    if not col.scan_t:
         raise BagError(f"{name}: topic {used['scan']} at t=0.000 s: no LaserScan messages")
-    if not odom_t:
+    if not col.odom_t:
         raise BagError(f"{name}: topic {used['odom']} at t=0.000 s: no Odometry messages")
-    lag = float(np.median(scan_lag)) * 1e-9
+    lag = float(np.median(col.scan_lag)) * 1e-9
     if clock == "header" and available[used["cmd_vel"]] in CMD_TYPES[:1] and abs(lag) > CLOCK_SKEW:
         raise BagError(f"{name}: topic {used['scan']} at t=0.000 s: "
                        f"header stamps are {lag:.1f} s from the recording time, but "
                        f"{used['cmd_vel']} (Twist) has none to align with them: use --clock bag")
-    return Streams(
-        path=Path(), scan=ScanStream(*_sorted(np.array(scan_t, np.int64), geoms, ranges,
-                                              np.array(limits, np.float64).reshape(-1, 2))),
-        odom_t=np.array(odom_t, np.int64), odom_pose=np.array(odom_pose).reshape(-1, 3),
-        odom_vel=np.array(odom_vel).reshape(-1, 2), odom_frame=odom_frame[0],
-        cmd_t=np.array(cmd_t, np.int64), cmd=np.array(cmd, np.float64).reshape(-1, 2),
-        goal_t=np.array(goal_t, np.int64), goal_xy=np.array(goal_xy, np.float64).reshape(-1, 2),
-        goal_frame=goal_frame, tf=tf,
-    ).sort()
+    return col.streams()
 
 
 def _sorted(t: np.ndarray, geoms: list, ranges: list, limits: np.ndarray) -> tuple:
