@@ -6,7 +6,8 @@ the final observation at t_F:
 - ``/scan`` `sensor_msgs/LaserScan` (frame ``base_scan`` = the robot frame): the
   stored B-beam scan, angle_min 0, increment 2π/B, the dataset lidar's limits;
 - ``/odom`` `nav_msgs/Odometry` (``odom`` -> ``base_footprint``): the pose and, as the
-  twist, the state's velocity (v, ω) at that frame; ``/tf`` the same transform;
+  twist, the state's velocity (v, ω) at that frame; ``/tf`` the same transform
+  (``/tf_static``: ``base_footprint`` -> ``base_scan``, identity, at t_0);
 - ``/cmd_vel`` `geometry_msgs/Twist` at t_k: the action as the commanded
   v = (a0 + 1)/2 · v_max, ω = a1 · w_max (none after the last frame);
 - ``/goal_pose`` `geometry_msgs/PoseStamped` at t_0 (frame ``odom``);
@@ -86,6 +87,10 @@ def _write_episode(bw: BagWriter, ep: Any, sim: Any, world: Any) -> None:
               "orientation": quaternion(0.0)}))
     bw.write("/navdata/walls", "visualization_msgs/msg/MarkerArray", t0,
              _markers(bw, t0, world))
+    mount = bw.msg("geometry_msgs/msg/TransformStamped", header=bw.header(t0, FRAMES["base"]),
+                   child_frame_id=FRAMES["scan"], transform={"rotation": {"w": 1.0}})
+    bw.write("/tf_static", "tf2_msgs/msg/TFMessage", t0,
+             bw.msg("tf2_msgs/msg/TFMessage", transforms=[mount]))
     for k in range(n + 1):
         t = t0 + k * dt_ns
         x, y, th = (float(v) for v in poses[k])

@@ -61,7 +61,8 @@ def test_export_bag_cli_and_walls(sim_ds, tmp_path, capsys):
         walls = [r.deserialize(raw, c.msgtype) for c, _, raw in r.messages()
                  if c.topic == "/navdata/walls"]
     assert topics == {"/scan": "sensor_msgs/msg/LaserScan", "/odom": "nav_msgs/msg/Odometry",
-                      "/tf": "tf2_msgs/msg/TFMessage", "/cmd_vel": "geometry_msgs/msg/Twist",
+                      "/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage",
+                      "/cmd_vel": "geometry_msgs/msg/Twist",
                       "/goal_pose": "geometry_msgs/msg/PoseStamped",
                       "/navdata/walls": "visualization_msgs/msg/MarkerArray"}
     world = load(sim_ds).world(0)
