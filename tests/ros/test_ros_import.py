@@ -82,6 +82,7 @@ def test_commands_are_averaged_over_the_period_and_clipped(tmp_path):
     bag = write_synthetic(tmp_path / "fast", v=0.5, w=-3.5, seconds=2.0,
                           goals=[(0.0, 9.0, 9.0)])
     out = import_bags([bag], tmp_path / "ds")
+    assert validate(out) == []  # measured motion: faster than v_max·dt per step is data
     rep = json.loads((out / "meta/navdata.json").read_text())["bags"][0]
     assert rep["clipped_v"] == rep["frames"] == rep["clipped_w"] == 4
     assert (load(out).episode(0).action == np.float32([1.0, -1.0])).all()
