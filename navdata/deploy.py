@@ -76,6 +76,7 @@ class PolicyAdapter:
         self._pose: np.ndarray | None = None
         self._vel = np.zeros(2)
         self._goal: np.ndarray | None = None
+        self._goal_frame = ""
         self.odom_frame = ""
 
     @classmethod
@@ -107,9 +108,12 @@ class PolicyAdapter:
             raise ValueError(f"goal in frame {frame!r}, the odometry is in "
                              f"{self.odom_frame!r}: transform it first")
         self._goal = np.array([msg.pose.position.x, msg.pose.position.y], np.float64)
+        self._goal_frame = frame
 
     def set_goal(self, x: float, y: float) -> None:
+        """A goal (x, y) [m] in the odometry frame."""
         self._goal = np.array([x, y], np.float64)
+        self._goal_frame = ""
 
     # --- the policy ------------------------------------------------------------------------
 
@@ -117,6 +121,10 @@ class PolicyAdapter:
         """The latest observation, or None until a scan, odometry and a goal arrived."""
         if self._scan is None or self._pose is None or self._goal is None:
             return None
+        odom = self.odom_frame.lstrip("/")
+        if self._goal_frame and odom and self._goal_frame != odom:
+            raise ValueError(f"goal in frame {self._goal_frame!r}, the odometry is in "
+                             f"{odom!r}: transform it first")
         return Observation(self._scan, self._pose, self._vel, self._goal)
 
     def state(self) -> np.ndarray | None:

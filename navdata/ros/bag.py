@@ -298,7 +298,8 @@ def _sorted(t: np.ndarray, geoms: list, ranges: list, limits: np.ndarray) -> tup
 
 def transform_goal(s: Streams, i: int, target: str) -> tuple[float, float]:
     """Goal i in frame `target` (the odometry frame) through the bag's /tf, /tf_static
-    (the transforms at or before the goal's time, planar); raises BagError if none."""
+    (planar; each transform's latest value at or before the goal's time, else its first
+    after it); raises BagError if the frames are not connected."""
     x, y = (float(v) for v in s.goal_xy[i])
     src = s.goal_frame[i].lstrip("/")
     target = target.lstrip("/")
@@ -306,9 +307,14 @@ def transform_goal(s: Streams, i: int, target: str) -> tuple[float, float]:
         return x, y
     t = int(s.goal_t[i])
     latest: dict[tuple[str, str], tuple[float, float, float]] = {}
-    for ts, parent, child, tx, ty, yaw in s.tf:
+    later: dict[tuple[str, str], tuple[float, float, float]] = {}
+    for ts, parent, child, tx, ty, yaw in sorted(s.tf, key=lambda r: r[0]):
+        edge = (parent.lstrip("/"), child.lstrip("/"))
         if ts <= t:
-            latest[(parent.lstrip("/"), child.lstrip("/"))] = (tx, ty, yaw)
+            latest[edge] = (tx, ty, yaw)
+        else:
+            later.setdefault(edge, (tx, ty, yaw))
+    latest = {**later, **latest}  # a transform first sent after the goal: its first value
     path = _tf_path(latest, src, target)
     if path is None:
         topic = s.used.get("goal")

@@ -131,9 +131,10 @@ def test_goal_from_final_pose(tmp_path):
     assert np.hypot(*(ep.final_pose[:2] - ep.goal)) <= SimConfig().goal_tolerance
 
 
-def test_goal_in_map_frame_through_tf(tmp_path):
+@pytest.mark.parametrize("when", [-1, 0.0, 1.0])  # static, at the goal, first after it
+def test_goal_in_map_frame_through_tf(tmp_path, when):
     """A goal in 'map' with map -> odom = (1, 2, 90°): in odom it is R(-90°)(g - t)."""
-    tf = [(-1, "map", "odom", 1.0, 2.0, math.pi / 2)]
+    tf = [(when, "map", "odom", 1.0, 2.0, math.pi / 2)]
     bag = write_synthetic(tmp_path / "b", goals=[(0.0, 1.0, 5.0)], goal_frame="map", tf=tf)
     ep = load(import_bags([bag], tmp_path / "ds")).episode(0)
     np.testing.assert_allclose(ep.goal, [3.0, 0.0], atol=1e-12)

@@ -136,3 +136,26 @@ def test_real_dataset_round_trip(tmp_path):
     assert np.array_equal(a.state, b.state) and np.array_equal(a.scan, b.scan)
     np.testing.assert_allclose(b.action, a.action, rtol=0, atol=np.finfo(np.float32).eps)
     np.testing.assert_allclose(b.pose, a.pose, atol=1e-12)
+
+
+def test_adapter_refuses_a_goal_in_another_frame():
+    from types import SimpleNamespace as NS
+
+    class Zero:
+        def act(self, obs):
+            return np.zeros((1, 2), np.float32)
+
+    adapter = PolicyAdapter(Zero())
+    pose = NS(position=NS(x=1.0, y=2.0), orientation=NS(x=0.0, y=0.0, z=0.0, w=1.0))
+    goal = NS(header=NS(frame_id="map"), pose=pose)
+    adapter.on_goal(goal)  # before any odometry: the frame is checked when both are known
+    assert adapter.command() is None
+    adapter.on_odom(NS(header=NS(frame_id="odom"), pose=NS(pose=pose),
+                       twist=NS(twist=NS(linear=NS(x=0.0), angular=NS(z=0.0)))))
+    adapter.on_scan(NS(ranges=np.ones(360, np.float32), angle_min=0.0,
+                       angle_max=359 * np.pi / 180, angle_increment=np.pi / 180,
+                       range_min=0.1, range_max=3.5))
+    with pytest.raises(ValueError, match="goal in frame 'map'"):
+        adapter.command()
+    adapter.set_goal(3.0, 2.0)
+    assert adapter.command() == (0.11, 0.0)  # a = (0, 0): half speed, straight
