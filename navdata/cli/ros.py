@@ -29,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "/goal_pose, /move_base_simple/goal, /move_base/goal in the bag)")
     i.add_argument("--goal-from", choices=("topic", "final-pose"), default="topic",
                    help="goals from the goal topic, or each episode's final pose")
-    i.add_argument("--dt", type=float, default=0.5, help="control period [s]")
+    i.add_argument("--dt", type=float, default=0.5,
+                   help="control period = frame period [s]; 1/dt a whole number")
     i.add_argument("--max-gap", type=float, default=1.0,
                    help="split episodes at gaps longer than this in scans or odometry [s]")
     i.add_argument("--split-every", type=float, default=None,

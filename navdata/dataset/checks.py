@@ -133,7 +133,7 @@ def _check_reward_sum(cols, eps, sim, n_tasks) -> str | None:
 
 
 def _check_time_and_task(cols, eps, sim, n_tasks) -> str | None:
-    ts = cols["frame_index"].astype(np.float32) / np.float32(fmt.FPS)
+    ts = cols["frame_index"].astype(np.float32) / np.float32(fmt.fps_of(sim.dt) or fmt.FPS)
     bad = cols["timestamp"] != ts
     if bad.any():
         return _at(cols, bad, "timestamp", f"{float(cols['timestamp'][bad][0])!r} is not "
@@ -363,6 +363,10 @@ def check_metadata(root: Path, info: fmt.Info, meta: dict[str, Any], eps: pa.Tab
     msg = check_splits(info)
     if msg:
         problems.append(msg)
+    dt = (meta.get("sim") or {}).get("dt") if isinstance(meta.get("sim"), dict) else None
+    if isinstance(dt, (int, float)) and dt > 0 and fmt.fps_of(dt) != info.fps:
+        problems.append(f"{fmt.INFO_PATH}: fps {info.fps} is not 1 / the control period "
+                        f"sim.dt = {dt} s of {fmt.NAVDATA_PATH}")
     tasks = read_tasks(root)
     if isinstance(tasks, str):
         problems.append(tasks)

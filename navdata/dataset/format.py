@@ -47,7 +47,17 @@ NAVDATA_FORMAT_VERSION = "navdata.dataset/2"
 """Version of navdata's own metadata (meta/navdata.json, extra columns). 2: `next.cause`
 float32 (was int8), per-episode ``stats/*`` columns, feature descriptions and unit names."""
 FPS = round(1.0 / SimConfig.dt)
-"""Frames per second: one frame per control period (1 / `SimConfig.dt`, 2 fps)."""
+"""Frames per second of the simulator's datasets: one frame per control period
+(1 / `SimConfig.dt`, 2 fps). A dataset of another control period (`navdata import-bag
+--dt`) has fps = 1 / its ``sim.dt`` (`fps_of`), which must be a whole number."""
+
+
+def fps_of(dt: float) -> int | None:
+    """Frames per second of a dataset of control period dt [s], or None if 1/dt is not a
+    whole number (lerobot's fps is an integer)."""
+    fps = 1.0 / float(dt)
+    n = round(fps)
+    return n if n >= 1 and abs(fps - n) <= 1e-9 * n else None
 ROBOT_TYPE = "turtlebot3_burger_2d"
 
 CHUNKS_SIZE = 1000
@@ -261,7 +271,8 @@ class Info:
     total_frames: int = 0
     total_tasks: int = 0
     fps: int = FPS
-    """Frames per second [1/s]."""
+    """Frames per second [1/s]: 1 / the control period ``sim.dt`` of meta/navdata.json
+    (checked by `navdata.dataset.checks.check_metadata`)."""
     codebase_version: str = CODEBASE_VERSION
     robot_type: str | None = ROBOT_TYPE
     chunks_size: int = CHUNKS_SIZE
@@ -282,8 +293,8 @@ class Info:
                 f"{INFO_PATH}: codebase_version {self.codebase_version!r}, expected "
                 f"{CODEBASE_VERSION!r}"
             )
-        if self.fps != FPS:
-            raise DatasetFormatError(f"{INFO_PATH}: fps {self.fps}, expected {FPS}")
+        if isinstance(self.fps, bool) or not isinstance(self.fps, int) or self.fps < 1:
+            raise DatasetFormatError(f"{INFO_PATH}: fps {self.fps!r} is not a positive integer")
         if self.data_path != DATA_PATH:
             raise DatasetFormatError(
                 f"{INFO_PATH}: data_path {self.data_path!r} is not {DATA_PATH!r}"
@@ -339,7 +350,7 @@ class Info:
                 total_episodes=int(d["total_episodes"]),
                 total_frames=int(d["total_frames"]),
                 total_tasks=int(d["total_tasks"]),
-                fps=int(d["fps"]),
+                fps=d["fps"],
                 codebase_version=str(d["codebase_version"]),
                 robot_type=d.get("robot_type"),
                 chunks_size=int(d["chunks_size"]),

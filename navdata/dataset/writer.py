@@ -165,6 +165,7 @@ def write_dataset(
     navdata_meta: dict[str, Any],
     render_card: Callable[[dict[str, Any]], str] | None = None,
     max_frames_per_file: int | None = None,
+    fps: int = fmt.FPS,
 ) -> fmt.Info:
     """Write a whole dataset into `root` (created; must not exist or be empty).
 
@@ -179,6 +180,7 @@ def write_dataset(
         navdata_meta: JSON-able navdata metadata; `files` (sha256s) is added.
         render_card: summary dict -> README.md text, or None for no card.
         max_frames_per_file: override of the size-derived file budget [frames] (tests).
+        fps: frames per second, 1 / the control period (`fmt.fps_of`; the simulator's 2).
     """
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
@@ -232,7 +234,7 @@ def write_dataset(
 
     episodes_all = _episodes_table(ep_tables, ep_files, features, tasks)
     info = _write_meta(root, episodes_all, features, tasks, total, moments, navdata_meta,
-                       render_card)
+                       render_card, fps)
     log.info("wrote %d episodes, %d frames in %d data files to %s", info.total_episodes, total,
              file_no, root)
     return info
@@ -247,6 +249,7 @@ def _write_meta(
     moments: dict[str, _Moments],
     navdata_meta: dict[str, Any],
     render_card: Callable[[dict[str, Any]], str] | None,
+    fps: int = fmt.FPS,
 ) -> fmt.Info:
     """Episodes, tasks, stats, info, card, then navdata.json (with every file's sha256)."""
     fmt.write_parquet(root / fmt.EPISODES_PATH.format(chunk_index=0, file_index=0), episodes_all)
@@ -258,6 +261,7 @@ def _write_meta(
         total_episodes=n_eps,
         total_frames=total,
         total_tasks=len(tasks),
+        fps=fps,
         splits={"train": f"0:{n_eps}"},
     )
     fmt.write_json(root / fmt.INFO_PATH, info.to_dict())

@@ -3,7 +3,8 @@
 Semantics (docs/ros.md states the same for users):
 
 - **Frames.** Each episode is sampled on a grid of the control period `dt` (the
-  simulator's 0.5 s) from its first time; frame k at t_k holds the latest scan at or
+  simulator's 0.5 s; any period with a whole number of frames per second, recorded as
+  the dataset's ``sim.dt`` and fps) from its first time; frame k at t_k holds the latest scan at or
   before t_k (resampled, `navdata.ros.scan`), the odometry pose and twist linearly
   interpolated at t_k (yaw along the shorter arc), and the goal. The state is
   `navdata.sim.core.build_state` of those (the simulator's own pooling); its
@@ -106,10 +107,11 @@ class ImportOptions:
         m = self.collision_margin
         if m is not None and not (math.isfinite(m) and m >= 0):
             raise ValueError(f"--collision-margin must be >= 0, got {m}")
-        fps = 1.0 / self.dt
-        if abs(fps - fmt.FPS) > 1e-9:
-            raise ValueError(f"--dt {self.dt} s: navdata datasets are written at {fmt.FPS} "
-                             f"fps (dt {1 / fmt.FPS} s); other periods are not supported yet")
+        if fmt.fps_of(self.dt) is None:
+            raise ValueError(f"--dt {self.dt} s: 1 / dt must be a whole number of frames per "
+                             "second (LeRobot's fps is an integer): 0.5, 0.25, 0.2, 0.1, ...")
+        if self.sim.dt != self.dt:  # the dataset's control period is the frame period
+            object.__setattr__(self, "sim", dataclasses.replace(self.sim, dt=float(self.dt)))
 
     @property
     def margin(self) -> float:
@@ -313,7 +315,7 @@ def _tables(eps: list[dict[str, Any]], first_index: int, world_seed: int, world_
         "next.done": cause != 0, "next.success": cause == CAUSE_SUCCESS,
         "next.terminated": term, "next.truncated": cause == CAUSE_TIMEOUT,
         "next.cause": cause.astype(np.float32),
-        "timestamp": frame.astype(np.float32) / np.float32(fmt.FPS),
+        "timestamp": frame.astype(np.float32) / np.float32(fmt.fps_of(sim.dt)),
         "frame_index": frame, "episode_index": ep_idx,
         "index": np.arange(len(frame), dtype=np.int64),
         "task_index": np.zeros(len(frame), np.int64),
@@ -411,7 +413,8 @@ def import_bags(bags: Sequence[str | Path], out: str | Path, opts: ImportOptions
     try:
         write_dataset(tmp, parts, scan_beams=opts.sim.lidar.beams,
                       state_beams=opts.sim.lidar.state_beams, tasks=[TASK], navdata_meta=meta,
-                      render_card=lambda summary: _card(meta, summary))
+                      render_card=lambda summary: _card(meta, summary),
+                      fps=fmt.fps_of(opts.dt) or fmt.FPS)
         if out.exists():
             out.rmdir()
         tmp.rename(out)
@@ -471,7 +474,8 @@ def _card(meta: dict[str, Any], summary: dict[str, Any]) -> str:
         "topics": ", ".join(f"{k} `{v}`" for k, v in used.items() if v),
         "options": ", ".join(f"{k}={v}" for k, v in meta["import"]["options"].items()
                              if k != "topics"),
-        "collision": meta["import"]["collision"], "dt": meta["sim"]["dt"], "fps": fmt.FPS,
+        "collision": meta["import"]["collision"], "dt": meta["sim"]["dt"],
+        "fps": fmt.fps_of(meta["sim"]["dt"]),
         "v_max": meta["sim"]["robot"]["v_max"], "w_max": meta["sim"]["robot"]["w_max"],
         "beams": meta["sim"]["lidar"]["beams"], "navdata_version": meta["navdata_version"],
     }

@@ -32,7 +32,8 @@ def test_info_round_trip_and_self_validation(smoke_dir):
     assert "2 = collision" in d["features"]["next.cause"]["description"]
     for bad, msg in [
         ({"codebase_version": "v2.1"}, "codebase_version"),
-        ({"fps": 10}, "fps"),
+        ({"fps": 0}, "fps"),
+        ({"fps": 2.5}, "fps"),
         ({"data_path": "data/{episode_index}.parquet"}, "data_path"),
     ]:
         with pytest.raises(fmt.DatasetFormatError, match=msg):

@@ -239,3 +239,30 @@ def test_split_pieces_after_success_are_dropped(tmp_path):
     assert causes == [3, 3, 1]  # [0, 1], [1, 2] truncated by the split, the goal reached in
     rep = json.loads((out / "meta/navdata.json").read_text())["bags"][0]  # [2, 3]; [3, 4]
     assert rep["dropped_frames"] >= 2  # dropped
+
+
+def test_other_control_period(tmp_path, capsys):
+    """--dt 0.25: frames every 0.25 s, fps 4 in info.json, sim.dt 0.25 in navdata.json."""
+    from navdata.cli import main
+
+    bag = write_synthetic(tmp_path / "b", seconds=2.0, goals=[(0.0, 5, 5)])
+    out = import_bags([bag], tmp_path / "ds", ImportOptions(dt=0.25))
+    assert validate(out) == []
+    ds = load(out)
+    ep = ds.episode(0)
+    assert len(ep.action) == 8 and ds.info.fps == 4 and ds.sim_config().dt == 0.25
+    np.testing.assert_allclose(ep.pose[3], arc_pose(0.75, V, W), atol=1e-12)
+    info = json.loads((out / "meta/info.json").read_text())
+    assert info["fps"] == 4
+    assert main(["import-bag", str(bag), "--out", str(tmp_path / "x"), "--dt", "0.3"]) == 2
+    assert "1 / dt must be a whole number" in capsys.readouterr().err
+    # a dataset whose fps disagrees with its control period does not validate
+    info["fps"] = 2
+    (out / "meta/info.json").write_text(json.dumps(info))
+    from navdata.dataset import format as fmt
+
+    meta = json.loads((out / fmt.NAVDATA_PATH).read_text())
+    meta["files"]["meta/info.json"] = {"sha256": fmt.sha256_file(out / "meta/info.json"),
+                                       "bytes": (out / "meta/info.json").stat().st_size}
+    (out / fmt.NAVDATA_PATH).write_text(fmt.canonical_json(fmt.seal_meta(meta)))
+    assert any("fps 2 is not 1 / the control period" in p for p in validate(out))
