@@ -8,11 +8,11 @@ Two measurements, same run, interleaved rounds:
 1. the forward pass alone, the reference actor's shape (40-256-256-256-2) at batch 400,
    7 and 1: numpy (``x @ w + b``, OpenBLAS at 1 thread, numpy's ``tanh``: the evaluator
    before `exact-1`) against the exact kernels;
-2. the whole sandboxed evaluation of a published policy on the 400-task suite as a
-   weights submission (today's path, the exact evaluator) against the same run with the
-   forward swapped back to numpy (in-process, since a sandboxed worker always runs the
-   exact one), and the in-process exact run: ``sandboxed_exact / inprocess_numpy`` is the
-   issue's ratio (target <= 1.2), ``inprocess_exact / inprocess_numpy`` the forward's share.
+2. the whole evaluation of a published policy on the 400-task suite, sandboxed: as a
+   weights submission (the exact evaluator) against the numpy forward of before, run in
+   the same sandbox as a code submission holding the same weights (a weights worker
+   always runs the exact one): ``sandboxed_exact_over_numpy`` is the issue's ratio
+   (target <= 1.2); and in-process (no sandbox), ``inprocess_exact_over_numpy``.
 
 The last line is JSON.
 """
@@ -52,6 +52,41 @@ class NumpyMLP(MLPPolicy):
         return np.tanh(x)
 
 
+CODE_SUBMISSION = """
+from pathlib import Path
+
+import numpy as np
+
+from navdata.eval.mlp import load_weights_policy
+
+
+class NumpyMLP:
+    privileged = False
+
+    def __init__(self):
+        here = Path(__file__).parent
+        self.mlp, _ = load_weights_policy(here / "actor.safetensors")
+
+    def reset(self, env_ids, *, worlds=None, goals=None):
+        pass
+
+    def act(self, obs):
+        x = np.asarray(obs["state"], np.float32) * self.mlp._scale
+        last = len(self.mlp.weights) - 1
+        for i, (w, b) in enumerate(self.mlp.weights):
+            x = x @ w
+            x += b
+            if i < last:
+                x = np.maximum(x, 0.0, out=x)
+        return np.tanh(x)
+
+
+def make_policy():
+    return NumpyMLP()
+"""
+"""The evaluator before `exact-1`, as a code submission (the same sandbox, numpy forward)."""
+
+
 def _time_forward(policy: MLPPolicy, states: np.ndarray, seconds: float) -> float:
     policy.act({"state": states})
     n, t0 = 0, time.perf_counter()
@@ -88,15 +123,22 @@ def main() -> None:
                   f"({min(t_ex) / min(t_np):.2f}x)", flush=True)
     cfg = EvalConfig()
     evaluate(exact, suite, tasks=[0], config=cfg)  # compile
+    import tempfile
+
+    tmp = Path(tempfile.mkdtemp(prefix="eval-exact-"))
+    for f in ("actor.safetensors", "actor.json"):
+        (tmp / f).write_bytes((args.policy / f).read_bytes())
+    (tmp / "policy.py").write_text(CODE_SUBMISSION)
+    out["eval_s"]["sandboxed_numpy"] = []
     for r in range(args.rounds):
         for name, pol in (("numpy", plain), ("exact", exact),
-                          ("sandboxed_exact", str(args.policy))):
+                          ("sandboxed_numpy", str(tmp)), ("sandboxed_exact", str(args.policy))):
             t0 = time.perf_counter()
             evaluate(pol, suite, config=cfg)
             out["eval_s"][name].append(time.perf_counter() - t0)
             print(f"round {r}: {name} {out['eval_s'][name][-1]:.1f} s", flush=True)
     best = {k: min(v) for k, v in out["eval_s"].items()}
-    out["sandboxed_exact_over_numpy"] = best["sandboxed_exact"] / best["numpy"]
+    out["sandboxed_exact_over_numpy"] = best["sandboxed_exact"] / best["sandboxed_numpy"]
     out["inprocess_exact_over_numpy"] = best["exact"] / best["numpy"]
     out["cpu"] = platform.processor() or platform.machine()
     try:

@@ -137,33 +137,33 @@ def _linear_row(x: np.ndarray, w: np.ndarray, b: np.ndarray, acc: np.ndarray) ->
 
 
 @nb.njit(cache=True, nogil=True)
-def _linear(x: np.ndarray, w: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+def _linear(x, w, b, out):
     """`_linear_row` on four rows at a time (each weight row loaded once for four rows) and
-    two k at a time (each partial sum loaded and stored once per two products). The
+    four k at a time (each partial sum loaded and stored once per four products). The
     additions are the same, in the same order, as `_linear_row`'s: only the loads differ."""
     n_rows, n_in = x.shape
     n_out = w.shape[1]
     n4 = n_rows - n_rows % 4
-    k2 = n_in - n_in % 2
+    k4 = n_in - n_in % 4
     for n in range(0, n4, 4):
         a, c, d, e = out[n], out[n + 1], out[n + 2], out[n + 3]
         for j in range(n_out):
             a[j] = c[j] = d[j] = e[j] = np.float32(0.0)
-        for k in range(0, k2, 2):
-            a0, a1 = x[n, k], x[n, k + 1]
-            c0, c1 = x[n + 1, k], x[n + 1, k + 1]
-            d0, d1 = x[n + 2, k], x[n + 2, k + 1]
-            e0, e1 = x[n + 3, k], x[n + 3, k + 1]
-            w0, w1 = w[k], w[k + 1]
+        for k in range(0, k4, 4):
+            a0, a1, a2, a3 = x[n, k], x[n, k + 1], x[n, k + 2], x[n, k + 3]
+            c0, c1, c2, c3 = x[n + 1, k], x[n + 1, k + 1], x[n + 1, k + 2], x[n + 1, k + 3]
+            d0, d1, d2, d3 = x[n + 2, k], x[n + 2, k + 1], x[n + 2, k + 2], x[n + 2, k + 3]
+            e0, e1, e2, e3 = x[n + 3, k], x[n + 3, k + 1], x[n + 3, k + 2], x[n + 3, k + 3]
+            w0, w1, w2, w3 = w[k], w[k + 1], w[k + 2], w[k + 3]
             for j in range(n_out):
-                u0, u1 = w0[j], w1[j]
-                a[j] = (a[j] + a0 * u0) + a1 * u1
-                c[j] = (c[j] + c0 * u0) + c1 * u1
-                d[j] = (d[j] + d0 * u0) + d1 * u1
-                e[j] = (e[j] + e0 * u0) + e1 * u1
-        if k2 < n_in:
-            wk = w[k2]
-            a0, c0, d0, e0 = x[n, k2], x[n + 1, k2], x[n + 2, k2], x[n + 3, k2]
+                u0, u1, u2, u3 = w0[j], w1[j], w2[j], w3[j]
+                a[j] = (((a[j] + a0 * u0) + a1 * u1) + a2 * u2) + a3 * u3
+                c[j] = (((c[j] + c0 * u0) + c1 * u1) + c2 * u2) + c3 * u3
+                d[j] = (((d[j] + d0 * u0) + d1 * u1) + d2 * u2) + d3 * u3
+                e[j] = (((e[j] + e0 * u0) + e1 * u1) + e2 * u2) + e3 * u3
+        for k in range(k4, n_in):
+            wk = w[k]
+            a0, c0, d0, e0 = x[n, k], x[n + 1, k], x[n + 2, k], x[n + 3, k]
             for j in range(n_out):
                 a[j] = a[j] + a0 * wk[j]
                 c[j] = c[j] + c0 * wk[j]
