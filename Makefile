@@ -33,7 +33,7 @@ lint: setup
 	$(BIN)/ruff check .
 
 test: setup lerobot-env lint
-	$(BIN)/python -m pytest
+	NAVDATA_STRICT_SKIPS=1 $(BIN)/python -m pytest
 
 bench: setup
 	$(BIN)/python -m pip install -q -e ".[bench]"
