@@ -302,7 +302,7 @@ def bench_lists(worlds: dict, list_range: float) -> dict:
 
 def _scan_runs(worlds: dict, poses: int, list_range: float) -> dict:
     """Per world: (pack, slots, task starts) for the scan timings."""
-    from navdata.sim.geometry import WorldPack
+    from navdata.sim.pack import WorldPack
     from navdata.worlds import sample_tasks
 
     runs = {}
@@ -329,7 +329,7 @@ def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
     with the visit lists the simulator builds): less sensitive to other processes than
     env-steps/s."""
     from navdata.sim.config import LidarConfig
-    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
+    from navdata.sim.lidar import beam_table, scan_batch_culled_serial
 
     lid = LidarConfig()
     dirs = beam_table(lid.beams)
@@ -338,7 +338,7 @@ def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
     best = dict.fromkeys(runs, np.inf)
     for r in range(rounds + 1):
         for name, (pack, slots, starts) in runs.items():
-            t = _scan_call(_scan_batch_culled_serial, pack, slots, starts, dirs, lid, out, clear)
+            t = _scan_call(scan_batch_culled_serial, pack, slots, starts, dirs, lid, out, clear)
             if r:  # round 0 compiles / warms up
                 best[name] = min(best[name], t)
     return {name: round(t / poses * 1e6, 2) for name, t in best.items()}
@@ -398,7 +398,7 @@ def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dic
                 mod, runs = both[tag]
                 pack, slots, starts = runs[name]
                 out, clear = np.empty((poses, lid.beams)), np.empty(poses)
-                t = _scan_call(mod._scan_batch_culled_serial, pack, slots, starts, dirs, lid,
+                t = _scan_call(mod.scan_batch_culled_serial, pack, slots, starts, dirs, lid,
                                out, clear)
                 got[tag] = (out, clear)
                 if r:

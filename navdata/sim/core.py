@@ -47,13 +47,14 @@ from navdata.sim.config import (  # noqa: F401 - the cause codes are re-exported
     REWARD_TERMS,
     SimConfig,
 )
-from navdata.sim.geometry import WorldPack, drop_stale_numba_cache, grid_min_distance
+from navdata.sim.geometry import drop_stale_numba_cache, grid_min_distance
 from navdata.sim.lidar import (
-    _scan_batch_culled,
-    _scan_batch_culled_serial,
     beam_table,
+    scan_batch_culled,
+    scan_batch_culled_serial,
     scan_env_culled,
 )
+from navdata.sim.pack import WorldPack
 from navdata.worlds.world import World
 
 drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
@@ -360,8 +361,8 @@ class BatchSim(SimBase):
         scan = np.empty((len(ids), self.config.lidar.beams))
         clear = np.empty(len(ids))
         lid = self.config.lidar
-        scan_batch = _scan_batch_culled if len(ids) >= PARALLEL_MIN_ENVS else \
-            _scan_batch_culled_serial
+        scan_batch = scan_batch_culled if len(ids) >= PARALLEL_MIN_ENVS else \
+            scan_batch_culled_serial
         scan_batch(seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), slots, starts,
                    self._dirs, lid.range_min, lid.range_max, scan, clear)
         bad = np.flatnonzero(clear < self.config.robot.radius)

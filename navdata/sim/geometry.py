@@ -7,10 +7,9 @@ circle `id - S`). An item is listed in every cell whose square it may touch (a
 conservative test), so "every item within distance r of a point" is found by scanning
 the cells that overlap the point's r-box.
 
-A `WorldPack` packs many compiled worlds into one set of flat arrays with per-world
-offsets (an arena with reference counts), so a single numba kernel serves N envs that
-all drive in different worlds. Worlds are compiled once per content hash (`compile_world`
-caches them).
+`navdata.sim.pack.WorldPack` packs many compiled worlds into one set of flat arrays with
+per-world offsets, laid out as the `M_*` columns here say. Worlds are compiled once per
+content hash (`compile_world` caches them).
 """
 
 from __future__ import annotations
@@ -21,26 +20,9 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 import numba
-import numba.np.ufunc.parallel as _numba_parallel
 import numpy as np
 
 from navdata.worlds.world import World
-
-
-def _prefer_workqueue_threads() -> None:
-    """Use numba's `workqueue` threading layer unless the user chose one.
-
-    Measured here (2 shared cores, load ~4): the default OpenMP layer spin-waits, and a
-    parallel kernel on a loaded machine ran 2-5x slower than with `workqueue`
-    (benchmarks/sim_throughput.py, docs/bench/sim.md); `workqueue` is also fork-safe,
-    which GNU OpenMP is not. It does not allow concurrent parallel calls from several
-    Python threads: set NUMBA_THREADING_LAYER=omp (or tbb) for that.
-    """
-    if "NUMBA_THREADING_LAYER" not in os.environ and not _numba_parallel._is_initialized:
-        numba.config.THREADING_LAYER = "workqueue"
-
-
-_prefer_workqueue_threads()
 
 
 def drop_stale_numba_cache(module_file: str, *deps: str) -> None:
@@ -70,10 +52,6 @@ at most 2 x 2 cells."""
 
 COMPILE_CACHE_SIZE = 4096
 """Compiled worlds kept in memory (least recently used evicted)."""
-
-COMPACT_MIN_ROWS = 100_000
-"""A `WorldPack` compacts once dead worlds hold more than this many rows and more than
-the live ones (so compaction is amortised O(1) per added row)."""
 
 CULL_MIN_ITEMS = 256
 """Worlds with at least this many items are scanned through the acceleration grid
@@ -221,150 +199,24 @@ def point_segment_distance(px, py, x0, y0, x1, y1):
     return math.sqrt(dx * dx + dy * dy)
 
 
-class _Arena:
-    """A growable flat array with append-and-return-offset."""
-
-    def __init__(self, width: int, dtype: type) -> None:
-        self.width = width
-        self.data = np.zeros((64, width) if width else 64, dtype=dtype)
-        self.size = 0
-
-    def append(self, rows: np.ndarray) -> int:
-        n = rows.shape[0]
-        while self.size + n > self.data.shape[0]:
-            grown = np.zeros((2 * self.data.shape[0],) + self.data.shape[1:], self.data.dtype)
-            grown[: self.size] = self.data[: self.size]
-            self.data = grown
-        off = self.size
-        self.data[off : off + n] = rows
-        self.size += n
-        return off
-
-    def view(self) -> np.ndarray:
-        return self.data[: max(self.size, 1)]
-
-
-class WorldPack:
-    """Many compiled worlds in one flat structure (see module docstring).
-
-    `acquire(world)` returns a slot index (reference-counted, one slot per content hash);
-    `release(slot)` drops a reference. When dead slots hold more than half the arena,
-    `compact()` rebuilds it and returns the old -> new slot mapping.
-
-    With `list_range` [m], worlds of at least CULL_MIN_ITEMS items also get the per-cell
-    visit lists of the culled lidar for scans of range <= list_range
-    (`navdata.sim.visibility.visit_lists`; `vis_arrays()`).
-    """
-
-    def __init__(self, list_range: float | None = None) -> None:
-        self.list_range = list_range
-        self._reset_arenas()
-
-    def _reset_arenas(self) -> None:
-        self.seg = _Arena(4, np.float64)
-        self.cir = _Arena(3, np.float64)
-        self.cell_start = _Arena(0, np.int64)
-        self.items = _Arena(0, np.int64)
-        self.vis_start = _Arena(0, np.int64)
-        self.vis_cells = _Arena(0, np.int32)
-        self._meta: list[list[int]] = []
-        self._origin: list[tuple[float, float]] = []
-        self._worlds: list[CompiledWorld | None] = []
-        self._refs: list[int] = []
-        self._slot_of: dict[str, int] = {}
-        self._dead_rows = 0
-        self._live_rows = 0
-        self._arrays: tuple[np.ndarray, ...] | None = None
-        self._rows_of: list[int] = []
-
-    def acquire(self, world: World) -> int:
-        slot = self._slot_of.get(world.content_hash)
-        if slot is None:
-            slot = self._add(compile_world(world))
-        self._refs[slot] += 1
-        return slot
-
-    def release(self, slot: int) -> None:
-        self._refs[slot] -= 1
-        if self._refs[slot] == 0:
-            cw = self._worlds[slot]
-            assert cw is not None
-            del self._slot_of[cw.content_hash]
-            self._worlds[slot] = None
-            self._dead_rows += self._rows_of[slot]
-            self._live_rows -= self._rows_of[slot]
-
-    def _add(self, cw: CompiledWorld) -> int:
-        meta = [
-            self.seg.append(cw.segments), cw.segments.shape[0],
-            self.cir.append(cw.circles), cw.circles.shape[0],
-            cw.shape[0], cw.shape[1],
-            self.cell_start.append(cw.cell_start), self.items.append(cw.items), -1, -1,
-        ]
-        rows = _rows(cw)
-        if self.list_range is not None and \
-                cw.segments.shape[0] + cw.circles.shape[0] >= CULL_MIN_ITEMS:
-            from navdata.sim.visibility import visit_lists  # imports this module
-
-            lists = visit_lists(cw, self.list_range)
-            if lists is not None:
-                meta[M_VIS_OFF] = self.vis_start.append(lists[0])
-                meta[M_VCELL_OFF] = self.vis_cells.append(lists[1])
-                rows += lists[0].shape[0] + lists[1].shape[0] // 2
-        self._meta.append(meta)
-        self._origin.append((float(cw.origin[0]), float(cw.origin[1])))
-        self._worlds.append(cw)
-        self._refs.append(0)
-        self._rows_of.append(rows)
-        self._slot_of[cw.content_hash] = len(self._worlds) - 1
-        self._live_rows += rows
-        self._arrays = None
-        return len(self._worlds) - 1
-
-    def needs_compaction(self) -> bool:
-        return self._dead_rows > max(self._live_rows, COMPACT_MIN_ROWS)
-
-    def compact(self) -> np.ndarray:
-        """Drop dead slots; return int64 mapping old slot -> new slot (-1 for dead)."""
-        old_worlds, old_refs = self._worlds, self._refs
-        self._reset_arenas()
-        mapping = np.full(len(old_worlds), -1, np.int64)
-        for i, cw in enumerate(old_worlds):
-            if cw is not None:
-                mapping[i] = self._add(cw)
-                self._refs[mapping[i]] = old_refs[i]
-        return mapping
-
-    @property
-    def n_slots(self) -> int:
-        """Slots in the arena, live or dead."""
-        return len(self._worlds)
-
-    def world(self, slot: int) -> CompiledWorld:
-        cw = self._worlds[slot]
-        if cw is None:
-            raise KeyError(f"world slot {slot} is not live")
-        return cw
-
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """(segments, circles, cell_start, items, meta (W, 10) int64, origin (W, 2)) for
-        kernels."""
-        if self._arrays is None:
-            meta = np.array(self._meta, np.int64).reshape(-1, 10)
-            origin = np.array(self._origin, np.float64).reshape(-1, 2)
-            self._arrays = (self.seg.view(), self.cir.view(), self.cell_start.view(),
-                            self.items.view(), meta, origin)
-        return self._arrays
-
-    def vis_arrays(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """(visit-list starts int64, visit-list cells int32, their range [m], 0.0 when the
-        pack builds no lists) for `navdata.sim.lidar.scan_env_culled`."""
-        return (self.vis_start.view(), self.vis_cells.view(),
-                0.0 if self.list_range is None else float(self.list_range))
-
-
-def _rows(cw: CompiledWorld) -> int:
-    return cw.segments.shape[0] + cw.circles.shape[0] + cw.items.shape[0] + cw.cell_start.shape[0]
+@numba.njit(cache=True)
+def ring_cells(cs, c0, ny, cx, cy, ix0, ix1, iy0, iy1):
+    """The non-empty cells of [ix0, ix1] x [iy0, iy1] (ids ix·ny + iy) in Chebyshev rings
+    around (cx, cy), nearest ring first (the order of `navdata.sim.visibility`'s lists)."""
+    out = np.empty((ix1 - ix0 + 1) * (iy1 - iy0 + 1), np.int32)
+    m = 0
+    rings = max(cx - ix0, ix1 - cx, cy - iy0, iy1 - cy)
+    for ring in range(rings + 1):
+        for ix in range(max(cx - ring, ix0), min(cx + ring, ix1) + 1):
+            step = 1 if (ix == cx - ring or ix == cx + ring) else 2 * ring
+            iy = cy - ring
+            while iy <= cy + ring:
+                cell = ix * ny + iy
+                if iy0 <= iy <= iy1 and cs[c0 + cell + 1] > cs[c0 + cell]:
+                    out[m] = cell
+                    m += 1
+                iy += max(step, 1)
+    return out[:m]
 
 
 @numba.njit(cache=True)

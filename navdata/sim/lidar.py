@@ -34,10 +34,11 @@ from navdata.sim.geometry import (
     M_SEG_OFF,
     M_VCELL_OFF,
     M_VIS_OFF,
-    WorldPack,
     drop_stale_numba_cache,
     point_segment_distance,
+    ring_cells,
 )
+from navdata.sim.pack import WorldPack
 from navdata.worlds.world import World
 
 drop_stale_numba_cache(__file__, "geometry.py")
@@ -322,26 +323,6 @@ def _cell_hidden(x, y, c, s, bx, by, below, out, smax):
     return _beams_below(out, smax, k0, n, below)
 
 
-@numba.njit(cache=True)
-def _ring_cells(cs, c0, ny, cx, cy, ix0, ix1, iy0, iy1):
-    """The non-empty cells of [ix0, ix1] x [iy0, iy1] (ids ix·ny + iy) in Chebyshev rings
-    around (cx, cy), nearest ring first (the order of `navdata.sim.visibility`'s lists)."""
-    out = np.empty((ix1 - ix0 + 1) * (iy1 - iy0 + 1), np.int32)
-    m = 0
-    rings = max(cx - ix0, ix1 - cx, cy - iy0, iy1 - cy)
-    for ring in range(rings + 1):
-        for ix in range(max(cx - ring, ix0), min(cx + ring, ix1) + 1):
-            step = 1 if (ix == cx - ring or ix == cx + ring) else 2 * ring
-            iy = cy - ring
-            while iy <= cy + ring:
-                cell = ix * ny + iy
-                if iy0 <= iy <= iy1 and cs[c0 + cell + 1] > cs[c0 + cell]:
-                    out[m] = cell
-                    m += 1
-                iy += max(step, 1)
-    return out[:m]
-
-
 @numba.njit(cache=True, error_model="numpy")
 def scan_env_culled(seg, cir, cs, items, vs, vc, meta_row, ox, oy, list_range, x, y, th, dirs,
                     range_min, range_max, out):
@@ -351,7 +332,7 @@ def scan_env_culled(seg, cir, cs, items, vs, vc, meta_row, ox, oy, list_range, x
     already nearer than it is skipped (`_cell_hidden`). The cells come from the lidar
     cell's visit list when the world has them (`navdata.sim.visibility`: vs/vc, built
     for ranges <= list_range [m]; empty cells and cells hidden from the whole lidar cell
-    behind one wall left out), else from a ring walk (`_ring_cells`). Segments are then
+    behind one wall left out), else from a ring walk (`ring_cells`). Segments are then
     swept without a per-item test (`_sweep_segment_scalar`: a test costs about as much as
     the few beams it would save), circles with one (`_sweep_circle`'s dist). The
     clearance is exact: when no item lies within range_max it falls back to every item.
@@ -378,7 +359,7 @@ def scan_env_culled(seg, cir, cs, items, vs, vc, meta_row, ox, oy, list_range, x
         cells = vc[meta_row[M_VCELL_OFF] + vs[v]:meta_row[M_VCELL_OFF] + vs[v + 1]]
     else:
         cx, cy = min(max(cx, ix0), ix1), min(max(cy, iy0), iy1)
-        cells = _ring_cells(cs, c0, ny, cx, cy, ix0, ix1, iy0, iy1)
+        cells = ring_cells(cs, c0, ny, cx, cy, ix0, ix1, iy0, iy1)
     for q in range(cells.shape[0]):
         cell = cells[q]
         ix = cell // ny
@@ -450,7 +431,7 @@ def _scan_batch(seg, cir, meta, env_slot, poses, dirs, range_min, range_max, out
 
 
 @numba.njit(cache=True, parallel=True)
-def _scan_batch_culled(seg, cir, cs, items, meta, origin, vs, vc, list_range, env_slot, poses,
+def scan_batch_culled(seg, cir, cs, items, meta, origin, vs, vc, list_range, env_slot, poses,
                        dirs, range_min, range_max, out, clear):
     """`_scan_batch` through the acceleration grid (`scan_env_culled`; same results)."""
     for i in numba.prange(poses.shape[0]):
@@ -461,7 +442,7 @@ def _scan_batch_culled(seg, cir, cs, items, meta, origin, vs, vc, list_range, en
 
 
 @numba.njit(cache=True)
-def _scan_batch_culled_serial(seg, cir, cs, items, meta, origin, vs, vc, list_range, env_slot,
+def scan_batch_culled_serial(seg, cir, cs, items, meta, origin, vs, vc, list_range, env_slot,
                               poses, dirs, range_min, range_max, out, clear):
     for i in range(poses.shape[0]):
         k = env_slot[i]
@@ -496,7 +477,7 @@ def cast_scans(
     out = np.empty((poses.shape[0], beams))
     clear = np.empty(poses.shape[0])
     if culled:
-        _scan_batch_culled(seg, cir, cs, items, meta, origin, *pack.vis_arrays(), slots, poses,
+        scan_batch_culled(seg, cir, cs, items, meta, origin, *pack.vis_arrays(), slots, poses,
                            beam_table(beams), float(range_min), float(range_max), out, clear)
     else:
         _scan_batch(seg, cir, meta, slots, poses, beam_table(beams), float(range_min),

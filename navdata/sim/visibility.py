@@ -52,10 +52,10 @@ from navdata.sim.geometry import (
     CompiledWorld,
     drop_stale_numba_cache,
     point_segment_distance,
+    ring_cells,
 )
-from navdata.sim.lidar import _ring_cells
 
-drop_stale_numba_cache(__file__, "geometry.py", "lidar.py")
+drop_stale_numba_cache(__file__, "geometry.py")
 
 VIS_EPS = 1e-6
 """Margin [m] of the static culling test (the lidar's rounding is ~1e-14 m)."""
@@ -213,7 +213,7 @@ def _fill_cell(r, cs, bt, nx, ny, ox, oy, reach, out, base):
     nb = min(k, BLOCKERS_PER_CELL)
     m = 0
     # the lidar's own ring walk (so the list order is the scan's by construction)
-    for c in _ring_cells(cs, 0, ny, ix, iy, max(ix - rings, 0), min(ix + rings, nx - 1),
+    for c in ring_cells(cs, 0, ny, ix, iy, max(ix - rings, 0), min(ix + rings, nx - 1),
                          max(iy - rings, 0), min(iy + rings, ny - 1)):
         jx = c // ny
         jy = c - jx * ny

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 import navdata.sim.geometry as geo
+import navdata.sim.pack as packing
 from navdata.sim.config import SimConfig
 from navdata.sim.core import BatchSim
 from navdata.sim.lidar import scan_reference
+from navdata.sim.pack import WorldPack
 
 
 def _brute_distance(world, p):
@@ -23,7 +25,7 @@ def _brute_distance(world, p):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_grid_query_is_exact_within_reach(soup_world, seed):
     world = soup_world(seed, n_seg=80, n_cir=20)
-    pack = geo.WorldPack()
+    pack = WorldPack()
     slot = pack.acquire(world)
     seg, cir, cs, items, meta, origin = pack.arrays()
     rng = np.random.default_rng(seed)
@@ -47,7 +49,7 @@ def test_compiled_world_cached_by_content_hash(soup_world):
 
 
 def test_pack_compaction_keeps_scans_exact(soup_world, free_poses, monkeypatch):
-    monkeypatch.setattr(geo, "COMPACT_MIN_ROWS", 2000)
+    monkeypatch.setattr(packing, "COMPACT_MIN_ROWS", 2000)
     sim = BatchSim(2, SimConfig(max_steps=2))
     worlds = [soup_world(100 + k, n_seg=20, n_cir=5) for k in range(30)]
     poses = [free_poses(w, 2, k) for k, w in enumerate(worlds)]

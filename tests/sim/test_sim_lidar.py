@@ -292,8 +292,9 @@ def test_scans_with_visit_lists_are_bit_identical_on_cell_edges_and_corners():
     """The jittered rooms (chord blockers), lidar poses anywhere, on grid lines and corners
     and near the walls, at 360, 36 and 7 beams: the culled scan with the visit lists, the
     ring walk without them and the loop over every item agree to the bit."""
-    from navdata.sim.geometry import GRID_CELL, WorldPack, compile_world
-    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
+    from navdata.sim.geometry import GRID_CELL, compile_world
+    from navdata.sim.lidar import beam_table, scan_batch_culled_serial
+    from navdata.sim.pack import WorldPack
 
     world = _jittered_world()
     ox, oy = compile_world(world).origin
@@ -315,13 +316,13 @@ def test_scans_with_visit_lists_are_bit_identical_on_cell_edges_and_corners():
         ref, cr = cast_scans([world], poses, beams, 0.12, 6.5)
         for pack in (listed, plain):
             out, clear = np.empty((len(poses), beams)), np.empty(len(poses))
-            _scan_batch_culled_serial(*pack.arrays(), *pack.vis_arrays(), slots, poses,
+            scan_batch_culled_serial(*pack.arrays(), *pack.vis_arrays(), slots, poses,
                                       beam_table(beams), 0.12, 6.5, out, clear)
             np.testing.assert_array_equal(out, ref)
             np.testing.assert_array_equal(clear, cr)
     # a range beyond the lists' falls back to the ring walk, still exact
     out, clear = np.empty((len(poses), 36)), np.empty(len(poses))
-    _scan_batch_culled_serial(*listed.arrays(), *listed.vis_arrays(), slots, poses,
+    scan_batch_culled_serial(*listed.arrays(), *listed.vis_arrays(), slots, poses,
                               beam_table(36), 0.12, 9.0, out, clear)
     np.testing.assert_array_equal(out, cast_scans([world], poses, 36, 0.12, 9.0)[0])
 
@@ -332,7 +333,8 @@ def test_pack_with_visit_lists_compacts_and_falls_back_when_too_large(monkeypatc
     from collections import OrderedDict
 
     from navdata.sim import geometry, visibility
-    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
+    from navdata.sim import pack as packing
+    from navdata.sim.lidar import beam_table, scan_batch_culled_serial
 
     big, jit = _big_world(), _jittered_world()
     rng = np.random.default_rng(8)
@@ -342,13 +344,13 @@ def test_pack_with_visit_lists_compacts_and_falls_back_when_too_large(monkeypatc
 
     def scan(pack, slot):
         out, clear = np.empty((60, 36)), np.empty(60)
-        _scan_batch_culled_serial(*pack.arrays(), *pack.vis_arrays(),
+        scan_batch_culled_serial(*pack.arrays(), *pack.vis_arrays(),
                                   np.full(60, slot, np.int64), poses, beam_table(36), 0.1, 6.5,
                                   out, clear)
         return out, clear
 
-    monkeypatch.setattr(geometry, "COMPACT_MIN_ROWS", 10)
-    pack = geometry.WorldPack(6.5)
+    monkeypatch.setattr(packing, "COMPACT_MIN_ROWS", 10)
+    pack = packing.WorldPack(6.5)
     a, b = pack.acquire(big), pack.acquire(jit)
     assert pack._meta[b][geometry.M_VIS_OFF] > 0  # the second world's lists sit after the first's
     pack.release(a)
@@ -360,7 +362,7 @@ def test_pack_with_visit_lists_compacts_and_falls_back_when_too_large(monkeypatc
 
     monkeypatch.setattr(visibility, "_CACHE", OrderedDict())
     monkeypatch.setattr(visibility, "VIS_MAX_ENTRIES", 1000)
-    small = geometry.WorldPack(6.5)
+    small = packing.WorldPack(6.5)
     slot = small.acquire(jit)
     assert small._meta[slot][geometry.M_VIS_OFF] == -1 and small.vis_cells.size == 0
     np.testing.assert_array_equal(scan(small, slot)[0], ref)
