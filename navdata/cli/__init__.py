@@ -202,6 +202,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        from navdata.sim.threads import set_threading
+
+        set_threading()  # the command is the entry point that chooses numba's layer
         rc = args.func(args)
     except KeyboardInterrupt:
         print("navdata: interrupted", file=sys.stderr)

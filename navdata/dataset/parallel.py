@@ -28,6 +28,8 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from navdata.sim.threads import set_threading
+
 log = logging.getLogger(__name__)
 
 EXECUTORS = ("local", "dask")
@@ -74,7 +76,9 @@ def watch_parent(parent_pid: int) -> None:
 
 
 def _call(fn: Callable[..., Any], args: Sequence[Any], threads: int | None) -> Any:
-    """Worker side: cap numba's threads, then run the task."""
+    """Worker side: numba's threading layer (`navdata.sim.set_threading`) and threads,
+    then the task."""
+    set_threading()
     if threads is not None:
         import numba
 
@@ -107,6 +111,7 @@ def map_tasks(
     check_executor(executor, workers, scheduler)
     if not tasks:
         return
+    set_threading()
     if executor == "dask":
         keys = list(keys) if keys is not None else [
             f"navdata-{fn.__name__}-{i}" for i in range(len(tasks))]

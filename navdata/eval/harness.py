@@ -47,6 +47,7 @@ from navdata.sim.runner import (
     RunnerHooks,
     Step,
 )
+from navdata.sim.threads import set_threading
 
 log = logging.getLogger(__name__)
 
@@ -277,6 +278,7 @@ def _run_chunk(submission: Any, suite: Suite, indices: list[int], sim_config: Si
     harness's own failures, `SandboxUnavailable`, propagate)."""
     from navdata.eval.submission import Submission
 
+    set_threading()  # the task's entry point (a pool or Dask worker, or evaluate itself)
     v_max = sim_config.robot.v_max
     n = max(1, min(config.batch_size, len(indices)))
     cfg = dataclasses.replace(sim_config, max_steps=max(suite.tasks[i].max_steps for i in indices))

@@ -49,6 +49,7 @@ import numpy as np
 from numba import njit
 
 from navdata.sim.config import RobotConfig, SimConfig
+from navdata.sim.threads import parallel_guard
 
 CRITICS = ("obstacle", "path_align", "progress", "heading", "speed")
 _Q = 0.004  # clearance table quantum [m] (uint8: 0 .. 1.02 m)
@@ -215,7 +216,8 @@ def clearance_table(cfg: DWAConfig, beams: int) -> np.ndarray:
     traj = rollouts(cfg)[..., :2]
     traj = np.concatenate([np.zeros((traj.shape[0], 1, 2)), traj], axis=1)
     nbins = int(math.ceil(cfg.range_cut / cfg.range_bin))
-    table = _table_kernel(np.ascontiguousarray(traj), int(beams), nbins, cfg.range_bin, _Q)
+    with parallel_guard():
+        table = _table_kernel(np.ascontiguousarray(traj), int(beams), nbins, cfg.range_bin, _Q)
     table.setflags(write=False)
     return table
 
@@ -533,8 +535,10 @@ def decide(
     out = np.zeros((n, 7))
     k = lat.size
     dbg = np.full((n, k, len(CRITICS) + 1), np.inf) if debug else np.zeros((1, 1, 6))
-    _decide_batch(table, _row_min(cfg, scans.shape[1]), lat.v_levels, lat.w_levels, _ends(cfg),
-                  poses, vel, scans, pts, s, offs, prog, _params(cfg), out, dbg, debug)
+    with parallel_guard():
+        _decide_batch(table, _row_min(cfg, scans.shape[1]), lat.v_levels, lat.w_levels,
+                      _ends(cfg), poses, vel, scans, pts, s, offs, prog, _params(cfg), out, dbg,
+                      debug)
     best = out[:, 2].astype(np.int64)
     scores: dict[str, np.ndarray] = {}
     if debug:

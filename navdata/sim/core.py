@@ -55,6 +55,7 @@ from navdata.sim.lidar import (
     scan_env_culled,
 )
 from navdata.sim.pack import WorldPack
+from navdata.sim.threads import NO_GUARD, parallel_guard
 from navdata.worlds.world import World
 
 drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
@@ -361,10 +362,11 @@ class BatchSim(SimBase):
         scan = np.empty((len(ids), self.config.lidar.beams))
         clear = np.empty(len(ids))
         lid = self.config.lidar
-        scan_batch = scan_batch_culled if len(ids) >= PARALLEL_MIN_ENVS else \
-            scan_batch_culled_serial
-        scan_batch(seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), slots, starts,
-                   self._dirs, lid.range_min, lid.range_max, scan, clear)
+        parallel = len(ids) >= PARALLEL_MIN_ENVS
+        with parallel_guard() if parallel else NO_GUARD:
+            (scan_batch_culled if parallel else scan_batch_culled_serial)(
+                seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), slots, starts,
+                self._dirs, lid.range_min, lid.range_max, scan, clear)
         bad = np.flatnonzero(clear < self.config.robot.radius)
         if bad.size:
             for s in slots:
@@ -444,10 +446,12 @@ class BatchSim(SimBase):
         cause = np.zeros(n, np.int8)
         seg, cir, cs, items, meta, origin = self._pack.arrays()
         ids = np.flatnonzero(active)
-        kernel = _step_parallel if ids.size >= PARALLEL_MIN_ENVS else _step_serial
-        kernel(ids, seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), self._slot,
-               self._pose, self._vel, self._goal, cmd, self._prm, self._dirs, self._scan64,
-               self._clear, cause, not self._noisy, (self._scan, self._state, self._scan_min))
+        parallel = ids.size >= PARALLEL_MIN_ENVS
+        with parallel_guard() if parallel else NO_GUARD:
+            (_step_parallel if parallel else _step_serial)(
+                ids, seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), self._slot,
+                self._pose, self._vel, self._goal, cmd, self._prm, self._dirs, self._scan64,
+                self._clear, cause, not self._noisy, (self._scan, self._state, self._scan_min))
         if self._noisy:
             self._observe_rows(ids)
         self._steps[ids] += 1

@@ -50,6 +50,7 @@ from navdata.sim.render import (
     Trails,
     display_available,
 )
+from navdata.sim.threads import set_threading
 from navdata.worlds.world import World
 
 WORLD_CACHE_SIZE = 256
@@ -251,6 +252,7 @@ class NavVectorEnv(VectorEnv):
                  world: World | None = None, world_seeds: tuple[int, int] | None = None,
                  task_kwargs: Mapping[str, Any] | None = None, render_mode: str | None = None,
                  render_config: RenderConfig | None = None, backend: str = "kinematic"):
+        set_threading()  # an entry point: numba's layer, unless one was chosen already
         self._ep = _Episodes(num_envs, family, config, world, world_seeds, task_kwargs, backend)
         self.num_envs = num_envs
         self.config = self._ep.config
@@ -335,6 +337,7 @@ class NavEnv(gymnasium.Env):
         if len(parse_families(family)) > 1:  # env i of n trains in family i mod n: one env, one
             raise ValueError(f"NavEnv takes one family, got {family!r} (a list or 'all' "
                              "mixes families across the envs of a NavVectorEnv)")
+        set_threading()  # an entry point: numba's layer, unless one was chosen already
         self._ep = _Episodes(1, family, config, world, world_seeds, task_kwargs, backend)
         self.config = self._ep.config
         self._render = _Rendering(render_mode, 1, self.config, render_config)

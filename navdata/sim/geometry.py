@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -94,15 +95,17 @@ class CompiledWorld:
 
 
 _CACHE: OrderedDict[str, CompiledWorld] = OrderedDict()
+_CACHE_LOCK = threading.Lock()
 
 
 def compile_world(world: World) -> CompiledWorld:
     """Compile `world` (cached by content hash)."""
     key = world.content_hash
-    hit = _CACHE.get(key)
-    if hit is not None:
-        _CACHE.move_to_end(key)
-        return hit
+    with _CACHE_LOCK:  # several threads may share the cache (navdata.sim.threads)
+        hit = _CACHE.get(key)
+        if hit is not None:
+            _CACHE.move_to_end(key)
+            return hit
     seg = np.ascontiguousarray(world.segments, dtype=np.float64)
     cir = np.ascontiguousarray(world.circles, dtype=np.float64)
     xmin, ymin, xmax, ymax = world.bounds
@@ -117,9 +120,10 @@ def compile_world(world: World) -> CompiledWorld:
     ny = int(math.ceil((ymax - ymin) / GRID_CELL)) + 2
     cell_start, items = _build_grid(seg, cir, origin, nx, ny, GRID_CELL)
     cw = CompiledWorld(key, seg, cir, origin, (nx, ny), cell_start, items)
-    _CACHE[key] = cw
-    if len(_CACHE) > COMPILE_CACHE_SIZE:
-        _CACHE.popitem(last=False)
+    with _CACHE_LOCK:
+        _CACHE[key] = cw
+        if len(_CACHE) > COMPILE_CACHE_SIZE:
+            _CACHE.popitem(last=False)
     return cw
 
 

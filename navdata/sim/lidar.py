@@ -39,6 +39,7 @@ from navdata.sim.geometry import (
     ring_cells,
 )
 from navdata.sim.pack import WorldPack
+from navdata.sim.threads import parallel_guard
 from navdata.worlds.world import World
 
 drop_stale_numba_cache(__file__, "geometry.py")
@@ -476,12 +477,14 @@ def cast_scans(
     seg, cir, cs, items, meta, origin = pack.arrays()
     out = np.empty((poses.shape[0], beams))
     clear = np.empty(poses.shape[0])
-    if culled:
-        scan_batch_culled(seg, cir, cs, items, meta, origin, *pack.vis_arrays(), slots, poses,
-                           beam_table(beams), float(range_min), float(range_max), out, clear)
-    else:
-        _scan_batch(seg, cir, meta, slots, poses, beam_table(beams), float(range_min),
-                    float(range_max), out, clear)
+    with parallel_guard():
+        if culled:
+            scan_batch_culled(seg, cir, cs, items, meta, origin, *pack.vis_arrays(), slots,
+                              poses, beam_table(beams), float(range_min), float(range_max),
+                              out, clear)
+        else:
+            _scan_batch(seg, cir, meta, slots, poses, beam_table(beams), float(range_min),
+                        float(range_max), out, clear)
     return out, clear
 
 

@@ -42,6 +42,7 @@ lists (they never take the culled path); worlds whose lists would exceed
 from __future__ import annotations
 
 import math
+import threading
 from collections import OrderedDict
 
 import numba
@@ -54,6 +55,7 @@ from navdata.sim.geometry import (
     point_segment_distance,
     ring_cells,
 )
+from navdata.sim.threads import parallel_guard
 
 drop_stale_numba_cache(__file__, "geometry.py")
 
@@ -262,6 +264,7 @@ def successors(seg: np.ndarray) -> np.ndarray:
 
 
 _CACHE: OrderedDict[tuple[str, float], tuple[np.ndarray, np.ndarray] | None] = OrderedDict()
+_CACHE_LOCK = threading.Lock()
 
 
 def visit_lists(cw: CompiledWorld, reach: float) -> tuple[np.ndarray, np.ndarray] | None:
@@ -272,16 +275,19 @@ def visit_lists(cw: CompiledWorld, reach: float) -> tuple[np.ndarray, np.ndarray
     would hold more than VIS_MAX_ENTRIES entries.
     """
     key = (cw.content_hash, float(reach))
-    if key in _CACHE:
-        _CACHE.move_to_end(key)
-        return _CACHE[key]
+    with _CACHE_LOCK:  # several threads may share the cache (navdata.sim.threads)
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            return _CACHE[key]
     nx, ny = cw.shape
     ub = np.cumsum(_upper_counts(cw.cell_start, nx, ny, float(reach)))
     lists = None
     if ub[-1] <= VIS_MAX_ENTRIES:
-        lists = _build(cw.cell_start, cw.segments, successors(cw.segments), nx, ny,
-                       float(cw.origin[0]), float(cw.origin[1]), float(reach), ub)
-    _CACHE[key] = lists
-    if len(_CACHE) > VIS_CACHE_SIZE:
-        _CACHE.popitem(last=False)
+        with parallel_guard():
+            lists = _build(cw.cell_start, cw.segments, successors(cw.segments), nx, ny,
+                           float(cw.origin[0]), float(cw.origin[1]), float(reach), ub)
+    with _CACHE_LOCK:
+        _CACHE[key] = lists
+        if len(_CACHE) > VIS_CACHE_SIZE:
+            _CACHE.popitem(last=False)
     return lists
