@@ -7,6 +7,7 @@ import logging
 from typing import Any
 
 from navdata.cli import add_world_source, image_file, int_arg, load_world_source
+from navdata.spec import CAUSE_SUCCESS
 
 log = logging.getLogger(__name__)
 
@@ -87,4 +88,4 @@ def _run(args: argparse.Namespace) -> int:
         fig.savefig(out_path, dpi=100)
         plt.close(fig)
         print(f"wrote {out_path}")
-    return 0 if out.cause == 1 else 1
+    return 0 if out.cause == CAUSE_SUCCESS else 1

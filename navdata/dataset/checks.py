@@ -34,6 +34,7 @@ from navdata.sim.core import CAUSE_COLLISION as COLLISION
 from navdata.sim.core import CAUSE_RUNNING as RUNNING
 from navdata.sim.core import CAUSE_SUCCESS as SUCCESS
 from navdata.sim.core import CAUSE_TIMEOUT as TIMEOUT
+from navdata.spec import action_to_command
 
 _ATOL = 1e-5
 """Tolerance of the checks that recompute a transcendental function [m, rad]; replay
@@ -224,7 +225,7 @@ def _check_motion(cols, eps, sim, n_tasks, exact: bool = True) -> str | None:
         after[:-1] = prev[1:]
         after[last] = eps["final/observation.state"][:, sectors + 2:sectors + 4]
         a = cols["action"].astype(np.float64)
-        cmd = np.stack([(a[:, 0] + 1.0) * 0.5 * sim.robot.v_max, a[:, 1] * sim.robot.w_max], 1)
+        cmd = action_to_command(a, sim.robot)
         bad = (after != cmd.astype(np.float32)).any(axis=1)
         if bad.any():
             return _at(cols, bad, "action", "does not give the velocity (prev_v, prev_w) of the "
@@ -242,7 +243,7 @@ def _check_terms(cols, eps, sim, n_tasks) -> str | None:
     if bad.any():
         return _at(cols, bad, "next.reward.arrive", "disagrees with next.cause")
     a = cols["action"].astype(np.float64)
-    v, w = (a[:, 0] + 1.0) * 0.5 * sim.robot.v_max, a[:, 1] * sim.robot.w_max
+    v, w = action_to_command(a, sim.robot).T
     vel = (np.where(v < rc.v_slow, rc.linear_penalty, 0.0)
            + np.where(np.abs(w) > rc.w_fast, rc.angular_penalty, 0.0))
     bad = cols["next.reward.velocity"] != vel

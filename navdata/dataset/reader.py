@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from navdata.dataset import format as fmt
+from navdata.spec import CAUSE_SUCCESS
 
 TRANSITION_KEYS = ("s", "a", "r", "s_next", "terminated", "truncated")
 
@@ -66,7 +67,7 @@ class Episode:
 
     @property
     def success(self) -> bool:
-        return bool(self.length and self.cause[-1] == 1)
+        return bool(self.length and self.cause[-1] == CAUSE_SUCCESS)
 
     def __repr__(self) -> str:
         parts = []

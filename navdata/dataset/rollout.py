@@ -26,6 +26,7 @@ from navdata.dataset.presets import (
 )
 from navdata.policy import Policy
 from navdata.sim.runner import EpisodeBatch, EpisodeList, EpisodeRunner, RunnerHooks, Step, StepLog
+from navdata.spec import CAUSE_SUCCESS, StateLayout
 
 
 def make_driver(preset: Preset, n_envs: int) -> Policy:
@@ -108,7 +109,8 @@ def run_episodes(preset: Preset, episodes: Sequence[int]) -> tuple[pa.Table, pa.
     versions = {s.index: cache.world(s.world_index).generator_version for s in specs.values()}
     steps = {("ep" if k == "key" else k): v for k, v in rec.frames.stacked().items()}
     final = {("ep" if k == "key" else k): v for k, v in rec.final.stacked().items()}
-    return _frames_table(steps, preset), _episodes_table(final, specs, steps, hashes, versions)
+    return _frames_table(steps, preset), _episodes_table(final, specs, steps, hashes, versions,
+                                                      preset.sim.state_layout)
 
 
 def _frames_table(cols: dict[str, np.ndarray], preset: Preset) -> pa.Table:
@@ -120,13 +122,13 @@ def _frames_table(cols: dict[str, np.ndarray], preset: Preset) -> pa.Table:
     out = {
         "observation.state": state,
         "observation.scan": c["scan"],
-        "observation.goal_polar": state[:, -4:-2],
+        "observation.goal_polar": state[:, preset.sim.state_layout.goal],
         "observation.pose": c["pose"],
         "action": c["action"],
         "next.reward": c["reward"],
         **{f"next.reward.{t}": c[t] for t in fmt.REWARD_TERMS},
         "next.done": c["terminated"] | c["truncated"],
-        "next.success": c["cause"] == 1,
+        "next.success": c["cause"] == CAUSE_SUCCESS,
         "next.terminated": c["terminated"],
         "next.truncated": c["truncated"],
         "next.cause": c["cause"],
@@ -145,6 +147,7 @@ def _episodes_table(
     steps: dict[str, np.ndarray],
     hashes: dict[int, str],
     versions: dict[int, str],
+    layout: StateLayout,
 ) -> pa.Table:
     srt = np.argsort(fin["ep"], kind="stable")
     f = {k: v[srt] for k, v in fin.items()}
@@ -167,11 +170,11 @@ def _episodes_table(
         "navdata/start": np.array([s.start for s in sp], np.float64).reshape(-1, 3),
         "navdata/goal": np.array([s.goal for s in sp], np.float64).reshape(-1, 2),
         "navdata/return": returns,
-        "navdata/success": f["cause"] == 1,
+        "navdata/success": f["cause"] == CAUSE_SUCCESS,
         "navdata/cause": f["cause"],
         "final/observation.state": state,
         "final/observation.scan": f["scan"],
-        "final/observation.goal_polar": state[:, -4:-2],
+        "final/observation.goal_polar": state[:, layout.goal],
         "final/observation.pose": f["pose"],
     }
     types = {"episode_index": pa.int64(), "length": pa.int64(), "task_index": pa.int64()}

@@ -35,6 +35,7 @@ import numpy as np
 from navdata.experts.astar import PlannerConfig, plan, resample_path
 from navdata.experts.dwa import DWAConfig, DWADecision, PathBatch, decide
 from navdata.sim.config import SimConfig
+from navdata.spec import command_to_action
 from navdata.worlds.world import World
 
 log = logging.getLogger(__name__)
@@ -188,7 +189,8 @@ class ExpertPolicy:
         for i in np.flatnonzero(self._need_plan):
             self._plan(int(i), pose[i], goal[i])
         state = np.asarray(obs["state"])
-        d = decide(self.config.dwa, pose, state[:, -2:], obs["scan"], self._paths,
+        prev = state[:, self.sim_config.state_layout.prev_command]
+        d = decide(self.config.dwa, pose, prev, obs["scan"], self._paths,
                    self._progress, debug=self.debug)
         self.last_decision = d
         self._progress = d.path_index.copy()
@@ -199,10 +201,7 @@ class ExpertPolicy:
 
     def to_action(self, command: np.ndarray) -> np.ndarray:
         """(N, 2) (v [m/s], ω [rad/s]) -> float32 actions in [-1, 1]²."""
-        r = self.sim_config.robot
-        a = np.empty((len(command), 2), np.float32)
-        a[:, 0] = 2.0 * command[:, 0] / r.v_max - 1.0
-        a[:, 1] = command[:, 1] / r.w_max
+        a = command_to_action(command, self.sim_config.robot).astype(np.float32)
         return np.clip(a, -1.0, 1.0)
 
     def path(self, i: int) -> np.ndarray:

@@ -1,186 +1,32 @@
-"""Frozen configuration of the robot, lidar, reward and episode: the shared contract.
+"""The simulator's configuration: the configs and cause codes of the shared contract
+(`navdata.spec`, their one home), under the name the simulator's users import."""
 
-Every default follows the reference method (a TurtleBot3 Burger trained with
-TD3 in Gazebo, see DESIGN.md); where the reference paper gives no number we say
-where ours comes from. Every config is recorded in dataset and result metadata
-(`to_dict`), so nothing depends on code defaults at read time.
-"""
+from navdata.spec import (
+    CAUSE_COLLISION,
+    CAUSE_NAMES,
+    CAUSE_RUNNING,
+    CAUSE_SUCCESS,
+    CAUSE_TIMEOUT,
+    REWARD_TERMS,
+    STATE_DIM,
+    LidarConfig,
+    RewardConfig,
+    RobotConfig,
+    SimConfig,
+    config_from_dict,
+)
 
-from __future__ import annotations
-
-import dataclasses
-import math
-from dataclasses import dataclass, field
-from typing import Any, TypeVar
-
-T = TypeVar("T")
-
-STATE_DIM = 40
-"""Length of the reference state: 36 laser ranges, goal (d, bearing), previous (v, ω);
-with another `LidarConfig.state_beams` K the state has K + 4 entries (`SimConfig.state_dim`)."""
-
-CAUSE_RUNNING = 0
-CAUSE_SUCCESS = 1
-CAUSE_COLLISION = 2
-CAUSE_TIMEOUT = 3
-CAUSE_NAMES = ("running", "success", "collision", "timeout")
-"""Episode-end cause code -> name (`CAUSE_NAMES[cause]`); the one definition (the
-simulator, the datasets' ``next.cause`` and the evaluation use it)."""
-
-REWARD_TERMS = ("r_distance", "r_collision", "r_velocity", "r_arrive")
-"""The four reward terms, in the order they are summed (see `RewardConfig`)."""
-
-
-@dataclass(frozen=True)
-class RobotConfig:
-    """A differential-drive disc robot (TurtleBot3 Burger)."""
-
-    radius: float = 0.105
-    """Collision radius [m] (TurtleBot3 Burger footprint radius, ROBOTIS e-manual)."""
-    v_max: float = 0.22
-    """Top linear speed [m/s] (Burger spec); the action's v is in [0, v_max], forward only."""
-    w_max: float = 2.84
-    """Top angular speed [rad/s] (Burger spec); ω is in [-w_max, w_max]."""
-    acc_lim_v: float | None = None
-    """Linear acceleration limit [m/s²] applied per sub-step, or None for none. The
-    reference commands velocities directly; the Burger DWA limit is 2.5."""
-    acc_lim_w: float | None = None
-    """Angular acceleration limit [rad/s²] per sub-step, or None (Burger DWA: 3.2)."""
-
-    def __post_init__(self) -> None:
-        _positive(self, "radius", "v_max", "w_max")
-        for name in ("acc_lim_v", "acc_lim_w"):
-            val = getattr(self, name)
-            if val is not None and not (math.isfinite(val) and val > 0):
-                raise ValueError(f"RobotConfig.{name} must be positive or None, got {val}")
-
-
-@dataclass(frozen=True)
-class LidarConfig:
-    """A 360° planar lidar at the robot centre (TurtleBot3 LDS-01)."""
-
-    beams: int = 360
-    """Beams of the full scan, evenly spaced; beam k points at k·2π/beams, CCW from heading."""
-    range_min: float = 0.1
-    """Minimum range [m] (LDS-01: 0.12; DESIGN.md: 0.1). Shorter readings are clipped up."""
-    range_max: float = 6.5
-    """Maximum range [m] (DESIGN.md). No return, or a return beyond it, reads range_max."""
-    noise_std: float = 0.0
-    """Gaussian range noise standard deviation [m]; 0 gives the exact scan."""
-    dropout: float = 0.0
-    """Probability that a beam returns nothing (reads range_max), in [0, 1)."""
-    state_beams: int = 36
-    """Range sectors K in the state (K + 4 entries, 40 by default): the full scan min-pooled
-    over K equal sectors, sector j centred on angle j·2π/K (the nearest return in each).
-    Honoured by the simulator, the gymnasium spaces, the policies and the datasets."""
-
-    def __post_init__(self) -> None:
-        _positive(self, "beams", "range_min", "range_max", "state_beams")
-        if self.range_max <= self.range_min:
-            raise ValueError("LidarConfig.range_max must exceed range_min")
-        if self.beams % self.state_beams:
-            raise ValueError(
-                f"LidarConfig.beams ({self.beams}) must be a multiple of state_beams "
-                f"({self.state_beams})"
-            )
-        if not 0.0 <= self.dropout < 1.0 or self.noise_std < 0:
-            raise ValueError("LidarConfig.dropout must be in [0, 1) and noise_std >= 0")
-
-
-@dataclass(frozen=True)
-class RewardConfig:
-    """r = r_distance + r_collision + r_velocity + r_arrive (reference paper, eq. 3-9).
-
-    The paper names the constants but does not print their values; ours are chosen
-    so one full-speed step toward the goal (0.11 m) earns about +2.2, the
-    near-obstacle term is small against it, and arrival/crash dominate an episode.
-    """
-
-    w_distance: float = 20.0
-    """r_distance = w_distance · (d_{t-1} − d_t) [1/m]."""
-    d_threshold: float = 0.2
-    """Clearance threshold on min(scan) [m] for r_collision."""
-    r_c: float = -1.0
-    """Collision-proximity penalty: r_c if d_threshold < min(scan) ≤ 2 d_threshold,
-    2 r_c if min(scan) ≤ d_threshold, else 0."""
-    v_slow: float = 0.1
-    """r_linear = linear_penalty if v < v_slow [m/s] (paper: 0.1)."""
-    linear_penalty: float = -4.0
-    """Paper: −4."""
-    w_fast: float = 0.5
-    """r_angular = angular_penalty if |ω| > w_fast [rad/s] (paper: 0.5)."""
-    angular_penalty: float = -1.0
-    """Paper: −1."""
-    r_success: float = 100.0
-    """r_arrive on reaching the goal (R_success)."""
-    r_fail: float = -100.0
-    """r_arrive on collision (R_fail)."""
-
-
-@dataclass(frozen=True)
-class SimConfig:
-    """Everything that defines an episode's dynamics, sensing, reward and end."""
-
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    lidar: LidarConfig = field(default_factory=LidarConfig)
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    dt: float = 0.5
-    """Control period [s] (reference: one action every 0.5 s)."""
-    substeps: int = 10
-    """Integration sub-steps per control period; collision is checked at each, so the
-    robot moves at most v_max·dt/substeps (1.1 cm) between checks, far below its radius."""
-    goal_tolerance: float = 0.2
-    """Goal reached when the centre is within this distance of the goal [m]
-    (TurtleBot3 DRL examples use 0.2)."""
-    max_steps: int = 500
-    """Step limit per episode (250 s of simulated time) -> truncated."""
-
-    def __post_init__(self) -> None:
-        _positive(self, "dt", "substeps", "goal_tolerance", "max_steps")
-
-    @property
-    def state_dim(self) -> int:
-        """Length of the state vector: `lidar.state_beams` ranges + goal (d, bearing) +
-        previous (v, ω) (40 by default)."""
-        return self.lidar.state_beams + 4
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SimConfig:
-        return config_from_dict(cls, d)
-
-
-def config_from_dict(cls: type[T], d: dict[str, Any]) -> T:
-    """Rebuild a (nested) frozen config dataclass from `dataclasses.asdict` output.
-
-    Unknown keys are an error, so a config written by a newer navdata is not
-    silently misread.
-    """
-    if not isinstance(d, dict):
-        raise ValueError(f"{cls.__name__}: expected a dict, got {type(d).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = set(d) - set(fields)
-    if unknown:
-        raise ValueError(f"{cls.__name__}: unknown config keys {sorted(unknown)}")
-    kwargs = {}
-    for name, value in d.items():
-        ftype = fields[name].type
-        sub = _NESTED.get(ftype if isinstance(ftype, str) else getattr(ftype, "__name__", ""))
-        kwargs[name] = config_from_dict(sub, value) if sub is not None else value
-    return cls(**kwargs)
-
-
-_NESTED: dict[str, type] = {
-    "RobotConfig": RobotConfig,
-    "LidarConfig": LidarConfig,
-    "RewardConfig": RewardConfig,
-}
-
-
-def _positive(obj: Any, *names: str) -> None:
-    for name in names:
-        val = getattr(obj, name)
-        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-            raise ValueError(f"{type(obj).__name__}.{name} must be positive, got {val!r}")
+__all__ = [
+    "CAUSE_COLLISION",
+    "CAUSE_NAMES",
+    "CAUSE_RUNNING",
+    "CAUSE_SUCCESS",
+    "CAUSE_TIMEOUT",
+    "REWARD_TERMS",
+    "STATE_DIM",
+    "LidarConfig",
+    "RewardConfig",
+    "RobotConfig",
+    "SimConfig",
+    "config_from_dict",
+]

@@ -56,6 +56,7 @@ from navdata.sim.lidar import (
 )
 from navdata.sim.pack import WorldPack
 from navdata.sim.threads import NO_GUARD, parallel_guard
+from navdata.spec import action_to_command
 from navdata.worlds.world import World
 
 drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
@@ -130,17 +131,17 @@ def _drive_env(seg, cir, cs, items, mrow, ox, oy, pose, vel, goal, cv, cw, prm):
     h = dt / substeps
     x, y, th = pose[0], pose[1], pose[2]
     v, w = vel[0], vel[1]
-    cause = 0
+    cause = CAUSE_RUNNING
     for _ in range(substeps):
         v = _toward(v, cv, acc_v * h)
         w = _toward(w, cw, acc_w * h)
         nx, ny, nth = arc_step(x, y, th, v, w, h)
         if grid_min_distance(seg, cir, cs, items, mrow, ox, oy, nx, ny, radius) < radius:
-            cause = 2
+            cause = CAUSE_COLLISION
             break
         x, y, th = nx, ny, nth
         if (x - goal[0]) ** 2 + (y - goal[1]) ** 2 <= tol * tol:
-            cause = 1
+            cause = CAUSE_SUCCESS
             break
     pose[0], pose[1], pose[2] = x, y, _wrap_angle(th)
     vel[0], vel[1] = v, w
@@ -440,9 +441,7 @@ class BatchSim(SimBase):
             i = int(np.flatnonzero(stale)[0])
             what = "was never reset" if self._slot[i] < 0 else "has ended"
             raise ValueError(f"env {i} {what}: reset it before stepping (or mark it inactive)")
-        cmd = np.empty((n, 2))
-        cmd[:, 0] = (act[:, 0] + 1.0) * 0.5 * cfg.robot.v_max
-        cmd[:, 1] = act[:, 1] * cfg.robot.w_max
+        cmd = action_to_command(act, cfg.robot)
         cause = np.zeros(n, np.int8)
         seg, cir, cs, items, meta, origin = self._pack.arrays()
         ids = np.flatnonzero(active)
@@ -527,7 +526,8 @@ def _reward_rows(ids, pose, goal, prev_dist, scan_min, cmd, cause, rp, terms):
         terms[1, i] = 2.0 * rp[2] if m <= rp[1] else (rp[2] if m <= 2.0 * rp[1] else 0.0)
         terms[2, i] = (rp[4] if cmd[i, 0] < rp[3] else 0.0) + (
             rp[6] if abs(cmd[i, 1]) > rp[5] else 0.0)
-        terms[3, i] = rp[7] if cause[i] == 1 else (rp[8] if cause[i] == 2 else 0.0)
+        terms[3, i] = rp[7] if cause[i] == CAUSE_SUCCESS else (
+            rp[8] if cause[i] == CAUSE_COLLISION else 0.0)
 
 
 def reward_terms(

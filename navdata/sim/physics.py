@@ -47,6 +47,7 @@ from navdata.sim.core import (
     build_state,
     reward_terms,
 )
+from navdata.spec import action_to_command
 from navdata.worlds.tasks import exact_clearance
 from navdata.worlds.world import World
 
@@ -387,9 +388,7 @@ class PybulletSim(SimBase):
             i = int(np.flatnonzero(stale)[0])
             what = "was never reset" if self._worlds[i] is None else "has ended"
             raise ValueError(f"env {i} {what}: reset it before stepping (or mark it inactive)")
-        cmd = np.empty((n, 2))
-        cmd[:, 0] = (act[:, 0] + 1.0) * 0.5 * cfg.robot.v_max
-        cmd[:, 1] = act[:, 1] * cfg.robot.w_max
+        cmd = action_to_command(act, cfg.robot)
         cause = np.zeros(n, np.int8)
         ids = np.flatnonzero(active)
         for i in ids:

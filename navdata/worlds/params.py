@@ -10,7 +10,7 @@ import dataclasses
 import math
 from typing import Any, TypeVar
 
-from navdata.sim.config import RobotConfig
+from navdata.spec import RobotConfig
 
 T = TypeVar("T")
 
