@@ -4,7 +4,7 @@ All Hub code lives here (`huggingface_hub`, the ``hub`` extra, imported lazily):
 
     push_dataset("out/corridor", "org/corridor-expert", version="1.0.0")   # tags v1.0.0, moves v3.0
     root = pull_dataset("org/corridor-expert", revision="v1.0.0")          # verified snapshot
-    navdata.dataset.load("hf://org/corridor-expert@v1.0.0")                # the same, then open it
+    navdata.load("hf://org/corridor-expert@v1.0.0")                        # the same, then open it
     push_policy("ckpt/", "org/td3-corridor", results="results/td3")        # weights + card
     weights, config, name = pull_policy("hf://org/td3-corridor@v1.0.0")    # verified, never run
 

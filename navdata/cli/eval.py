@@ -219,8 +219,8 @@ def _sandbox_config(args: argparse.Namespace) -> SandboxConfig:
 def _eval(args: argparse.Namespace) -> int:
     from navdata.eval.harness import MAX_BATCH, EvalConfig, evaluate
     from navdata.eval.results import check_out_dir, summary_json, write_result
-    from navdata.eval.submission import load_submission
     from navdata.eval.suite import load_suite
+    from navdata.sources import load_submission
 
     workers = int(_number(args.workers, "--workers", 1, 256, integer=True))
     batch = int(_number(args.batch_size, "--batch-size", 1, MAX_BATCH, integer=True))

@@ -43,7 +43,7 @@ def register(subparsers: Any) -> None:
 
 def _view(args: argparse.Namespace) -> int:
     from navdata.dataset.format import DatasetFormatError
-    from navdata.dataset.reader import load
+    from navdata.sources import load
     from navdata.viz.frames import from_dataset
     from navdata.viz.record import has_display
 

@@ -255,10 +255,10 @@ def read_episodes(root: Path) -> pa.Table:
 
 
 def load(path: str | Path) -> NavDataset:
-    """Open a dataset directory (validates info.json and navdata.json on open), or
-    ``hf://ORG/NAME[@REV]``: pulled from the Hub and verified first (`navdata.hub`)."""
+    """Open a dataset directory (validates info.json and navdata.json on open). An
+    ``hf://ORG/NAME[@REV]`` address is opened by ``navdata.load`` (`navdata.sources`, which
+    pulls and verifies it first)."""
     if str(path).startswith("hf://"):
-        from navdata.hub import resolve_dataset
-
-        path = resolve_dataset(str(path))
+        raise ValueError(f"{path}: navdata.dataset.load opens a local directory; "
+                         "navdata.load(...) also pulls hf:// datasets")
     return NavDataset(path)

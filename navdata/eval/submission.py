@@ -171,11 +171,9 @@ def load_submission(policy: Any, *, config_path: str | Path | None = None,
             raise SubmissionError(f"{type(policy).__name__} does not implement act() and reset()")
         return Submission("object", policy_id or type(policy).__name__, "", obj=policy)
     spec = str(policy)
-    if spec.startswith("hf://"):  # weights-only from the Hub, sha256-checked; never code
-        from navdata.hub import pull_policy
-
-        weights, config_path, hub_id = pull_policy(spec)
-        spec, policy_id = str(weights), policy_id or hub_id
+    if spec.startswith("hf://"):  # pulled above eval: navdata.sources
+        raise SubmissionError(f"{spec}: hf:// policies are pulled by navdata.evaluate / "
+                              "navdata.sources.load_submission")
     if spec in BUILTINS:
         from navdata import __version__
 

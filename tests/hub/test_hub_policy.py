@@ -11,8 +11,8 @@ from conftest import FAKE_TOKEN, require_olah
 
 from navdata.cli import main
 from navdata.eval.mlp import random_mlp_weights, save_mlp
-from navdata.eval.submission import load_submission
 from navdata.hub import HubError, card_header, pull_policy, push_policy
+from navdata.sources import load_submission
 
 CFG = {"architecture": "mlp", "layers": [40, 16, 2]}
 

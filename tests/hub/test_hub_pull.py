@@ -13,8 +13,8 @@ import pytest
 from conftest import require_olah
 
 from navdata.cli import main
-from navdata.dataset import load
 from navdata.hub import HubError, pull_dataset, verify_dataset
+from navdata.sources import load
 
 DATA = "data/chunk-000/file-000.parquet"
 
