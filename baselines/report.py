@@ -20,14 +20,21 @@ import json
 import os
 import platform
 import re
-import statistics
 import warnings
 from collections import Counter
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from baselines.io import write_json
+from baselines.report_rows import (  # noqa: F401 - steps_to_levels is part of the report API
+    LEVELS,
+    family_cells,
+    finished_runs,
+    steps_to_levels,
+)
+from baselines.report_rows import cell as _f
+from baselines.report_rows import mean as _mean
+from baselines.report_rows import online_row as _online_row
 
 REGIMES = ("scratch", "per-expert", "pretrain-per", "rlpd")
 PAPER = {"step_ratio": 5.0, "reward_ratio": 2.0,
@@ -35,27 +42,6 @@ PAPER = {"step_ratio": 5.0, "reward_ratio": 2.0,
                    "pre-training + prioritized expert replay needs ~20% of the training steps "
                    "(< 4 h vs > 2 days) and earns ~2x the episode reward"}
 IMG = Path("docs/img")
-LEVELS = (0.5, 0.6, 0.7, 0.8, 0.9)
-"""Val corridor success levels at which the env steps to reach them are reported (the
-target is the last; the lower ones make the paper's step ratio measurable where no regime
-reaches the target within its budget)."""
-
-
-def _read(run: Path) -> tuple[dict[str, Any], dict[str, Any]] | None:
-    try:
-        res = json.loads((run / "result.json").read_text())
-        met = json.loads((run / "metrics.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    return res, met
-
-
-def finished_runs(runs: Path) -> Iterator[tuple[Path, dict[str, Any], dict[str, Any]]]:
-    """(run directory, result, metrics) of every finished run in `runs`, by name."""
-    for run in sorted(p for p in runs.iterdir() if p.is_dir()):
-        got = _read(run)
-        if got is not None:
-            yield run, *got
 
 
 def collect(runs: Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -132,46 +118,6 @@ def _offline_row(res: dict[str, Any], met: dict[str, Any]) -> dict[str, Any]:
             "val_success_overall": (res.get("final_eval") or {}).get("success"),
             "curve": [{k: r[k] for k in ("updates", "actor_loss", "critic_loss", "q")}
                       for r in met["offline"]]}
-
-
-def _learning_curve(met: dict[str, Any]) -> list[dict[str, Any]]:
-    """The online evaluations, preceded by the one at the phase switch (env step 0) when
-    the run had an offline phase."""
-    evals = [e for e in met["evals"] if e["phase"] == "online"]
-    switch = [e for e in met["evals"] if e["phase"] == "offline"][-1:]
-    return switch + evals
-
-
-def steps_to_levels(curve: list[dict[str, Any]], levels: tuple[float, ...] = LEVELS
-                    ) -> dict[str, dict[str, Any]]:
-    """{level: {"env_steps", "wall_s"}} of the first evaluation at or above each level
-    (None where never reached)."""
-    out = {}
-    for lv in levels:
-        hit = next((e for e in curve if e["success"] >= lv - 1e-9), None)
-        out[f"{lv:g}"] = {"env_steps": hit["env_steps"] if hit else None,
-                          "wall_s": hit["wall_s"] if hit else None}
-    return out
-
-
-def _online_row(res: dict[str, Any], met: dict[str, Any]) -> dict[str, Any]:
-    evals = [e for e in met["evals"] if e["phase"] == "online"]
-    curve = _learning_curve(met)
-    return {"steps_to_level": steps_to_levels(curve),
-            "env_steps_to_target": res.get("env_steps_to_target"),
-            "wall_s_to_target": res.get("wall_s_to_target"),
-            "final_success": res.get("final_success"), "best_success": res.get("best_success"),
-            "budget": res["budget"], "target": res["target"], "train_seconds": res["train_seconds"],
-            "final_train_reward": evals[-1].get("train_reward") if evals else None,
-            "curve": [{"env_steps": e["env_steps"], "success": e["success"],
-                       "train_reward": e.get("train_reward"),
-                       "train_success": e.get("train_success"), "wall_s": e["wall_s"]}
-                      for e in curve]}
-
-
-def _mean(xs: list[Any]) -> float | None:
-    xs = [x for x in xs if x is not None]
-    return statistics.fmean(xs) if xs else None
 
 
 def _budget(r: dict[str, Any]) -> tuple[str, int, int, str]:
@@ -288,19 +234,6 @@ def _level_ratios(agg: dict[str, Any]) -> dict[str, Any]:
 
 
 # --- rendering ---------------------------------------------------------------------------
-
-def _f(x: Any, nd: int = 2) -> str:
-    if x is None:
-        return "—"
-    if isinstance(x, float):
-        return f"{x:,.{nd}f}"
-    return f"{x:,}" if isinstance(x, int) else str(x)
-
-
-def family_cells(fam: dict[str, Any]) -> str:
-    """"corridor / house / office / maze" figures of a per-family dict (— where missing)."""
-    return " / ".join(_f(fam.get(k)) for k in ("corridor", "house", "office", "maze"))
-
 
 def render(off: dict[str, Any], reg: dict[str, Any], path: Path,
            test: list[dict[str, Any]] | None = None, lr: dict[str, Any] | None = None,

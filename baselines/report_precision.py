@@ -15,7 +15,10 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from baselines.report import _f, _mean, _online_row, family_cells, finished_runs
+from baselines.report_rows import cell as _f
+from baselines.report_rows import family_cells, finished_runs
+from baselines.report_rows import mean as _mean
+from baselines.report_rows import online_row as _online_row
 
 PRECISIONS = ("fp32", "bf16")
 """`--precision` values in report order (the trainer's are `baselines.td3.PRECISIONS`;

@@ -168,6 +168,16 @@ def load_world_source(args: argparse.Namespace, seed: int) -> World:
     return load_world_file(args.world) if args.world else generate(args.family, seed)
 
 
+def world_summary(world: World) -> str:
+    """One line: family, seed, hash, segment and circle counts, size."""
+    w, h = world.size
+    return (
+        f"{world.family} seed={world.seed} version={world.generator_version} "
+        f"hash={world.content_hash[:12]} segments={len(world.segments)} "
+        f"circles={len(world.circles)} size={w:.2f}x{h:.2f} m"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="navdata",

@@ -146,7 +146,7 @@ def _info(args: argparse.Namespace) -> int:
         f"min {ret.get('min', 0):.2f}, max {ret.get('max', 0):.2f}",
         f"size         {size / 1e6:.2f} MB on disk",
     ]
-    from navdata.dataset.validate import dataset_backend
+    from navdata.dataset.format import dataset_backend
 
     backend = dataset_backend(ds.meta)
     if backend != "kinematic":  # the lines of a kinematic dataset are those of before

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from navdata.cli import int_arg, output_file
+from navdata.cli import int_arg, output_file, world_summary
 
 
 def add_world_import(sub: Any) -> None:
@@ -35,7 +35,6 @@ def add_world_import(sub: Any) -> None:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from navdata.cli.world import summary
     from navdata.worlds.rosmap import ImportConfig, import_map
 
     out = output_file(args.out, suffixes=(".json",), force=args.force)
@@ -44,7 +43,7 @@ def _import(args: argparse.Namespace) -> int:
                        max_cells=int_arg(args.max_cells, "--max-cells", 1))
     world = import_map(args.map, cfg)
     path = world.save(out)
-    print(f"{summary(world)} -> {path}")
+    print(f"{world_summary(world)} -> {path}")
     return 0
 
 

@@ -7,7 +7,7 @@ import json
 import logging
 from typing import Any
 
-from navdata.cli import image_file, int_arg, output_file
+from navdata.cli import image_file, int_arg, output_file, world_summary
 
 log = logging.getLogger(__name__)
 
@@ -61,16 +61,6 @@ def parse_params(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def summary(world: Any) -> str:
-    """One line: family, seed, hash, segment and circle counts, size."""
-    w, h = world.size
-    return (
-        f"{world.family} seed={world.seed} version={world.generator_version} "
-        f"hash={world.content_hash[:12]} segments={len(world.segments)} "
-        f"circles={len(world.circles)} size={w:.2f}x{h:.2f} m"
-    )
-
-
 def _generate(args: argparse.Namespace) -> int:
     from navdata.worlds import generate
 
@@ -78,7 +68,7 @@ def _generate(args: argparse.Namespace) -> int:
     out = output_file(args.out, force=args.force)
     world = generate(args.family, seed, parse_params(args.param) or None)
     path = world.save(out)
-    print(f"{summary(world)} -> {path}")
+    print(f"{world_summary(world)} -> {path}")
     return 0
 
 
@@ -93,5 +83,5 @@ def _show(args: argparse.Namespace) -> int:
     world = load_world_file(args.world)
     tasks = sample_tasks(world, n, seed) if n > 0 else None
     path = save_world_png(world, out, tasks=tasks)
-    print(f"{summary(world)} -> {path}")
+    print(f"{world_summary(world)} -> {path}")
     return 0

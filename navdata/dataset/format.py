@@ -581,3 +581,11 @@ def check_meta_seal(meta: Mapping[str, Any]) -> str | None:
     if got != meta_self_hash(meta):
         return f"{NAVDATA_PATH}: self-hash mismatch (file modified or corrupt)"
     return None
+
+
+def dataset_backend(meta: dict[str, Any]) -> str:
+    """The simulator backend a dataset was generated on ("kinematic" when not recorded),
+    from its ``meta/navdata.json``."""
+    preset = meta.get("preset")
+    inner = preset.get("backend") if isinstance(preset, dict) else None
+    return str(meta.get("backend") or inner or "kinematic")

@@ -133,9 +133,7 @@ def replay(ds: NavDataset, episodes: Sequence[int] | None = None) -> dict[str, n
     Raises ValueError if the simulator ends an episode at another step than stored, or
     for a dataset of another backend than the kinematic one (not bit-exact).
     """
-    from navdata.dataset.validate import dataset_backend
-
-    backend = dataset_backend(ds.meta)
+    backend = fmt.dataset_backend(ds.meta)
     if backend != "kinematic":
         raise ValueError(f"this dataset was generated on the {backend} backend: replay is "
                          "bit-exact only for the kinematic backend")

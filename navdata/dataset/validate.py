@@ -80,7 +80,7 @@ def validate(
     problems = _check_meta(meta)
     if problems:
         return problems
-    backend = dataset_backend(meta)
+    backend = fmt.dataset_backend(meta)
     if replay and backend != "kinematic":
         raise ValueError(f"{root} was generated on the {backend} backend: bit-exact replay "
                          "holds only for the kinematic backend (validate it without --replay)")
@@ -107,13 +107,6 @@ def validate(
 
     return verify(root, workers=workers, executor=executor, scheduler=scheduler,
                   progress=progress, dask_log_level=dask_log_level)
-
-
-def dataset_backend(meta: dict[str, Any]) -> str:
-    """The simulator backend a dataset was generated on ("kinematic" when not recorded)."""
-    preset = meta.get("preset")
-    inner = preset.get("backend") if isinstance(preset, dict) else None
-    return str(meta.get("backend") or inner or "kinematic")
 
 
 def _check_meta(meta: Any) -> list[str]:
@@ -212,7 +205,7 @@ def _check_data_files(root: Path, info: fmt.Info, meta: dict[str, Any], eps: pa.
         sub = {k: (v[sel] if isinstance(v, np.ndarray) else
                    [x for x, s in zip(v, sel, strict=True) if s]) for k, v in ep_cols.items()}
         msg = (checks.check_frames(cols, sub, sim, len(tasks),
-                                   exact_motion=dataset_backend(meta) == "kinematic")
+                                   exact_motion=fmt.dataset_backend(meta) == "kinematic")
                or checks.check_episode_outcomes(cols, sub, tasks, families))
         if msg:
             meaning.append(f"{rel}: {msg}")
