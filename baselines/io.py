@@ -158,11 +158,12 @@ def write_json(path: str | Path, obj: Any) -> None:
     """Write JSON via a temporary file and an atomic rename."""
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n")
+    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=json_default) + "\n")
     os.replace(tmp, p)
 
 
-def _json_default(x: Any) -> Any:
+def json_default(x: Any) -> Any:
+    """`json.dumps`'s default: numpy scalars and arrays as Python numbers and lists."""
     if isinstance(x, np.generic):
         return x.item()
     if isinstance(x, np.ndarray):

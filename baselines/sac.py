@@ -21,7 +21,7 @@ from typing import Any
 import torch
 
 from baselines.nets import ACTION_DIM, Critics, GaussianActor
-from baselines.td3 import _adam, autocast, matmul_dtype
+from baselines.td3 import adam, autocast, matmul_dtype
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,9 @@ class SAC:
         for p in self.critics_target.parameters():
             p.requires_grad_(False)
         self.log_alpha = torch.nn.Parameter(torch.tensor(float(args.init_alpha)).log())
-        self.actor_opt = _adam(list(self.actor.parameters()), actor_lr)
-        self.critic_opt = _adam(list(self.critics.parameters()), critic_lr)
-        self.alpha_opt = _adam([self.log_alpha], actor_lr)
+        self.actor_opt = adam(list(self.actor.parameters()), actor_lr)
+        self.critic_opt = adam(list(self.critics.parameters()), critic_lr)
+        self.alpha_opt = adam([self.log_alpha], actor_lr)
         self._online = list(self.critics.parameters())
         self._target = list(self.critics_target.parameters())
         self._actor_params = list(self.actor.parameters())

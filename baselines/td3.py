@@ -80,7 +80,8 @@ class Args:
     pre-train by behaviour cloning, then a small alpha to let Q steer fine-tuning."""
 
 
-def _adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
+def adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
+    """Adam over `params`, fused where this torch has it (else foreach)."""
     try:
         return torch.optim.Adam(params, lr=lr, fused=True)
     except (RuntimeError, TypeError):  # older torch without fused CPU Adam
@@ -129,8 +130,8 @@ class TD3:
         self.critics_target.load_state_dict(self.critics.state_dict())
         for p in (*self.actor_target.parameters(), *self.critics_target.parameters()):
             p.requires_grad_(False)
-        self.actor_opt = _adam(list(self.actor.parameters()), actor_lr)
-        self.critic_opt = _adam(list(self.critics.parameters()), critic_lr)
+        self.actor_opt = adam(list(self.actor.parameters()), actor_lr)
+        self.critic_opt = adam(list(self.critics.parameters()), critic_lr)
         self._online = [*self.actor.parameters(), *self.critics.parameters()]
         self._target = [*self.actor_target.parameters(), *self.critics_target.parameters()]
         self._actor_params = list(self.actor.parameters())

@@ -466,7 +466,7 @@ def _loss_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
 def _dumps(obj: Any) -> str:
     import json
 
-    return json.dumps(obj, default=io._json_default)
+    return json.dumps(obj, default=io.json_default)
 
 
 def build_parser() -> Any:

@@ -134,13 +134,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _suite_build_private(args: argparse.Namespace) -> int:
     import os
 
-    from navdata.eval.private import _check_outside, build_private_suite, create_secret
+    from navdata.eval.private import build_private_suite, check_outside, create_secret
 
     if args.secret is None or args.out is None or args.out.suffix != ".json":
         raise ValueError("--private needs --secret FILE and --out FILE.json")
     if args.check or args.split:
         raise ValueError("--private cannot be combined with --check or --split")
-    _check_outside(args.out)
+    check_outside(args.out)
     if args.out.exists():
         raise ValueError(f"{args.out} exists already (a private suite is never overwritten)")
     if args.new_secret:

@@ -181,14 +181,14 @@ def _check_data_files(root: Path, info: fmt.Info, meta: dict[str, Any], eps: pa.
                       manifest: dict[str, Any]) -> tuple[list[str], dict[str, Any]]:
     """Stages 3 and 4 in one pass over the data files (one file in memory at a time);
     returns stage 3's problems if there are any, else stage 4's, and the recomputed stats."""
-    from navdata.dataset.writer import _Moments
+    from navdata.dataset.writer import Moments
 
     ctx = _semantic_context(root, meta)
     schema = fmt.frame_schema(info.features)
     ep_file = list(zip(fmt.to_numpy(eps.column("data/chunk_index")).tolist(),
                        fmt.to_numpy(eps.column("data/file_index")).tolist(), strict=True))
     ep_cols = checks.episode_columns(eps)
-    moments = {k: _Moments() for k in info.features}
+    moments = {k: Moments() for k in info.features}
     damaged: list[str] = []
     meaning: list[str] = [ctx] if isinstance(ctx, str) else []
     for c, f in dict.fromkeys(ep_file):

@@ -26,7 +26,7 @@ log = logging.getLogger(__name__)
 
 
 @dataclass
-class _Moments:
+class Moments:
     """Running per-component count / mean / M2 / min / max of one feature."""
 
     count: int = 0
@@ -185,7 +185,7 @@ def write_dataset(
     features = fmt.frame_features(scan_beams, state_beams)
     schema = fmt.frame_schema(features)
     max_frames = max_frames_per_file or frames_per_file(features)
-    moments = {k: _Moments() for k in features}
+    moments = {k: Moments() for k in features}
     buf = _FileBuffer()
     file_no = 0
     total = 0
@@ -244,7 +244,7 @@ def _write_meta(
     features: Mapping[str, fmt.Feature],
     tasks: list[str],
     total: int,
-    moments: dict[str, _Moments],
+    moments: dict[str, Moments],
     navdata_meta: dict[str, Any],
     render_card: Callable[[dict[str, Any]], str] | None,
 ) -> fmt.Info:

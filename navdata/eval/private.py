@@ -25,7 +25,7 @@ import os
 import secrets
 from pathlib import Path
 
-from navdata.eval.standard import SUITE_VERSION, SuiteBuildConfig, _build_suite
+from navdata.eval.standard import SUITE_VERSION, SuiteBuildConfig, build_suite
 from navdata.eval.suite import Suite, SuiteError
 
 SECRET_FORMAT = "navdata.secret/1"
@@ -39,7 +39,8 @@ def _checkout_root() -> Path:
     return Path(navdata.__file__).resolve().parents[1]
 
 
-def _check_outside(path: Path) -> None:
+def check_outside(path: Path) -> None:
+    """Raise SuiteError unless a secret's `path` lies outside the checkout and the package."""
     p = path.resolve()
     root = _checkout_root()
     pkg = root / "navdata"
@@ -52,7 +53,7 @@ def _check_outside(path: Path) -> None:
 def create_secret(path: str | Path) -> Path:
     """Write a new random secret to `path` (mode 0600; refuses to overwrite)."""
     path = Path(path)
-    _check_outside(path)
+    check_outside(path)
     doc = {"format": SECRET_FORMAT, "secret": secrets.token_hex(32)}
     try:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
@@ -66,7 +67,7 @@ def create_secret(path: str | Path) -> Path:
 def read_secret(path: str | Path) -> bytes:
     """The secret bytes of a secret file (outside the repository; not group/world-readable)."""
     path = Path(path)
-    _check_outside(path)
+    check_outside(path)
     try:
         st = path.stat()
         doc = json.loads(path.read_text()) if st.st_size < 4096 else None
@@ -110,4 +111,4 @@ def build_private_suite(secret_path: str | Path, config: SuiteBuildConfig | None
              "config": dataclasses.asdict(cfg)}
     desc = (f"navdata private suite v{SUITE_VERSION}: {cfg.worlds_per_family} worlds x "
             f"{cfg.tasks_per_world} tasks per family from secret seeds (keep this file private)")
-    return _build_suite(name, seeds, cfg, build, desc)
+    return build_suite(name, seeds, cfg, build, desc)

@@ -16,7 +16,7 @@ import logging
 import os
 from pathlib import Path
 
-from navdata.eval.standard import SuiteBuildConfig, _world_tasks
+from navdata.eval.standard import SuiteBuildConfig, world_tasks
 from navdata.eval.suite import SUITE_FORMAT, Suite, SuiteError, SuiteTask
 
 log = logging.getLogger(__name__)
@@ -41,7 +41,7 @@ def sample_suite(world_path: str | Path, n_tasks: int, seed: int, *,
     cfg = dataclasses.replace(base, oversample=max(base.oversample, n_tasks // 2))
     fam = world.family
     try:
-        drawn = _world_tasks(world, fam, seed, world.generator_version, cfg)
+        drawn = world_tasks(world, fam, seed, world.generator_version, cfg)
     except ValueError as e:  # SuiteError or sample_tasks' ValueError
         raise SuiteError(f"{world_path.name}: {e}") from None
     suite_dir = Path(out).parent if out is not None else Path.cwd()

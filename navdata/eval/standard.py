@@ -83,10 +83,10 @@ def build_standard_suite(split: str, config: SuiteBuildConfig | None = None) -> 
     build = {"split": split, "config": dataclasses.asdict(cfg)}
     desc = (f"navdata standard {split} suite v{SUITE_VERSION}: {cfg.worlds_per_family} worlds x "
             f"{cfg.tasks_per_world} tasks per family from the {split} seed ranges")
-    return _build_suite(standard_name(split), seeds, cfg, build, desc)
+    return build_suite(standard_name(split), seeds, cfg, build, desc)
 
 
-def _build_suite(name: str, seeds: dict[str, Any], cfg: SuiteBuildConfig, build: dict[str, Any],
+def build_suite(name: str, seeds: dict[str, Any], cfg: SuiteBuildConfig, build: dict[str, Any],
                  desc: str) -> Suite:
     from navdata.worlds import GENERATOR_VERSIONS, generate
 
@@ -95,7 +95,7 @@ def _build_suite(name: str, seeds: dict[str, Any], cfg: SuiteBuildConfig, build:
     for fam, fam_seeds in seeds.items():
         for seed in fam_seeds:
             world = generate(fam, seed)
-            for t in _world_tasks(world, fam, seed, str(GENERATOR_VERSIONS[fam]), cfg):
+            for t in world_tasks(world, fam, seed, str(GENERATOR_VERSIONS[fam]), cfg):
                 tasks.append(t)
                 worlds.append(world)
         log.info("suite %s: %s done (%d tasks)", name, fam, len(tasks))
@@ -112,7 +112,7 @@ def _seed_range(splits: Any, family: str, split: str) -> tuple[int, int]:
     return int(lo), int(hi)
 
 
-def _world_tasks(world: Any, fam: str, seed: int, version: str,
+def world_tasks(world: Any, fam: str, seed: int, version: str,
                  cfg: SuiteBuildConfig) -> list[SuiteTask]:
     from navdata.experts.astar import shortest_path_length
     from navdata.worlds import sample_tasks

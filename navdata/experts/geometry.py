@@ -17,7 +17,7 @@ from navdata.worlds.world import World
 
 
 @njit(cache=True, inline="always")
-def _point_segment_dist(px, py, x0, y0, x1, y1):  # type: ignore[no-untyped-def]
+def point_segment_dist(px, py, x0, y0, x1, y1):  # type: ignore[no-untyped-def]
     dx = x1 - x0
     dy = y1 - y0
     ll = dx * dx + dy * dy
@@ -43,7 +43,7 @@ def points_clearance_kernel(points, segments, circles, bounds):  # type: ignore[
             continue
         best = np.inf
         for s in range(segments.shape[0]):
-            d = _point_segment_dist(
+            d = point_segment_dist(
                 px, py, segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
             )
             if d < best:
@@ -62,7 +62,7 @@ def _orient(ax, ay, bx, by, cx, cy):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, inline="always")
-def _seg_seg_dist(ax, ay, bx, by, cx, cy, dx, dy):  # type: ignore[no-untyped-def]
+def seg_seg_dist(ax, ay, bx, by, cx, cy, dx, dy):  # type: ignore[no-untyped-def]
     o1 = _orient(ax, ay, bx, by, cx, cy)
     o2 = _orient(ax, ay, bx, by, dx, dy)
     o3 = _orient(cx, cy, dx, dy, ax, ay)
@@ -71,10 +71,10 @@ def _seg_seg_dist(ax, ay, bx, by, cx, cy, dx, dy):  # type: ignore[no-untyped-de
         (o3 > 0.0 and o4 < 0.0) or (o3 < 0.0 and o4 > 0.0)
     ):
         return 0.0
-    d = _point_segment_dist(ax, ay, cx, cy, dx, dy)
-    d = min(d, _point_segment_dist(bx, by, cx, cy, dx, dy))
-    d = min(d, _point_segment_dist(cx, cy, ax, ay, bx, by))
-    d = min(d, _point_segment_dist(dx, dy, ax, ay, bx, by))
+    d = point_segment_dist(ax, ay, cx, cy, dx, dy)
+    d = min(d, point_segment_dist(bx, by, cx, cy, dx, dy))
+    d = min(d, point_segment_dist(cx, cy, ax, ay, bx, by))
+    d = min(d, point_segment_dist(dx, dy, ax, ay, bx, by))
     return d
 
 
@@ -95,13 +95,13 @@ def segments_clearance_kernel(segs, segments, circles, bounds):  # type: ignore[
             continue
         best = np.inf
         for s in range(segments.shape[0]):
-            d = _seg_seg_dist(
+            d = seg_seg_dist(
                 ax, ay, bx, by, segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
             )
             if d < best:
                 best = d
         for c in range(circles.shape[0]):
-            d = _point_segment_dist(circles[c, 0], circles[c, 1], ax, ay, bx, by) - circles[c, 2]
+            d = point_segment_dist(circles[c, 0], circles[c, 1], ax, ay, bx, by) - circles[c, 2]
             if d < best:
                 best = d
         out[i] = best

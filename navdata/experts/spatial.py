@@ -25,9 +25,9 @@ import numpy as np
 from numba import njit
 
 from navdata.experts.geometry import (
-    _point_segment_dist,
-    _seg_seg_dist,
+    point_segment_dist,
     points_clearance_kernel,
+    seg_seg_dist,
     segments_clearance_kernel,
 )
 from navdata.sim.geometry import GRID_CELL, compile_world
@@ -41,7 +41,7 @@ GRID_MIN_ITEMS = 512
 def _item_dist_point(seg, cir, k, px, py):  # type: ignore[no-untyped-def]
     n = seg.shape[0]
     if k < n:
-        return _point_segment_dist(px, py, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3])
+        return point_segment_dist(px, py, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3])
     c = k - n
     return math.hypot(px - cir[c, 0], py - cir[c, 1]) - cir[c, 2]
 
@@ -178,17 +178,17 @@ def _segments_kernel(segs, seg, cir, bounds, cs, items, ox, oy, nx, ny, cap):  #
             for iy in range(iy0, iy1 + 1):
                 ccx = ox + (ix + 0.5) * GRID_CELL
                 ccy = oy + (iy + 0.5) * GRID_CELL
-                if _point_segment_dist(ccx, ccy, ax, ay, bx, by) > reach:
+                if point_segment_dist(ccx, ccy, ax, ay, bx, by) > reach:
                     continue  # no point of this cell is within cap of the query
                 cell = ix * ny + iy
                 for j in range(cs[cell], cs[cell + 1]):
                     k = items[j]
                     if k < n_seg:
-                        d = _seg_seg_dist(ax, ay, bx, by, seg[k, 0], seg[k, 1], seg[k, 2],
+                        d = seg_seg_dist(ax, ay, bx, by, seg[k, 0], seg[k, 1], seg[k, 2],
                                           seg[k, 3])
                     else:
                         c = k - n_seg
-                        d = _point_segment_dist(cir[c, 0], cir[c, 1], ax, ay, bx, by) - cir[c, 2]
+                        d = point_segment_dist(cir[c, 0], cir[c, 1], ax, ay, bx, by) - cir[c, 2]
                     if d < best:
                         best = d
         out[i] = best

@@ -50,13 +50,13 @@ def draw_episode(ep: EpisodeFrames, ax: object, frame: int = -1) -> object:
 def save_episodes_png(episodes: Sequence[EpisodeFrames], path: str | Path, *, frame: int = -1,
                       dpi: int = 110) -> Path:
     """One panel per episode side by side, written to `path` (PNG)."""
-    from navdata.worlds.plot import _pyplot
+    from navdata.worlds.plot import import_pyplot
 
     if not episodes:
         raise ValueError("no episodes to draw")
     for ep in episodes:
         _frame_index(ep, frame)
-    plt = _pyplot()
+    plt = import_pyplot()
     n = len(episodes)
     cols = min(n, 3)
     rows = -(-n // cols)
@@ -73,11 +73,11 @@ def save_episodes_png(episodes: Sequence[EpisodeFrames], path: str | Path, *, fr
 
 def save_figure(fig: Any, path: str | Path, dpi: int, **savefig: Any) -> Path:
     """Lay out, write (creating the directory) and close a matplotlib figure."""
-    from navdata.worlds.plot import _pyplot
+    from navdata.worlds.plot import import_pyplot
 
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi, **savefig)
-    _pyplot().close(fig)
+    import_pyplot().close(fig)
     return out

@@ -129,7 +129,7 @@ def render_frame(path: str | Path, frame: int, out: str | Path, *, prefix: str =
     half-width centred on the robot (marked on the map)."""
     from matplotlib.patches import Rectangle
 
-    from navdata.worlds.plot import _pyplot
+    from navdata.worlds.plot import import_pyplot
 
     data = latest_at(path, frame, prefix)
     walls = data.get(f"/{prefix}map/world/walls", {}).get("LineStrips2D:strips")
@@ -139,7 +139,7 @@ def render_frame(path: str | Path, frame: int, out: str | Path, *, prefix: str =
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     robot = data.get(f"/{prefix}map/robot", {}).get("Points2D:positions")
     zoom = around is not None and bool(robot)
-    plt = _pyplot()
+    plt = import_pyplot()
     size = 7.0
     aspect = float(hi[1] - lo[1]) / max(float(hi[0] - lo[0]), 1e-9)
     fig, axes = plt.subplots(1, 2 if zoom else 1, squeeze=False,

@@ -263,7 +263,9 @@ def inflate(grid: OccupancyGrid, radius: float) -> OccupancyGrid:
 
 
 @numba.njit(cache=True)
-def _label(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def label_components(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(labels, sizes) of the 4-connected components of a (H, W) bool mask (see
+    `free_components`)."""
     h, w = free.shape
     labels = np.full((h, w), -1, dtype=np.int32)
     queue = np.empty(h * w, dtype=np.int64)
@@ -298,7 +300,7 @@ def free_components(grid: OccupancyGrid) -> tuple[np.ndarray, np.ndarray]:
     Returns ``(labels, sizes)``: labels int32 (H, W), -1 on occupied cells, else the
     component id (0.., in row-major order of first cell); sizes int64 (K,) cell counts.
     """
-    return _label(grid.free)
+    return label_components(grid.free)
 
 
 def reachable(grid: OccupancyGrid, rc) -> np.ndarray:

@@ -77,7 +77,7 @@ def box_segments(cx: float, cy: float, hx: float, hy: float, yaw: float = 0.0) -
     return np.column_stack([pts, np.roll(pts, -1, axis=0)])
 
 
-def _point_seg_dist(p: np.ndarray, seg: np.ndarray) -> np.ndarray:
+def point_seg_dist(p: np.ndarray, seg: np.ndarray) -> np.ndarray:
     """(P, 2) points × (S, 4) segments → (P, S) distances."""
     a = seg[None, :, :2]
     d = seg[None, :, 2:] - a
@@ -91,7 +91,7 @@ def _point_seg_dist(p: np.ndarray, seg: np.ndarray) -> np.ndarray:
 def nearest_segment(px: float, py: float, seg: np.ndarray) -> tuple[int, float]:
     """Index of, and distance [m] to, the segment (S, 4) nearest to point (px, py)
     (first one on ties; (-1, inf) if there are none). Same arithmetic as
-    `_point_seg_dist`, so both agree bit for bit."""
+    `point_seg_dist`, so both agree bit for bit."""
     best, k = np.inf, -1
     for i in range(seg.shape[0]):
         dx, dy = seg[i, 2] - seg[i, 0], seg[i, 3] - seg[i, 1]

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from navdata.worlds.layout import (
-    _point_seg_dist,
     box_segments,
     connectivity_ok,
     nearest_segment,
     obstacle_gap,
+    point_seg_dist,
 )
 from navdata.worlds.world import World
 
@@ -77,11 +77,12 @@ def nearest_wall(points: np.ndarray, walls: np.ndarray) -> np.ndarray:
     out = np.empty(len(points))
     step = max(1, 200_000 // len(walls))
     for i in range(0, len(points), step):
-        out[i : i + step] = _point_seg_dist(points[i : i + step], walls).min(axis=1)
+        out[i : i + step] = point_seg_dist(points[i : i + step], walls).min(axis=1)
     return out
 
 
-def _keep_out_ok(xy: np.ndarray, reach: float, keep_out: np.ndarray) -> bool:
+def keep_out_ok(xy: np.ndarray, reach: float, keep_out: np.ndarray) -> bool:
+    """Whether `xy` [m] keeps `reach` [m] from every (K, 3) keep-out disc (x, y, r)."""
     if len(keep_out) == 0:
         return True
     d = np.hypot(keep_out[:, 0] - xy[0], keep_out[:, 1] - xy[1]) - keep_out[:, 2]
@@ -168,7 +169,7 @@ def _try_box(rng, placed: Placed, candidates, wall_dist, spec: ObstacleSpec, jit
             if snapped is None:
                 continue
             xy = np.array(snapped)
-        if not _keep_out_ok(xy, float(np.hypot(hx, hy)), keep):
+        if not keep_out_ok(xy, float(np.hypot(hx, hy)), keep):
             continue
         box = box_segments(xy[0], xy[1], hx, hy, yaw)
         gap = obstacle_gap(box, None, placed.segments, placed.circles, ignore_touching=backed)
@@ -187,7 +188,7 @@ def _try_cylinder(
         return False
     for _t in range(spec.tries):
         xy = candidates[pool[rng.integers(len(pool))]] + rng.uniform(-jitter, jitter, 2)
-        if not _keep_out_ok(xy, r, keep):
+        if not keep_out_ok(xy, r, keep):
             continue
         c = np.array([xy[0], xy[1], r])
         if obstacle_gap(np.zeros((0, 4)), c, placed.segments, placed.circles) >= spec.min_gap:

@@ -20,7 +20,8 @@ IMAGE_SUFFIXES = (".png", ".svg", ".pdf", ".jpg", ".jpeg")
 """Image formats `save_world_png` and the CLI's `--out` write (chosen by the suffix)."""
 
 
-def _pyplot():
+def import_pyplot():
+    """matplotlib.pyplot, on the Agg backend unless one was chosen already."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -43,7 +44,7 @@ def plot_world(
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle
 
-    plt = _pyplot()
+    plt = import_pyplot()
     if ax is None:
         w, h = world.size
         scale = 8.0 / max(w, h)
@@ -83,7 +84,7 @@ def plot_world(
 def save_world_png(world: World, path: str | Path, *, dpi: int = 100, **kw: Any) -> Path:
     """Plot `world` (keywords as `plot_world`) and write an image to `path` (format from
     its suffix, one of `IMAGE_SUFFIXES`; PNG for the usual `.png`)."""
-    plt = _pyplot()
+    plt = import_pyplot()
     ax = plot_world(world, **kw)
     fig = ax.figure
     fig.tight_layout()

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from navdata.worlds.layout import box_segments, obstacle_gap
-from navdata.worlds.obstacles import Placed, _keep_out_ok
+from navdata.worlds.obstacles import Placed, keep_out_ok
 
 __all__ = ["bsp_rooms", "cut_doors", "add_tables", "shared_runs"]
 
@@ -163,7 +163,7 @@ def add_tables(
         for _t in range(tries):
             xy = candidates[rng.integers(len(candidates))]
             hx, hy = rng.uniform(*half, size=2)
-            if not _keep_out_ok(xy, float(np.hypot(hx, hy)), keep_out):
+            if not keep_out_ok(xy, float(np.hypot(hx, hy)), keep_out):
                 continue
             top = box_segments(xy[0], xy[1], hx, hy)
             if obstacle_gap(top, None, placed.segments, placed.circles) < min_gap:

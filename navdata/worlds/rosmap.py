@@ -305,9 +305,9 @@ def cells_to_segments(seg_cells: np.ndarray, resolution: float,
 def fill_small_pockets(blocked: np.ndarray, min_cells: float) -> tuple[np.ndarray, int]:
     """Fill 4-connected free components of fewer than `min_cells` cells; returns the new
     grid and how many components were filled."""
-    from navdata.worlds.grid import _label
+    from navdata.worlds.grid import label_components
 
-    labels, sizes = _label(~blocked)
+    labels, sizes = label_components(~blocked)
     small = np.flatnonzero(sizes < min_cells)
     if small.size == 0:
         return blocked, 0

@@ -136,12 +136,12 @@ def test_hand_written_actor_gradients_equal_autograd():
 
 
 def test_adam_step_is_bitwise_the_optimizer_step():
-    from baselines.td3 import _adam, adam_step
+    from baselines.td3 import adam, adam_step
 
     torch.manual_seed(6)
     nets = [Actor(40), Actor(40)]
     nets[1].load_state_dict(nets[0].state_dict())
-    opts = [_adam(list(n.parameters()), 1e-3) for n in nets]
+    opts = [adam(list(n.parameters()), 1e-3) for n in nets]
     for i in range(4):
         grads = [torch.randn_like(p) for p in nets[0].parameters()]
         for net, opt, fast in zip(nets, opts, (True, False), strict=True):

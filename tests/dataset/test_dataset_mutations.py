@@ -30,14 +30,14 @@ def reseal(root: Path, *, stats: bool = False) -> None:
     """Recompute what an attacker can: the summary and world list, optionally stats.json,
     the manifest of every file and the self-hash of meta/navdata.json."""
     from navdata.dataset.reader import read_episodes
-    from navdata.dataset.writer import _Moments, summarize, world_specs
+    from navdata.dataset.writer import Moments, summarize, world_specs
 
     meta = json.loads((root / fmt.NAVDATA_PATH).read_text())
     eps = read_episodes(root)
     if stats:
         info = fmt.Info.load(root)
         t = pq.read_table(root / DATA0)
-        m = {k: _Moments() for k in info.features}
+        m = {k: Moments() for k in info.features}
         for k in info.features:
             m[k].add(fmt.to_numpy(t.column(k)))
         fmt.write_json(root / fmt.STATS_PATH, {k: v.to_dict() for k, v in m.items()})
