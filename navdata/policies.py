@@ -14,10 +14,8 @@ from typing import Any
 import numpy as np
 
 from navdata.sim.config import RobotConfig
+from navdata.spec import StateLayout
 
-GOAL_DISTANCE, GOAL_BEARING = -4, -3
-"""Indices of goal distance [m] and bearing [rad] in the state, from its end (the state is
-K range sectors, then goal (d, bearing) and previous (v, ω); see navdata.sim.core)."""
 FRONT_DEG = 20.0
 """The goal-seeker's "in front" cone: sectors centred within ±FRONT_DEG of the heading."""
 
@@ -95,12 +93,13 @@ class GoalSeekerPolicy:
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         c = self.config
-        bearing = np.asarray(obs["state"], np.float64)[:, GOAL_BEARING]
+        state = np.asarray(obs["state"])
+        lay = StateLayout.for_width(state.shape[1])
+        bearing = np.asarray(state[:, lay.goal_bearing], np.float64)
         w = np.clip(c.turn_gain * bearing / c.w_max, -1.0, 1.0)
         v = np.where(np.abs(bearing) < c.drive_bearing, 1.0, -1.0)
         if c.avoid_range is not None:
-            state = np.asarray(obs["state"])
-            k = state.shape[1] - 4
+            k = lay.beams
             front = state[:, front_sectors(k)].min(axis=1)
             blocked = front < c.avoid_range
             left, right = side_sectors(k)

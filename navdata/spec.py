@@ -173,6 +173,11 @@ class StateLayout:
     beams: int = 36
     """K, the range sectors at the front of the state."""
 
+    @classmethod
+    def for_width(cls, dim: int) -> StateLayout:
+        """The layout of a stored state vector of `dim` entries (K = dim − 4)."""
+        return cls(int(dim) - 4)
+
     @property
     def ranges(self) -> slice:
         """The K ranges [m]."""

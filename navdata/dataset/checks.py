@@ -34,7 +34,7 @@ from navdata.sim.core import CAUSE_COLLISION as COLLISION
 from navdata.sim.core import CAUSE_RUNNING as RUNNING
 from navdata.sim.core import CAUSE_SUCCESS as SUCCESS
 from navdata.sim.core import CAUSE_TIMEOUT as TIMEOUT
-from navdata.spec import action_to_command
+from navdata.spec import StateLayout, action_to_command
 
 _ATOL = 1e-5
 """Tolerance of the checks that recompute a transcendental function [m, rad]; replay
@@ -153,11 +153,11 @@ def _check_scan_state(cols, eps, sim, n_tasks) -> str | None:
     if bad.any():
         return _at(cols, bad, "observation.scan", f"has ranges outside the lidar's "
                    f"[{lid.range_min}, {lid.range_max}] m")
-    sectors = state.shape[1] - 4
-    bad = (pooled_sectors(scan, sectors) != state[:, :sectors]).any(axis=1)
+    lay = StateLayout.for_width(state.shape[1])
+    bad = (pooled_sectors(scan, lay.beams) != state[:, lay.ranges]).any(axis=1)
     if bad.any():
         return _at(cols, bad, "observation.state", "ranges are not the scan's pooled sectors")
-    bad = (cols["observation.goal_polar"] != state[:, sectors:sectors + 2]).any(axis=1)
+    bad = (cols["observation.goal_polar"] != state[:, lay.goal]).any(axis=1)
     if bad.any():
         return _at(cols, bad, "observation.goal_polar", "differs from observation.state's goal "
                    "distance and bearing")
@@ -170,13 +170,14 @@ def _goal_features(pose: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def _check_goal(ref, pose, goal, state, field) -> str | None:
-    sectors = state.shape[1] - 4
+    lay = StateLayout.for_width(state.shape[1])
     dist, bearing = _goal_features(pose, goal)
-    bad = np.abs(state[:, sectors] - dist) > _ATOL * (1 + dist)
+    bad = np.abs(state[:, lay.goal_distance] - dist) > _ATOL * (1 + dist)
     if bad.any():
+        got = float(state[bad][0, lay.goal_distance])
         return _at(ref, bad, field, "goal distance disagrees with the pose and the goal "
-                   f"({float(state[bad][0, sectors]):.4f} m, expected {float(dist[bad][0]):.4f} m)")
-    bad = np.abs(wrap_angle(state[:, sectors + 1] - bearing)) > _ATOL
+                   f"({got:.4f} m, expected {float(dist[bad][0]):.4f} m)")
+    bad = np.abs(wrap_angle(state[:, lay.goal_bearing] - bearing)) > _ATOL
     if bad.any():
         return _at(ref, bad, field, "goal bearing disagrees with the pose and the goal")
     return None
@@ -211,8 +212,8 @@ def _check_motion(cols, eps, sim, n_tasks, exact: bool = True) -> str | None:
     msg = _check_goal(cols, pose, goal[ep_row], state, "observation.state")
     if msg:
         return msg
-    sectors = state.shape[1] - 4
-    prev = state[:, sectors + 2:sectors + 4]
+    lay = StateLayout.for_width(state.shape[1])
+    prev = state[:, lay.prev_command]
     bad = np.zeros(len(pose), bool)
     bad[first] = (prev[first] != 0).any(axis=1)
     if bad.any():
@@ -223,7 +224,7 @@ def _check_motion(cols, eps, sim, n_tasks, exact: bool = True) -> str | None:
         last = np.cumsum(lengths) - 1
         after = np.empty_like(prev)
         after[:-1] = prev[1:]
-        after[last] = eps["final/observation.state"][:, sectors + 2:sectors + 4]
+        after[last] = eps["final/observation.state"][:, lay.prev_command]
         a = cols["action"].astype(np.float64)
         cmd = action_to_command(a, sim.robot)
         bad = (after != cmd.astype(np.float32)).any(axis=1)
@@ -281,12 +282,12 @@ def _check_final(cols, eps, sim, n_tasks) -> str | None:
     bad = ((scan < np.float32(lid.range_min)) | (scan > np.float32(lid.range_max))).any(axis=1)
     if bad.any():
         return _at(ref, bad, "final/observation.scan", "has ranges outside the lidar's limits")
-    sectors = state.shape[1] - 4
-    bad = (pooled_sectors(scan, sectors) != state[:, :sectors]).any(axis=1)
+    lay = StateLayout.for_width(state.shape[1])
+    bad = (pooled_sectors(scan, lay.beams) != state[:, lay.ranges]).any(axis=1)
     if bad.any():
         return _at(ref, bad, "final/observation.state", "ranges are not the final scan's "
                    "pooled sectors")
-    bad = (eps["final/observation.goal_polar"] != state[:, sectors:sectors + 2]).any(axis=1)
+    bad = (eps["final/observation.goal_polar"] != state[:, lay.goal]).any(axis=1)
     if bad.any():
         return _at(ref, bad, "final/observation.goal_polar", "differs from the final state")
     goal = np.array(eps["navdata/goal"], np.float64).reshape(-1, 2)
