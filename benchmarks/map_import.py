@@ -366,15 +366,15 @@ def _module_at(rev: str, name: str):
 def _packs_at(rev: str, worlds: dict, poses: int, list_range: float) -> dict:
     """`_scan_runs` with the visit lists of navdata/sim/visibility.py at `rev` (none
     before it existed)."""
-    from navdata.sim import visibility
+    from navdata.sim import pack
 
     old = _module_at(rev, "visibility")
-    keep = visibility.visit_lists
-    visibility.visit_lists = old.visit_lists if old else (lambda cw, reach: None)
+    keep = pack.visit_lists  # the name the packs build their lists with
+    pack.visit_lists = old.visit_lists if old else (lambda cw, reach: None)
     try:
         return _scan_runs(worlds, poses, list_range)
     finally:
-        visibility.visit_lists = keep
+        pack.visit_lists = keep
 
 
 def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dict:
@@ -398,8 +398,9 @@ def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dic
                 mod, runs = both[tag]
                 pack, slots, starts = runs[name]
                 out, clear = np.empty((poses, lid.beams)), np.empty(poses)
-                t = _scan_call(mod.scan_batch_culled_serial, pack, slots, starts, dirs, lid,
-                               out, clear)
+                kernel = getattr(mod, "scan_batch_culled_serial", None) or \
+                    mod._scan_batch_culled_serial  # its name before it was public
+                t = _scan_call(kernel, pack, slots, starts, dirs, lid, out, clear)
                 got[tag] = (out, clear)
                 if r:
                     key = f"{tag}_us"
