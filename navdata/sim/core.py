@@ -59,7 +59,7 @@ from navdata.sim.threads import NO_GUARD, parallel_guard
 from navdata.spec import action_to_command
 from navdata.worlds.world import World
 
-drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
+drop_stale_numba_cache(__file__, "lidar.py", "geometry.py", "../spec.py")  # CAUSE_* too
 
 
 PARALLEL_MIN_ENVS = 64
