@@ -302,7 +302,7 @@ def bench_lists(worlds: dict, list_range: float) -> dict:
 
 def _scan_runs(worlds: dict, poses: int, list_range: float) -> dict:
     """Per world: (pack, slots, task starts) for the scan timings."""
-    from navdata.sim.geometry import WorldPack
+    from navdata.sim.pack import WorldPack
     from navdata.worlds import sample_tasks
 
     runs = {}
@@ -329,7 +329,7 @@ def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
     with the visit lists the simulator builds): less sensitive to other processes than
     env-steps/s."""
     from navdata.sim.config import LidarConfig
-    from navdata.sim.lidar import _scan_batch_culled_serial, beam_table
+    from navdata.sim.lidar import beam_table, scan_batch_culled_serial
 
     lid = LidarConfig()
     dirs = beam_table(lid.beams)
@@ -338,7 +338,7 @@ def bench_scans(worlds: dict, rounds: int, poses: int = 1000) -> dict:
     best = dict.fromkeys(runs, np.inf)
     for r in range(rounds + 1):
         for name, (pack, slots, starts) in runs.items():
-            t = _scan_call(_scan_batch_culled_serial, pack, slots, starts, dirs, lid, out, clear)
+            t = _scan_call(scan_batch_culled_serial, pack, slots, starts, dirs, lid, out, clear)
             if r:  # round 0 compiles / warms up
                 best[name] = min(best[name], t)
     return {name: round(t / poses * 1e6, 2) for name, t in best.items()}
@@ -366,15 +366,15 @@ def _module_at(rev: str, name: str):
 def _packs_at(rev: str, worlds: dict, poses: int, list_range: float) -> dict:
     """`_scan_runs` with the visit lists of navdata/sim/visibility.py at `rev` (none
     before it existed)."""
-    from navdata.sim import visibility
+    from navdata.sim import pack
 
     old = _module_at(rev, "visibility")
-    keep = visibility.visit_lists
-    visibility.visit_lists = old.visit_lists if old else (lambda cw, reach: None)
+    keep = pack.visit_lists  # the name the packs build their lists with
+    pack.visit_lists = old.visit_lists if old else (lambda cw, reach: None)
     try:
         return _scan_runs(worlds, poses, list_range)
     finally:
-        visibility.visit_lists = keep
+        pack.visit_lists = keep
 
 
 def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dict:
@@ -398,8 +398,9 @@ def bench_scan_ab(worlds: dict, rev: str, rounds: int, poses: int = 1000) -> dic
                 mod, runs = both[tag]
                 pack, slots, starts = runs[name]
                 out, clear = np.empty((poses, lid.beams)), np.empty(poses)
-                t = _scan_call(mod._scan_batch_culled_serial, pack, slots, starts, dirs, lid,
-                               out, clear)
+                kernel = getattr(mod, "scan_batch_culled_serial", None) or \
+                    mod._scan_batch_culled_serial  # its name before it was public
+                t = _scan_call(kernel, pack, slots, starts, dirs, lid, out, clear)
                 got[tag] = (out, clear)
                 if r:
                     key = f"{tag}_us"

@@ -170,6 +170,16 @@ def load_world_source(args: argparse.Namespace, seed: int) -> World:
     return load_world_file(args.world) if args.world else generate(args.family, seed)
 
 
+def world_summary(world: World) -> str:
+    """One line: family, seed, hash, segment and circle counts, size."""
+    w, h = world.size
+    return (
+        f"{world.family} seed={world.seed} version={world.generator_version} "
+        f"hash={world.content_hash[:12]} segments={len(world.segments)} "
+        f"circles={len(world.circles)} size={w:.2f}x{h:.2f} m"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="navdata",
@@ -204,6 +214,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        from navdata.sim.threads import set_threading
+
+        set_threading()  # the command is the entry point that chooses numba's layer
         rc = args.func(args)
     except KeyboardInterrupt:
         print("navdata: interrupted", file=sys.stderr)

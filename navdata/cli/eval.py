@@ -144,13 +144,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _suite_build_private(args: argparse.Namespace) -> int:
     import os
 
-    from navdata.eval.private import _check_outside, build_private_suite, create_secret
+    from navdata.eval.private import build_private_suite, check_outside, create_secret
 
     if args.secret is None or args.out is None or args.out.suffix != ".json":
         raise ValueError("--private needs --secret FILE and --out FILE.json")
     if args.check or args.split:
         raise ValueError("--private cannot be combined with --check or --split")
-    _check_outside(args.out)
+    check_outside(args.out)
     if args.out.exists():
         raise ValueError(f"{args.out} exists already (a private suite is never overwritten)")
     if args.new_secret:
@@ -229,8 +229,8 @@ def _sandbox_config(args: argparse.Namespace) -> SandboxConfig:
 def _eval(args: argparse.Namespace) -> int:
     from navdata.eval.harness import MAX_BATCH, EvalConfig, evaluate
     from navdata.eval.results import check_out_dir, summary_json, write_result
-    from navdata.eval.submission import load_submission
     from navdata.eval.suite import load_suite
+    from navdata.sources import load_submission
 
     workers = int(_number(args.workers, "--workers", 1, 256, integer=True))
     batch = int(_number(args.batch_size, "--batch-size", 1, MAX_BATCH, integer=True))

@@ -34,6 +34,7 @@ from navdata.sim.core import CAUSE_COLLISION as COLLISION
 from navdata.sim.core import CAUSE_RUNNING as RUNNING
 from navdata.sim.core import CAUSE_SUCCESS as SUCCESS
 from navdata.sim.core import CAUSE_TIMEOUT as TIMEOUT
+from navdata.spec import StateLayout, action_to_command
 
 _ATOL = 1e-5
 """Tolerance of the checks that recompute a transcendental function [m, rad]; replay
@@ -158,11 +159,11 @@ def _check_scan_state(cols, eps, sim, n_tasks) -> str | None:
     if bad.any():
         return _at(cols, bad, "observation.scan", f"has ranges outside the lidar's "
                    f"[{lid.range_min}, {lid.range_max}] m")
-    sectors = state.shape[1] - 4
-    bad = (pooled_sectors(scan, sectors) != state[:, :sectors]).any(axis=1)
+    lay = StateLayout.for_width(state.shape[1])
+    bad = (pooled_sectors(scan, lay.beams) != state[:, lay.ranges]).any(axis=1)
     if bad.any():
         return _at(cols, bad, "observation.state", "ranges are not the scan's pooled sectors")
-    bad = (cols["observation.goal_polar"] != state[:, sectors:sectors + 2]).any(axis=1)
+    bad = (cols["observation.goal_polar"] != state[:, lay.goal]).any(axis=1)
     if bad.any():
         return _at(cols, bad, "observation.goal_polar", "differs from observation.state's goal "
                    "distance and bearing")
@@ -175,13 +176,14 @@ def _goal_features(pose: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def _check_goal(ref, pose, goal, state, field) -> str | None:
-    sectors = state.shape[1] - 4
+    lay = StateLayout.for_width(state.shape[1])
     dist, bearing = _goal_features(pose, goal)
-    bad = np.abs(state[:, sectors] - dist) > _ATOL * (1 + dist)
+    bad = np.abs(state[:, lay.goal_distance] - dist) > _ATOL * (1 + dist)
     if bad.any():
+        got = float(state[bad][0, lay.goal_distance])
         return _at(ref, bad, field, "goal distance disagrees with the pose and the goal "
-                   f"({float(state[bad][0, sectors]):.4f} m, expected {float(dist[bad][0]):.4f} m)")
-    bad = np.abs(wrap_angle(state[:, sectors + 1] - bearing)) > _ATOL
+                   f"({got:.4f} m, expected {float(dist[bad][0]):.4f} m)")
+    bad = np.abs(wrap_angle(state[:, lay.goal_bearing] - bearing)) > _ATOL
     if bad.any():
         return _at(ref, bad, field, "goal bearing disagrees with the pose and the goal")
     return None
@@ -218,8 +220,8 @@ def _check_motion(cols, eps, sim, n_tasks, exact: bool = True,
     msg = _check_goal(cols, pose, goal[ep_row], state, "observation.state")
     if msg:
         return msg
-    sectors = state.shape[1] - 4
-    prev = state[:, sectors + 2:sectors + 4]
+    lay = StateLayout.for_width(state.shape[1])
+    prev = state[:, lay.prev_command]
     bad = np.zeros(len(pose), bool)
     bad[first] = (prev[first] != 0).any(axis=1) & at_rest
     if bad.any():
@@ -230,9 +232,9 @@ def _check_motion(cols, eps, sim, n_tasks, exact: bool = True,
         last = np.cumsum(lengths) - 1
         after = np.empty_like(prev)
         after[:-1] = prev[1:]
-        after[last] = eps["final/observation.state"][:, sectors + 2:sectors + 4]
+        after[last] = eps["final/observation.state"][:, lay.prev_command]
         a = cols["action"].astype(np.float64)
-        cmd = np.stack([(a[:, 0] + 1.0) * 0.5 * sim.robot.v_max, a[:, 1] * sim.robot.w_max], 1)
+        cmd = action_to_command(a, sim.robot)
         bad = (after != cmd.astype(np.float32)).any(axis=1)
         if bad.any():
             return _at(cols, bad, "action", "does not give the velocity (prev_v, prev_w) of the "
@@ -250,7 +252,7 @@ def _check_terms(cols, eps, sim, n_tasks) -> str | None:
     if bad.any():
         return _at(cols, bad, "next.reward.arrive", "disagrees with next.cause")
     a = cols["action"].astype(np.float64)
-    v, w = (a[:, 0] + 1.0) * 0.5 * sim.robot.v_max, a[:, 1] * sim.robot.w_max
+    v, w = action_to_command(a, sim.robot).T
     vel = (np.where(v < rc.v_slow, rc.linear_penalty, 0.0)
            + np.where(np.abs(w) > rc.w_fast, rc.angular_penalty, 0.0))
     bad = cols["next.reward.velocity"] != vel
@@ -289,12 +291,12 @@ def _check_final(cols, eps, sim, n_tasks, measured: bool = False) -> str | None:
     bad = ((scan < np.float32(lid.range_min)) | (scan > np.float32(lid.range_max))).any(axis=1)
     if bad.any():
         return _at(ref, bad, "final/observation.scan", "has ranges outside the lidar's limits")
-    sectors = state.shape[1] - 4
-    bad = (pooled_sectors(scan, sectors) != state[:, :sectors]).any(axis=1)
+    lay = StateLayout.for_width(state.shape[1])
+    bad = (pooled_sectors(scan, lay.beams) != state[:, lay.ranges]).any(axis=1)
     if bad.any():
         return _at(ref, bad, "final/observation.state", "ranges are not the final scan's "
                    "pooled sectors")
-    bad = (eps["final/observation.goal_polar"] != state[:, sectors:sectors + 2]).any(axis=1)
+    bad = (eps["final/observation.goal_polar"] != state[:, lay.goal]).any(axis=1)
     if bad.any():
         return _at(ref, bad, "final/observation.goal_polar", "differs from the final state")
     goal = np.array(eps["navdata/goal"], np.float64).reshape(-1, 2)

@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from navdata.dataset import format as fmt
+from navdata.spec import CAUSE_SUCCESS
 
 TRANSITION_KEYS = ("s", "a", "r", "s_next", "terminated", "truncated")
 
@@ -66,7 +67,7 @@ class Episode:
 
     @property
     def success(self) -> bool:
-        return bool(self.length and self.cause[-1] == 1)
+        return bool(self.length and self.cause[-1] == CAUSE_SUCCESS)
 
     def __repr__(self) -> str:
         parts = []
@@ -272,10 +273,10 @@ def read_episodes(root: Path) -> pa.Table:
 
 
 def load(path: str | Path) -> NavDataset:
-    """Open a dataset directory (validates info.json and navdata.json on open), or
-    ``hf://ORG/NAME[@REV]``: pulled from the Hub and verified first (`navdata.hub`)."""
+    """Open a dataset directory (validates info.json and navdata.json on open). An
+    ``hf://ORG/NAME[@REV]`` address is opened by ``navdata.load`` (`navdata.sources`, which
+    pulls and verifies it first)."""
     if str(path).startswith("hf://"):
-        from navdata.hub import resolve_dataset
-
-        path = resolve_dataset(str(path))
+        raise ValueError(f"{path}: navdata.dataset.load opens a local directory; "
+                         "navdata.load(...) also pulls hf:// datasets")
     return NavDataset(path)

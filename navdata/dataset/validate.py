@@ -80,7 +80,7 @@ def validate(
     problems = _check_meta(meta)
     if problems:
         return problems
-    backend = dataset_backend(meta)
+    backend = fmt.dataset_backend(meta)
     if replay and meta.get("source") == "real":
         raise ValueError(f"{root} holds real recordings (source: real, imported from ROS bags): "
                          "replay does not apply, there is no simulated world to re-run "
@@ -111,13 +111,6 @@ def validate(
 
     return verify(root, workers=workers, executor=executor, scheduler=scheduler,
                   progress=progress, dask_log_level=dask_log_level)
-
-
-def dataset_backend(meta: dict[str, Any]) -> str:
-    """The simulator backend a dataset was generated on ("kinematic" when not recorded)."""
-    preset = meta.get("preset")
-    inner = preset.get("backend") if isinstance(preset, dict) else None
-    return str(meta.get("backend") or inner or "kinematic")
 
 
 def _check_meta(meta: Any) -> list[str]:
@@ -192,14 +185,14 @@ def _check_data_files(root: Path, info: fmt.Info, meta: dict[str, Any], eps: pa.
                       manifest: dict[str, Any]) -> tuple[list[str], dict[str, Any]]:
     """Stages 3 and 4 in one pass over the data files (one file in memory at a time);
     returns stage 3's problems if there are any, else stage 4's, and the recomputed stats."""
-    from navdata.dataset.writer import _Moments
+    from navdata.dataset.writer import Moments
 
     ctx = _semantic_context(root, meta)
     schema = fmt.frame_schema(info.features)
     ep_file = list(zip(fmt.to_numpy(eps.column("data/chunk_index")).tolist(),
                        fmt.to_numpy(eps.column("data/file_index")).tolist(), strict=True))
     ep_cols = checks.episode_columns(eps)
-    moments = {k: _Moments() for k in info.features}
+    moments = {k: Moments() for k in info.features}
     damaged: list[str] = []
     meaning: list[str] = [ctx] if isinstance(ctx, str) else []
     for c, f in dict.fromkeys(ep_file):
@@ -216,7 +209,7 @@ def _check_data_files(root: Path, info: fmt.Info, meta: dict[str, Any], eps: pa.
         sub = {k: (v[sel] if isinstance(v, np.ndarray) else
                    [x for x, s in zip(v, sel, strict=True) if s]) for k, v in ep_cols.items()}
         msg = (checks.check_frames(cols, sub, sim, len(tasks),
-                                   exact_motion=dataset_backend(meta) == "kinematic",
+                                   exact_motion=fmt.dataset_backend(meta) == "kinematic",
                                    measured=meta.get("source") == "real")
                or checks.check_episode_outcomes(cols, sub, tasks, families))
         if msg:

@@ -47,16 +47,19 @@ from navdata.sim.config import (  # noqa: F401 - the cause codes are re-exported
     REWARD_TERMS,
     SimConfig,
 )
-from navdata.sim.geometry import WorldPack, drop_stale_numba_cache, grid_min_distance
+from navdata.sim.geometry import drop_stale_numba_cache, grid_min_distance
 from navdata.sim.lidar import (
-    _scan_batch_culled,
-    _scan_batch_culled_serial,
     beam_table,
+    scan_batch_culled,
+    scan_batch_culled_serial,
     scan_env_culled,
 )
+from navdata.sim.pack import WorldPack
+from navdata.sim.threads import NO_GUARD, parallel_guard
+from navdata.spec import action_to_command
 from navdata.worlds.world import World
 
-drop_stale_numba_cache(__file__, "lidar.py", "geometry.py")
+drop_stale_numba_cache(__file__, "lidar.py", "geometry.py", "../spec.py")  # CAUSE_* too
 
 
 PARALLEL_MIN_ENVS = 64
@@ -128,17 +131,17 @@ def _drive_env(seg, cir, cs, items, mrow, ox, oy, pose, vel, goal, cv, cw, prm):
     h = dt / substeps
     x, y, th = pose[0], pose[1], pose[2]
     v, w = vel[0], vel[1]
-    cause = 0
+    cause = CAUSE_RUNNING
     for _ in range(substeps):
         v = _toward(v, cv, acc_v * h)
         w = _toward(w, cw, acc_w * h)
         nx, ny, nth = arc_step(x, y, th, v, w, h)
         if grid_min_distance(seg, cir, cs, items, mrow, ox, oy, nx, ny, radius) < radius:
-            cause = 2
+            cause = CAUSE_COLLISION
             break
         x, y, th = nx, ny, nth
         if (x - goal[0]) ** 2 + (y - goal[1]) ** 2 <= tol * tol:
-            cause = 1
+            cause = CAUSE_SUCCESS
             break
     pose[0], pose[1], pose[2] = x, y, _wrap_angle(th)
     vel[0], vel[1] = v, w
@@ -360,10 +363,11 @@ class BatchSim(SimBase):
         scan = np.empty((len(ids), self.config.lidar.beams))
         clear = np.empty(len(ids))
         lid = self.config.lidar
-        scan_batch = _scan_batch_culled if len(ids) >= PARALLEL_MIN_ENVS else \
-            _scan_batch_culled_serial
-        scan_batch(seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), slots, starts,
-                   self._dirs, lid.range_min, lid.range_max, scan, clear)
+        parallel = len(ids) >= PARALLEL_MIN_ENVS
+        with parallel_guard() if parallel else NO_GUARD:
+            (scan_batch_culled if parallel else scan_batch_culled_serial)(
+                seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), slots, starts,
+                self._dirs, lid.range_min, lid.range_max, scan, clear)
         bad = np.flatnonzero(clear < self.config.robot.radius)
         if bad.size:
             for s in slots:
@@ -437,16 +441,16 @@ class BatchSim(SimBase):
             i = int(np.flatnonzero(stale)[0])
             what = "was never reset" if self._slot[i] < 0 else "has ended"
             raise ValueError(f"env {i} {what}: reset it before stepping (or mark it inactive)")
-        cmd = np.empty((n, 2))
-        cmd[:, 0] = (act[:, 0] + 1.0) * 0.5 * cfg.robot.v_max
-        cmd[:, 1] = act[:, 1] * cfg.robot.w_max
+        cmd = action_to_command(act, cfg.robot)
         cause = np.zeros(n, np.int8)
         seg, cir, cs, items, meta, origin = self._pack.arrays()
         ids = np.flatnonzero(active)
-        kernel = _step_parallel if ids.size >= PARALLEL_MIN_ENVS else _step_serial
-        kernel(ids, seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), self._slot,
-               self._pose, self._vel, self._goal, cmd, self._prm, self._dirs, self._scan64,
-               self._clear, cause, not self._noisy, (self._scan, self._state, self._scan_min))
+        parallel = ids.size >= PARALLEL_MIN_ENVS
+        with parallel_guard() if parallel else NO_GUARD:
+            (_step_parallel if parallel else _step_serial)(
+                ids, seg, cir, cs, items, meta, origin, *self._pack.vis_arrays(), self._slot,
+                self._pose, self._vel, self._goal, cmd, self._prm, self._dirs, self._scan64,
+                self._clear, cause, not self._noisy, (self._scan, self._state, self._scan_min))
         if self._noisy:
             self._observe_rows(ids)
         self._steps[ids] += 1
@@ -522,7 +526,8 @@ def _reward_rows(ids, pose, goal, prev_dist, scan_min, cmd, cause, rp, terms):
         terms[1, i] = 2.0 * rp[2] if m <= rp[1] else (rp[2] if m <= 2.0 * rp[1] else 0.0)
         terms[2, i] = (rp[4] if cmd[i, 0] < rp[3] else 0.0) + (
             rp[6] if abs(cmd[i, 1]) > rp[5] else 0.0)
-        terms[3, i] = rp[7] if cause[i] == 1 else (rp[8] if cause[i] == 2 else 0.0)
+        terms[3, i] = rp[7] if cause[i] == CAUSE_SUCCESS else (
+            rp[8] if cause[i] == CAUSE_COLLISION else 0.0)
 
 
 def reward_terms(
