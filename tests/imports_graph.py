@@ -146,12 +146,14 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 # --- the floors ---------------------------------------------------------------------------
 
 FLOORS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("the contract", ("navdata", "navdata.spec", "navdata.envs", "navdata.stats")),
+    ("the contract", ("navdata", "navdata.spec", "navdata.envs", "navdata.stats",
+                      "navdata.resources")),
     ("worlds", ("navdata.worlds",)),
     ("sim", ("navdata.sim", "navdata.policy")),
     ("experts", ("navdata.experts", "navdata.policies")),
     ("dataset, eval", ("navdata.dataset", "navdata.eval")),
-    ("hub, sources, viz, demo", ("navdata.hub", "navdata.sources", "navdata.viz", "navdata.demo")),
+    ("hub, sources, viz, demo, ros", ("navdata.hub", "navdata.sources", "navdata.viz",
+                                      "navdata.demo", "navdata.ros", "navdata.deploy")),
     ("cli", ("navdata.cli", "navdata.__main__")),
     ("outside: the learner", ("baselines",)),
 )
@@ -162,11 +164,7 @@ face (its version and lazy doors), on the ground floor."""
 PACKAGES = ("navdata", "baselines")
 """The top-level folders whose imports are read."""
 
-ALLOWED_PRIVATE = {
-    ("navdata.eval.submission", "navdata.eval.mlp._read_config"):
-        "eval/mlp.py is being rewritten by its owner (exact weights evaluator); to be made "
-        "public there",
-}
+ALLOWED_PRIVATE: dict[tuple[str, str], str] = {}
 """(module, private name) imports that are known and why they stay for now."""
 
 

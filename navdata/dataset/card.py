@@ -17,7 +17,7 @@ from navdata.resources import resource_dir
 TEMPLATE_PATH = resource_dir("cards") / "dataset_card.md"
 
 
-def _size_category(n: int) -> str:
+def size_category(n: int) -> str:
     for lim, name in ((1_000, "n<1K"), (10_000, "1K<n<10K"), (100_000, "10K<n<100K"),
                       (1_000_000, "100K<n<1M"), (10_000_000, "1M<n<10M")):
         if n < lim:
@@ -54,7 +54,7 @@ def render_card(meta: dict[str, Any], summary: dict[str, Any], template: Path | 
         "w_max": meta["sim"]["robot"]["w_max"],
         "episodes": summary["episodes"],
         "frames": summary["frames"],
-        "size_category": _size_category(int(summary["frames"])),
+        "size_category": size_category(int(summary["frames"])),
         "families": ", ".join(f"{k} ({v})" for k, v in summary.get("families", {}).items()),
         "success_rate": f"{100 * summary.get('success_rate', 0.0):.1f} %",
         "return_mean": f"{ret['mean']:.2f}",

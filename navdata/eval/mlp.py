@@ -175,7 +175,7 @@ WEIGHTS_MAX_BYTES = 256 << 20
 """Default bound of a weights file [bytes] (`SandboxConfig.copy_limit` in evaluations)."""
 
 
-def _read_config(cpath: Path) -> dict[str, Any]:
+def read_config(cpath: Path) -> dict[str, Any]:
     from navdata.eval.snapshot import SnapshotError, read_bounded
 
     try:
@@ -238,7 +238,7 @@ def load_weights_policy(
     from safetensors.numpy import load as st_load
 
     wpath, cpath = _paths(weights_path, config_path)
-    cfg = _read_config(cpath)
+    cfg = read_config(cpath)
     blob = _read_weights(wpath, cfg, max_bytes)
     try:
         tensors = st_load(blob)
@@ -252,7 +252,7 @@ def load_weights_policy(
 def snapshot_weights(weights_path: Path, config_path: Path, dest: Path, max_bytes: int) -> str:
     """Copy a weights submission (bounded reads) into `dest` as ``actor.safetensors`` +
     ``actor.json``; return its hash (the same as `load_weights_policy`'s)."""
-    cfg = _read_config(config_path)
+    cfg = read_config(config_path)
     blob = _read_weights(weights_path, cfg, max_bytes)
     dest.mkdir(mode=0o755)
     for name, data in (("actor.safetensors", blob),

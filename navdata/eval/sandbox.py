@@ -228,12 +228,12 @@ def prepare(sub: CodeSubmission, workdir: Path, config: SandboxConfig) -> CodeSu
     assert sub.root is not None
     try:
         if sub.kind == "weights":
-            from navdata.eval.mlp import _read_config, snapshot_weights
+            from navdata.eval.mlp import read_config, snapshot_weights
 
             check_config_file(sub.root / sub.config)
             digest = snapshot_weights(sub.root / sub.entry, sub.root / sub.config, dest,
                                       config.copy_limit)
-            check_config_values(_read_config(dest / "actor.json"))  # the copy that runs
+            check_config_values(read_config(dest / "actor.json"))  # the copy that runs
             return replace(sub, root=dest, entry="actor.safetensors", config="actor.json",
                            snapshot=dest, policy_hash=digest)
         limits = SnapshotLimits(max_bytes=config.copy_limit, max_file_bytes=config.copy_limit)

@@ -138,11 +138,11 @@ class Submission:
         """JSON-able metadata recorded in results."""
         d: dict[str, Any] = {"id": self.policy_id, "kind": self.kind, "hash": self.policy_hash}
         if self.kind == "weights":
-            from navdata.eval.mlp import _read_config
+            from navdata.eval.mlp import read_config
 
             assert self.target is not None and self.target.root is not None
             # the snapshot's config once prepared: what ran, not what the file says now
-            d["config"] = _read_config(self.target.root / self.target.config)
+            d["config"] = read_config(self.target.root / self.target.config)
         if self.kind == "builtin":
             d["config"] = builtin_config(self.spec)
         return d

@@ -454,7 +454,7 @@ def _meta(opts: ImportOptions, reports: list[BagReport], version: str) -> dict[s
 def _card(meta: dict[str, Any], summary: dict[str, Any]) -> str:
     import string
 
-    from navdata.dataset.card import TEMPLATE_PATH, _size_category
+    from navdata.dataset.card import TEMPLATE_PATH, size_category
 
     text = (TEMPLATE_PATH.parent / "real_dataset_card.md").read_text()
     bags = meta["bags"]
@@ -466,7 +466,7 @@ def _card(meta: dict[str, Any], summary: dict[str, Any]) -> str:
     ret = summary.get("return", {"mean": 0.0, "std": 0.0})
     values = {
         "episodes": summary["episodes"], "frames": summary["frames"],
-        "size_category": _size_category(int(summary["frames"])),
+        "size_category": size_category(int(summary["frames"])),
         "success_rate": f"{100 * summary.get('success_rate', 0.0):.1f} %",
         "return_mean": f"{ret['mean']:.2f}", "return_std": f"{ret['std']:.2f}",
         "causes": ", ".join(f"{k} {v}" for k, v in summary.get("causes", {}).items()),
