@@ -33,7 +33,7 @@ def clean_actions(path: str, preset_name: str) -> tuple[np.ndarray, np.ndarray]:
     action is recoverable from `preset_name`'s perturbation (`perturb_actions`)."""
     import pyarrow.parquet as pq
 
-    from navdata.dataset.presets import episode_key, get_preset, uniform
+    from navdata.dataset.presets import action_noise, episode_key, get_preset, uniform
 
     preset = get_preset(preset_name)
     t = pq.read_table(sorted(str(p) for p in Path(path).glob("data/**/*.parquet")))
@@ -41,9 +41,7 @@ def clean_actions(path: str, preset_name: str) -> tuple[np.ndarray, np.ndarray]:
     act = np.stack(t.column("action").to_numpy(zero_copy_only=False)).astype(np.float64)
     keys = episode_key(preset, t.column("episode_index").to_numpy().astype(np.uint64))
     frame = t.column("frame_index").to_numpy().astype(np.uint64)
-    radius = np.sqrt(-2.0 * np.log(1.0 - uniform(keys, frame, 1)))
-    angle = 2 * np.pi * uniform(keys, frame, 2)
-    noise = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+    noise = action_noise(keys, frame)  # the generator's own noise (preset version >= 1.1.0)
     ok = (uniform(keys, frame, 3) >= preset.random_prob) & (np.abs(act) < 1.0 - 1e-6).all(1)
     print(f"recoverable frames: {ok.mean():.3f}")
     clean = np.clip(act[ok] - preset.noise_std * noise[ok], -1.0, 1.0)

@@ -13,6 +13,29 @@ Episode i's world, task and every random number it uses derive from
 - tasks: `sample_tasks(world, tasks_per_world, seed=task_seed(w))`, episode takes
   slot j % tasks_per_world;
 - action noise: counter-based hash of (episode key, frame, component), see `uniform`.
+
+Every number that shapes an episode is computed so that it has the same bits on every
+CPU: integer hashing for the random streams, + − × ÷ √ for the action noise
+(`action_noise`), the C library's scalar functions (`navdata.exactmath`) for the
+simulator's and the expert's transcendental functions, never numpy's per-CPU SIMD
+sin/cos/exp/log (docs/datasets.md lists every place checked).
+
+The version rule: a change that can change the bytes a registered preset generates, on
+any machine (a preset field, the simulator, the expert, the noise, the writer, the
+order of any floating-point operation), bumps that preset's `version`: minor (1.1.0)
+when the recipe is the same and only how it is computed changed, a new name (-v2) when
+the recipe changed. `tests/dataset/test_dataset_pinned.py` pins a small dataset of every
+preset, so such a change cannot go unnoticed. History:
+
+- 1.0.0: the first release; the action noise used numpy's float64 log/cos/sin and the
+  expert numpy's float64 exp/sin/cos, which give other bits on AVX-512 CPUs than on
+  AVX2 ones (the published universal-expert-v1, corridor-noisy-v1 and
+  universal-noisy-v1 were made on AVX-512 machines and do not regenerate elsewhere).
+- 1.1.0 (universal-expert-v1, corridor-noisy-v1, universal-noisy-v1): CPU-independent
+  (the bytes an AVX2 CPU gave for 1.0.0, now on every CPU, plus the new version string).
+  corridor-expert-v1 stays 1.0.0: its published bytes are the ones every CPU gives
+  (regenerated on AMD EPYC: the published manifest hash). smoke-v1 (never published,
+  tests only) stays 1.0.0: its bytes did not change.
 """
 
 from __future__ import annotations
@@ -119,16 +142,16 @@ def _register(p: Preset) -> None:
 
 
 _register(Preset(name="corridor-expert-v1", version="1.0.0", families=("corridor",)))
-_register(Preset(name="universal-expert-v1", version="1.0.0", families=_FAMILIES4, seed=1))
+_register(Preset(name="universal-expert-v1", version="1.1.0", families=_FAMILIES4, seed=1))
 _register(
     Preset(
-        name="corridor-noisy-v1", version="1.0.0", families=("corridor",),
+        name="corridor-noisy-v1", version="1.1.0", families=("corridor",),
         noise_std=0.3, random_prob=0.2, seed=2, seed_offset=50_000,
     )
 )
 _register(
     Preset(
-        name="universal-noisy-v1", version="1.0.0", families=_FAMILIES4,
+        name="universal-noisy-v1", version="1.1.0", families=_FAMILIES4,
         noise_std=0.3, random_prob=0.2, seed=3, seed_offset=50_000,
     )
 )
@@ -176,26 +199,39 @@ def episode_key(preset: Preset, episode: np.ndarray) -> np.ndarray:
         return splitmix64(base ^ splitmix64(np.asarray(episode, dtype=np.uint64)))
 
 
-def uniform(key: np.ndarray, frame: np.ndarray, stream: int) -> np.ndarray:
-    """Uniform floats in [0, 1), (N,): a pure function of (key, frame, stream)."""
+def uniform_bits(key: np.ndarray, frame: np.ndarray, stream: int) -> np.ndarray:
+    """53-bit integers (N,) uint64, uniform in [0, 2^53): a pure function of (key, frame,
+    stream)."""
     with np.errstate(over="ignore"):
         k = splitmix64(key ^ np.uint64(stream) * _GOLDEN)
         z = splitmix64(k + np.asarray(frame, dtype=np.uint64))
-    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+    return z >> np.uint64(11)
+
+
+def uniform(key: np.ndarray, frame: np.ndarray, stream: int) -> np.ndarray:
+    """Uniform floats in [0, 1), (N,): `uniform_bits` / 2^53 (exact)."""
+    return uniform_bits(key, frame, stream).astype(np.float64) * (1.0 / (1 << 53))
+
+
+def action_noise(keys: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """(N, 2) standard normal action noise of (episode key, frame): Box–Muller over streams
+    1 and 2 computed from + − × ÷ √ only (`navdata.exactmath.standard_normal`), so the
+    same bits on every CPU. Version 1.0.0 of the presets used numpy's float64 log/cos/sin,
+    whose bits depend on the CPU (AVX-512 vs AVX2)."""
+    from navdata.exactmath import standard_normal
+
+    return standard_normal(uniform_bits(keys, frames, 1), uniform_bits(keys, frames, 2))
 
 
 def perturb_actions(
     preset: Preset, actions: np.ndarray, keys: np.ndarray, frames: np.ndarray
 ) -> np.ndarray:
-    """D4RL-style degradation: a + N(0, noise_std²), clipped; with prob random_prob a
-    uniform action instead. actions (N, 2) in [-1, 1]²; keys, frames (N,)."""
+    """D4RL-style degradation: a + N(0, noise_std²) (`action_noise`), clipped; with prob
+    random_prob a uniform action instead. actions (N, 2) in [-1, 1]²; keys, frames (N,).
+    Only integer arithmetic and + − × ÷ √: the same bits on every CPU."""
     a = np.asarray(actions, dtype=np.float64)
     if preset.noise_std > 0:
-        u1 = 1.0 - uniform(keys, frames, 1)  # (0, 1]
-        u2 = uniform(keys, frames, 2)
-        r = np.sqrt(-2.0 * np.log(u1))
-        noise = np.stack([r * np.cos(2 * np.pi * u2), r * np.sin(2 * np.pi * u2)], axis=1)
-        a = np.clip(a + preset.noise_std * noise, -1.0, 1.0)
+        a = np.clip(a + preset.noise_std * action_noise(keys, frames), -1.0, 1.0)
     if preset.random_prob > 0:
         pick = uniform(keys, frames, 3) < preset.random_prob
         rand = np.stack([uniform(keys, frames, 4), uniform(keys, frames, 5)], axis=1) * 2 - 1

@@ -34,6 +34,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from navdata import exactmath
 from navdata.experts.spatial import lattice_clearance, segments_clearance_capped
 from navdata.experts.spatial import points_clearance_fast as points_clearance
 from navdata.sim.config import RobotConfig
@@ -165,7 +166,7 @@ class PlanResult:
 def cell_costs(clearance: np.ndarray, robot_radius: float, config: PlannerConfig) -> np.ndarray:
     """Costmap-inflation cell cost factor (>= 1) from clearance [m]."""
     d = np.maximum(np.asarray(clearance, dtype=np.float64) - robot_radius, 0.0)
-    f = np.exp(-config.inflation_decay * d)
+    f = exactmath.exp(-config.inflation_decay * d)  # the C library's: CPU-independent
     f[np.asarray(clearance) > config.inflation_radius] = 0.0
     return 1.0 + config.clearance_weight * f
 

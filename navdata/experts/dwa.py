@@ -48,6 +48,7 @@ import numba
 import numpy as np
 from numba import njit
 
+from navdata import exactmath
 from navdata.sim.config import RobotConfig, SimConfig
 
 CRITICS = ("obstacle", "path_align", "progress", "heading", "speed")
@@ -170,15 +171,15 @@ def rollouts(cfg: DWAConfig) -> np.ndarray:
     th = w * t
     small = np.abs(w) < 1e-9
     safe_w = np.where(small, 1.0, w)
-    x = np.where(small, v * t, v / safe_w * np.sin(th))
-    y = np.where(small, 0.0, v / safe_w * (1.0 - np.cos(th)))
+    x = np.where(small, v * t, v / safe_w * exactmath.sin(th))
+    y = np.where(small, 0.0, v / safe_w * (1.0 - exactmath.cos(th)))
     return np.stack([x, y, th], axis=-1)
 
 
 def rollouts_world(cfg: DWAConfig, poses: np.ndarray) -> np.ndarray:
     """(N, K, T, 2) world-frame rollout positions [m] from (N, 3) poses."""
     r = rollouts(cfg)
-    c, s = np.cos(poses[:, 2])[:, None, None], np.sin(poses[:, 2])[:, None, None]
+    c, s = exactmath.cos(poses[:, 2])[:, None, None], exactmath.sin(poses[:, 2])[:, None, None]
     x = poses[:, 0, None, None] + c * r[None, ..., 0] - s * r[None, ..., 1]
     y = poses[:, 1, None, None] + s * r[None, ..., 0] + c * r[None, ..., 1]
     return np.stack([x, y], axis=-1)
@@ -486,7 +487,8 @@ class DWADecision:
 @lru_cache(maxsize=8)
 def _ends(cfg: DWAConfig) -> np.ndarray:
     e = rollouts(cfg)[:, -1, :]
-    return np.ascontiguousarray(np.stack([e[:, 0], e[:, 1], np.cos(e[:, 2]), np.sin(e[:, 2])], 1))
+    return np.ascontiguousarray(
+        np.stack([e[:, 0], e[:, 1], exactmath.cos(e[:, 2]), exactmath.sin(e[:, 2])], 1))
 
 
 def _params(cfg: DWAConfig) -> np.ndarray:
@@ -556,4 +558,4 @@ def scan_points(scans: np.ndarray) -> np.ndarray:
     """(N, B, 2) robot-frame points [m] of (N, B) scans (beam k at k·2π/B)."""
     b = scans.shape[-1]
     a = 2.0 * np.pi * np.arange(b) / b
-    return np.stack([scans * np.cos(a), scans * np.sin(a)], axis=-1)
+    return np.stack([scans * exactmath.cos(a), scans * exactmath.sin(a)], axis=-1)

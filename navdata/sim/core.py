@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from navdata import exactmath
 from navdata.policy import check_actions
 from navdata.sim.config import (  # noqa: F401 - the cause codes are re-exported here
     CAUSE_COLLISION,
@@ -499,7 +500,7 @@ def build_state(
     # Sector j holds beams [j·m − m//2, j·m − m//2 + m): roll so it starts at column j·m.
     pooled = np.roll(scan, m // 2, axis=1).reshape(k, sectors, m).min(axis=2)
     dx, dy = goal[:, 0] - pose[:, 0], goal[:, 1] - pose[:, 1]
-    bearing = np.arctan2(dy, dx) - pose[:, 2]
+    bearing = exactmath.arctan2(dy, dx) - pose[:, 2]  # the C library's, as the numba path
     bearing = np.pi - ((np.pi - bearing) % (2 * np.pi))
     out = np.empty((k, sectors + 4), np.float32)
     out[:, :sectors] = pooled

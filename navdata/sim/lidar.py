@@ -16,11 +16,13 @@ every item, no culling, used by the tests.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
 import numpy as np
 
+from navdata import exactmath
 from navdata.sim.geometry import (
     CULL_MIN_ITEMS,
     GRID_CELL,
@@ -49,9 +51,15 @@ two segments despite rounding (both the fast and the reference caster use it).""
 
 def beam_table(beams: int) -> np.ndarray:
     """(2, beams) float64 beam directions in the robot frame: row 0 cos, row 1 sin (rows
-    contiguous so the per-segment beam loop vectorises)."""
+    contiguous so the per-segment beam loop vectorises); a fresh copy of a cached table.
+    The C library's cos/sin (`navdata.exactmath`), not numpy's per-CPU SIMD ones."""
+    return _beam_table(int(beams)).copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _beam_table(beams: int) -> np.ndarray:
     ang = np.arange(beams) * (2.0 * np.pi / beams)
-    return np.ascontiguousarray(np.stack([np.cos(ang), np.sin(ang)]))
+    return np.ascontiguousarray(np.stack([exactmath.cos(ang), exactmath.sin(ang)]))
 
 
 _ATAN_ERR = 5e-4
@@ -523,7 +531,7 @@ def scan_reference(
             for i in range(0, poses.shape[0], chunk)
         ])
     ang = poses[:, 2:3] + np.arange(beams) * (2.0 * np.pi / beams)  # (N, B)
-    ux, uy = np.cos(ang)[..., None], np.sin(ang)[..., None]  # (N, B, 1)
+    ux, uy = exactmath.cos(ang)[..., None], exactmath.sin(ang)[..., None]  # (N, B, 1)
     ox, oy = poses[:, 0, None, None], poses[:, 1, None, None]
     best = np.full(ang.shape, np.inf)
     seg = world.segments

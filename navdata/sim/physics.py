@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from navdata import exactmath
 from navdata.policy import check_actions
 from navdata.sim.config import SimConfig
 from navdata.sim.core import (
@@ -245,7 +246,8 @@ class _Env:
         ang = th + np.arange(beams) * (2.0 * np.pi / beams)
         z = self.cfg.lidar_height
         start = np.stack([np.full(beams, x), np.full(beams, y), np.full(beams, z)], 1)
-        end = start + np.stack([np.cos(ang) * rmax, np.sin(ang) * rmax, np.zeros(beams)], 1)
+        end = start + np.stack([exactmath.cos(ang) * rmax, exactmath.sin(ang) * rmax,
+                                np.zeros(beams)], 1)
         hits = self.pb.rayTestBatch(start, end, numThreads=self.cfg.ray_threads,
                                     physicsClientId=self.cid)
         frac = np.array([h[2] if h[0] >= 0 else 1.0 for h in hits])
