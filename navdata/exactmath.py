@@ -15,6 +15,8 @@ transcendental functions here instead:
   element. The same bits on every x86-64 CPU (the C library's FMA variant is chosen on
   every x86-64 CPU since 2013), and the bits numpy gives on CPUs without AVX-512, so
   switching to them left every result computed on such a CPU unchanged.
+- `fma`: a·b + c rounded once, in exact arithmetic (what a BLAS kernel with FMA computes
+  for a 2-term dot product, without depending on which kernel the CPU selects).
 - `standard_normal`: Box–Muller from exactly representable uniforms with its own `log`
   and sin/cos polynomials, only + − × ÷ and √ (IEEE-754 correctly rounded), so the same
   bits on any IEEE-754 machine, whatever its C library.
@@ -28,10 +30,11 @@ vectorise such loops with SVML too.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["arctan2", "cos", "exp", "log_fixed", "sin", "sincos_2pi", "standard_normal"]
+__all__ = ["arctan2", "cos", "exp", "fma", "log_fixed", "sin", "sincos_2pi", "standard_normal"]
 
 
 def _libm(fn, x: np.ndarray) -> np.ndarray:
@@ -63,6 +66,11 @@ def arctan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 # --- arithmetic-only functions (the same bits on any IEEE-754 machine) -----------------
+
+
+def fma(a: float, b: float, c: float) -> float:
+    """a·b + c rounded once (exact rational arithmetic; ``math.fma`` from Python 3.13)."""
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
 
 _LN2 = 0.6931471805599453
 """ln 2, rounded to float64."""

@@ -19,6 +19,7 @@ import math
 import numba
 import numpy as np
 
+from navdata.exactmath import fma
 from navdata.worlds.grid import free_components, inflate, occupancy_grid
 from navdata.worlds.params import ROBOT_RADIUS
 from navdata.worlds.world import World
@@ -72,8 +73,13 @@ def box_segments(cx: float, cy: float, hx: float, hy: float, yaw: float = 0.0) -
     """The 4 sides (4, 4) [m] of a box centred at (cx, cy) with half sizes (hx, hy) [m],
     rotated by yaw [rad]."""
     c, s = math.cos(yaw), math.sin(yaw)
-    local = np.array([(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)])
-    pts = local @ np.array([[c, s], [-s, c]]) + (cx, cy)
+    local = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
+    # (x, y) @ [[c, s], [-s, c]] as fma(y, ·, x·c): the bits of the FMA BLAS kernels these
+    # worlds were pinned with (a matmul's bits depend on the kernel the CPU selects: e.g.
+    # OpenBLAS's non-FMA kernels give other world hashes), now without BLAS.
+    rot = np.array([(fma(float(y), -s, float(x) * c), fma(float(y), c, float(x) * s))
+                    for x, y in local])
+    pts = rot + (cx, cy)
     return np.column_stack([pts, np.roll(pts, -1, axis=0)])
 
 

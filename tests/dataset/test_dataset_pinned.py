@@ -113,3 +113,40 @@ def test_libm_functions_are_the_c_library():
     assert exactmath.arctan2(y, x).tolist() == [
         [math.atan2(a, b) for a, b in zip(ra, rb, strict=True)]
         for ra, rb in zip(y.tolist(), x.tolist(), strict=True)]
+
+
+_OTHER_CPU = """
+import sys
+sys.path.insert(0, {tests!r})
+import tempfile
+from pathlib import Path
+from test_dataset_pinned import EPISODES, dataset_digest
+from navdata.dataset import generate
+from navdata.dataset.presets import get_preset
+for name in {names!r}:
+    with tempfile.TemporaryDirectory() as d:
+        generate(name, EPISODES, Path(d) / "ds", workers=1, progress=False)
+        digest, frames = dataset_digest(Path(d) / "ds")
+    print(name, get_preset(name).version, frames, digest[:16])
+"""
+
+
+def test_other_simd_and_blas_kernels_give_the_pinned_bytes():
+    """What another CPU changes, emulated on this one: numpy's SIMD dispatch forced down
+    to its baseline (no AVX2 loops) and OpenBLAS forced to a kernel without FMA (on
+    HEAD before the fix, the latter alone changed every world with a rotated box)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    names = ["universal-noisy-v1", "smoke-v1"]
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
+               OPENBLAS_CORETYPE="Prescott")
+    code = _OTHER_CPU.format(tests=str(Path(__file__).parent), names=names)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, timeout=600, check=True).stdout.split("\n")
+    got = {ln.split()[0]: tuple(ln.split()[1:]) for ln in out if ln.strip()}
+    for name in names:
+        version, frames, digest = PINNED[name]
+        assert got[name] == (version, str(frames), digest), name
