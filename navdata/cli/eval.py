@@ -100,7 +100,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--workers", default="1", help="evaluation processes [count]")
     e.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run the --workers chunks on this dask.distributed scheduler")
-    e.add_argument("--batch-size", default="400", help="envs stepped together [count]")
+    e.add_argument("--batch-size", default=None,
+                   help="envs stepped together [count] (default: 400 on the kinematic backend, "
+                   "32 on pybullet, whose every env holds a ~35 MB client; episodes do not "
+                   "depend on it)")
     e.add_argument("--limit", default=None,
                    help="only the first N tasks of each family (a different, smaller suite)")
     e.add_argument("--step-timeout", default="10", help="per-step limit of a sandboxed "
@@ -223,7 +226,8 @@ def _eval(args: argparse.Namespace) -> int:
     from navdata.eval.suite import load_suite
 
     workers = int(_number(args.workers, "--workers", 1, 256, integer=True))
-    batch = int(_number(args.batch_size, "--batch-size", 1, MAX_BATCH, integer=True))
+    batch = (None if args.batch_size is None
+             else int(_number(args.batch_size, "--batch-size", 1, MAX_BATCH, integer=True)))
     seed = int(_number(args.seed, "--seed", 0, MAX_SEED, integer=True))
     backend = checked_backend(args.backend)
     sandbox = _sandbox_config(args)

@@ -61,8 +61,9 @@ EPISODE_COLUMNS = (
 class EvalConfig:
     """How the harness runs a suite (recorded in every result)."""
 
-    batch_size: int = 400
-    """Episodes stepped together in one BatchSim [envs]."""
+    batch_size: int | None = None
+    """Episodes stepped together in one BatchSim [envs]; None: the backend's default
+    (`DEFAULT_BATCH`). Episodes do not depend on it (slots are refilled as episodes end)."""
     max_policy_failures: int = 5
     """Policy failures (each fails the running episodes) before the rest is abandoned."""
     seed: int = 0
@@ -82,6 +83,8 @@ class EvalConfig:
         from navdata.sim.backends import check_backend
 
         object.__setattr__(self, "backend", check_backend(self.backend))
+        if self.batch_size is None:
+            object.__setattr__(self, "batch_size", DEFAULT_BATCH[self.backend])
 
     def to_dict(self) -> dict[str, Any]:
         """The recorded config; `backend` only when not the default kinematic one, so the
@@ -372,6 +375,11 @@ MAX_SEED = 2**32 - 1
 """Largest `EvalConfig.seed`."""
 MAX_BATCH = 1 << 16
 """Largest `EvalConfig.batch_size` [envs]."""
+DEFAULT_BATCH = {"kinematic": 400, "pybullet": 32}
+"""`EvalConfig.batch_size` when not given [envs]: a whole 400-task suite at once on the
+kinematic backend (peak RSS ~0.6 GB); 32 on pybullet, whose every env holds its own
+client (~35 MB: 400 at once peaked at 14.5 GB), so a 400-task eval stays under 2 GiB
+(BENCHMARKS.md, "Eval memory")."""
 
 
 @contextlib.contextmanager

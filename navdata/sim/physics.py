@@ -19,7 +19,9 @@ velocity for r_velocity), termination, truncation and the `StepResult` fields ar
 of `BatchSim`; `velocity` and the state's last two entries are the robot's measured
 (v, ω) at the end of the step.
 
-Every env owns one pybullet client (DIRECT mode), rebuilt when its world changes.
+Every episode runs on a fresh pybullet client (DIRECT mode; the previous one of its env
+slot is disconnected first), so an episode does not depend on the batch size or on which
+episodes its slot ran before, and memory is bounded by the number of envs (~35 MB each).
 pybullet is the `physics` extra (`pip install 'navdata[physics]'`).
 """
 
@@ -135,6 +137,8 @@ class _Env:
     def __init__(self, pb: Any, cfg: PhysicsConfig) -> None:
         self.pb, self.cfg = pb, cfg
         self.cid = pb.connect(pb.DIRECT)
+        self.used = False
+        """An episode was started on this client (the next one gets a fresh client)."""
         self.world_hash: str | None = None
         self.robot = self.floor = -1
         self.wheels = (-1, -1)
@@ -314,6 +318,10 @@ class PybulletSim(SimBase):
         phys_dt = self.config.dt / self._substeps
         for k, i in enumerate(ids):
             env, w = self._envs[i], worlds[k]
+            if env.used:  # every episode on a fresh client: the same physics whatever ran
+                env.close()  # in this slot before (batch size, task order), and memory
+                env = self._envs[i] = _Env(self._pb, self.physics)  # bounded by n_envs
+            env.used = True
             if env.world_hash != w.content_hash:
                 try:
                     env.build(w, phys_dt)

@@ -128,3 +128,22 @@ def test_physics_blow_up_is_a_failed_episode(tiny_suite, monkeypatch):
     assert "physics blow-up" in res.episodes["failure_reason"][failed[0]]
     assert res.summary["overall"]["episodes"] == 4
     assert res.episodes["steps"][[i for i in range(4) if i != failed[0]]].min() > 0
+
+
+def test_pybullet_episodes_do_not_depend_on_the_batch_size(tiny_suite):
+    """Every episode runs on a fresh pybullet client, so a slot that ran another episode
+    (here of the same world: 2 tasks per world) gives the same episode as a new slot; the
+    default batch size bounds the clients alive at once."""
+    pytest.importorskip("pybullet")
+    import numpy as np
+
+    from navdata.eval.harness import DEFAULT_BATCH
+
+    assert EvalConfig(backend="pybullet").batch_size == DEFAULT_BATCH["pybullet"] <= 64
+    assert EvalConfig().batch_size == 400  # the recorded kinematic config keeps its bytes
+    runs = [evaluate("goal-seeker", tiny_suite, config=EvalConfig(backend="pybullet",
+                                                                  batch_size=b))
+            for b in (8, 1, 3)]
+    for res in runs[1:]:
+        for col, ref in runs[0].episodes.items():
+            np.testing.assert_array_equal(res.episodes[col], ref, err_msg=col)  # NaN == NaN
