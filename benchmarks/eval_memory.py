@@ -4,7 +4,8 @@ Each measurement is one fresh child process (`python -c`, so nothing is shared w
 one or with another measurement) that loads the suite, runs `evaluate` on its first
 `--tasks` tasks with the given policy, backend and batch size, and reports its peak RSS
 (`VmHWM` of /proc/self/status; this process also reads `ru_maxrss` of its children,
-`getrusage(RUSAGE_CHILDREN)`, which must agree). `--max-steps S` cuts every task to S
+`getrusage(RUSAGE_CHILDREN)`, which must agree; null when it is not above an earlier
+child's, since it is the maximum over all of them). `--max-steps S` cuts every task to S
 control steps so the default run is short: memory peaks when the envs are built (a
 pybullet client per env, ~35 MB) and the planner's grids are cached, not later in an
 episode (`--max-steps 0` runs the suite's full episodes).
@@ -14,7 +15,7 @@ For each backend two runs: `--tasks` envs at once (batch = tasks: what one env c
 default batch size (`navdata.eval.harness.DEFAULT_BATCH`: what `navdata eval` uses).
 
 Usage: python benchmarks/eval_memory.py [--tasks 100] [--max-steps 20] [--policy expert]
-           [--backends kinematic,pybullet] [--suite navdata-v1-val]
+           [--backends kinematic,pybullet] [--batches tasks,default] [--suite navdata-v1-val]
 The last printed line is JSON: per backend and batch, peak_rss_mib, before_eval_mib,
 per_100_envs_mib, seconds; plus the CPU model and the load average.
 """
@@ -87,12 +88,15 @@ def main() -> None:
     p.add_argument("--policy", default="expert")
     p.add_argument("--suite", default="navdata-v1-val")
     p.add_argument("--backends", default="kinematic,pybullet")
+    p.add_argument("--batches", default="tasks,default",
+                   help="batch sizes to run: 'tasks' (all envs at once), 'default', or numbers")
     args = p.parse_args()
     out: dict = {"tasks": args.tasks, "max_steps": args.max_steps, "policy": args.policy,
                  "suite": args.suite, "cpu": _cpu(), "cores": os.cpu_count(),
                  "load_average": [round(x, 2) for x in os.getloadavg()]}
     for backend in args.backends.split(","):
-        for batch in (str(args.tasks), "default"):
+        for batch in args.batches.split(","):
+            batch = str(args.tasks) if batch == "tasks" else batch
             t = time.perf_counter()
             row = _measure(args, backend, batch)
             key = f"{backend}_batch_{row['batch_size']}"

@@ -2,8 +2,8 @@
 
 Both backends drive the same house worlds (4 different ones shared round-robin by the N
 envs) with the same smooth pseudo-random actions; an env whose episode ends is reset at
-once from a pool of pre-sampled tasks (the reset cost is included; pybullet rebuilds a
-world only when an env's world changes). One control step is one 0.5 s period: for
+once from a pool of pre-sampled tasks (the reset cost is included; pybullet starts every
+episode on a fresh client with its world built anew). One control step is one 0.5 s period: for
 pybullet, 120 physics steps at 240 Hz with a contact and goal check after each, then a
 360-ray `rayTestBatch` scan; for the kinematic backend, 10 exact sub-steps and the exact
 scan. pybullet runs one client per env inside each process; `--procs K` splits the N
