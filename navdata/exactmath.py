@@ -22,9 +22,9 @@ transcendental functions here instead:
   bits on any IEEE-754 machine, whatever its C library.
 
 Scalar ``math.*`` calls and numba-compiled code (which calls the same C library, no
-fastmath, no FMA contraction) need nothing from here. Keep numba's Intel SVML off
-(``NUMBA_DISABLE_INTEL_SVML=1`` where ``icc_rt`` is installed): with it numba would
-vectorise such loops with SVML too.
+fastmath, no FMA contraction) need nothing from here; numba's Intel SVML (used where
+``icc_rt`` is installed) would vectorise such loops per CPU, so ``import navdata`` sets
+``NUMBA_DISABLE_INTEL_SVML=1`` unless it is set.
 """
 
 from __future__ import annotations

@@ -140,8 +140,12 @@ def test_other_simd_and_blas_kernels_give_the_pinned_bytes():
     import sys
     from pathlib import Path
 
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__ as dispatch
+    except ImportError:  # numpy 1.x
+        from numpy.core._multiarray_umath import __cpu_dispatch__ as dispatch
     names = ["universal-noisy-v1", "smoke-v1"]
-    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=" ".join(dispatch),
                OPENBLAS_CORETYPE="Prescott")
     code = _OTHER_CPU.format(tests=str(Path(__file__).parent), names=names)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
