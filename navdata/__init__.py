@@ -9,12 +9,17 @@ addresses (`navdata.sources`).
 __version__ = "0.1.0"
 
 import importlib  # noqa: E402
+import os as _os  # noqa: E402
 from typing import Any  # noqa: E402
+
+# numba vectorises math.sin & co. with Intel's SVML when icc_rt is installed: per-CPU
+# bits, which exact generation rules out (docs/datasets.md). Only if numba is not loaded yet.
+_os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
 
 from navdata import envs as _envs  # noqa: E402,F401  (registers the gymnasium environments)
 
-SUBMODULES = ("cli", "dataset", "demo", "envs", "eval", "experts", "hub", "policies", "policy",
-              "sim", "sources", "spec", "stats", "viz", "worlds")
+SUBMODULES = ("cli", "dataset", "demo", "deploy", "envs", "eval", "experts", "hub", "policies",
+              "policy", "resources", "ros", "sim", "sources", "spec", "stats", "viz", "worlds")
 """What ``navdata.<name>`` loads on first use."""
 
 _EXPORTS = {"load": "sources", "evaluate": "sources", "load_submission": "sources"}

@@ -19,7 +19,9 @@ velocity for r_velocity), termination, truncation and the `StepResult` fields ar
 of `BatchSim`; `velocity` and the state's last two entries are the robot's measured
 (v, ω) at the end of the step.
 
-Every env owns one pybullet client (DIRECT mode), rebuilt when its world changes.
+Every episode runs on a fresh pybullet client (DIRECT mode; the previous one of its env
+slot is disconnected first), so an episode does not depend on the batch size or on which
+episodes its slot ran before, and memory is bounded by the number of envs (~35 MB each).
 pybullet is the `physics` extra (`pip install 'navdata[physics]'`).
 """
 
@@ -36,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from navdata import exactmath
 from navdata.policy import check_actions
 from navdata.sim.config import SimConfig
 from navdata.sim.core import (
@@ -135,6 +138,8 @@ class _Env:
     def __init__(self, pb: Any, cfg: PhysicsConfig) -> None:
         self.pb, self.cfg = pb, cfg
         self.cid = pb.connect(pb.DIRECT)
+        self.used = False
+        """An episode was started on this client (the next one gets a fresh client)."""
         self.world_hash: str | None = None
         self.robot = self.floor = -1
         self.wheels = (-1, -1)
@@ -246,7 +251,8 @@ class _Env:
         ang = th + np.arange(beams) * (2.0 * np.pi / beams)
         z = self.cfg.lidar_height
         start = np.stack([np.full(beams, x), np.full(beams, y), np.full(beams, z)], 1)
-        end = start + np.stack([np.cos(ang) * rmax, np.sin(ang) * rmax, np.zeros(beams)], 1)
+        end = start + np.stack([exactmath.cos(ang) * rmax, exactmath.sin(ang) * rmax,
+                                np.zeros(beams)], 1)
         hits = self.pb.rayTestBatch(start, end, numThreads=self.cfg.ray_threads,
                                     physicsClientId=self.cid)
         frac = np.array([h[2] if h[0] >= 0 else 1.0 for h in hits])
@@ -313,6 +319,10 @@ class PybulletSim(SimBase):
         phys_dt = self.config.dt / self._substeps
         for k, i in enumerate(ids):
             env, w = self._envs[i], worlds[k]
+            if env.used:  # every episode on a fresh client: the same physics whatever ran
+                env.close()  # in this slot before (batch size, task order), and memory
+                env = self._envs[i] = _Env(self._pb, self.physics)  # bounded by n_envs
+            env.used = True
             if env.world_hash != w.content_hash:
                 try:
                     env.build(w, phys_dt)
