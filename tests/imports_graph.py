@@ -147,7 +147,7 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 
 FLOORS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("the contract", ("navdata", "navdata.spec", "navdata.envs", "navdata.stats",
-                      "navdata.resources")),
+                      "navdata.resources", "navdata.exactmath")),
     ("worlds", ("navdata.worlds",)),
     ("sim", ("navdata.sim", "navdata.policy")),
     ("experts", ("navdata.experts", "navdata.policies")),
