@@ -16,6 +16,13 @@ the action); ``activation`` is the hidden nonlinearity (``relu``, ``tanh``,
 ``clip`` (clipped to [-1, 1]); ``inputs`` must be ``state``. Optional
 ``input_scale`` (a number or a list of 40) multiplies the state first.
 
+``"architecture": "history-mlp"`` with ``"history": K`` (2-16) is the same network over the
+last K states of each robot, oldest first (``layers[0]`` = 40·K; ``input_scale`` applies to
+each of them): a weights-only actor with memory (the leaderboard's *learned with memory*
+track). At an episode's first step (after ``reset`` of its env, or on the first call) the
+missing past states are copies of the current one, as frame stacking pads. The history of
+each env is its own, so actions still depend on nothing but that robot's episode.
+
 Tensors follow torch's ``nn.Linear`` convention: weight ``(out, in)``, bias
 ``(out,)``. They are matched to layers by the natural order of their names
 (``net.0.weight``, ``net.2.weight``, ... or ``l1.weight``, ``l2.weight``, ...),
@@ -37,7 +44,9 @@ import numpy as np
 from navdata.eval import exact
 from navdata.sim.config import STATE_DIM
 
-ARCHITECTURES = ("mlp",)
+ARCHITECTURES = ("mlp", "history-mlp")
+MAX_HISTORY = 16
+"""Largest ``history`` of a ``history-mlp`` [steps]."""
 ACTIVATIONS = ("relu", "tanh", "leaky_relu", "elu")
 OUTPUTS = ("tanh", "clip")
 
@@ -75,8 +84,18 @@ def check_config(config: Mapping[str, Any]) -> dict[str, Any]:
     if not (isinstance(layers, list) and len(layers) >= 2
             and all(isinstance(w, int) and w > 0 for w in layers)):
         raise WeightsError(f"config 'layers' must be a list of >= 2 positive ints, got {layers!r}")
-    if layers[0] != STATE_DIM or layers[-1] != 2:
-        raise WeightsError(f"MLP must map {STATE_DIM} state inputs to 2 actions, got {layers}")
+    history = 1
+    if arch == "history-mlp":
+        history = cfg.get("history")
+        if not (isinstance(history, int) and not isinstance(history, bool)
+                and 2 <= history <= MAX_HISTORY):
+            raise WeightsError(f"config 'history' of a history-mlp must be an integer in "
+                               f"[2, {MAX_HISTORY}], got {_short(history)}")
+    elif "history" in cfg:
+        raise WeightsError("config 'history' needs \"architecture\": \"history-mlp\"")
+    if layers[0] != STATE_DIM * history or layers[-1] != 2:
+        what = f"{history} x {STATE_DIM}" if history > 1 else f"{STATE_DIM}"
+        raise WeightsError(f"MLP must map {what} state inputs to 2 actions, got {layers}")
     for key, allowed in (("activation", ACTIVATIONS), ("output", OUTPUTS), ("inputs", ("state",))):
         if cfg[key] not in allowed:
             raise WeightsError(f"unknown {key} {cfg[key]!r} (supported: {', '.join(allowed)})")
@@ -114,9 +133,30 @@ class MLPPolicy:
         self._scale = np.asarray(scale, np.float32)
         if self._scale.shape not in ((), (STATE_DIM,)):
             raise WeightsError(f"config 'input_scale' must be a number or {STATE_DIM} numbers")
+        self.history = int(self.config.get("history", 1))
+        self._history: np.ndarray | None = None  # (N, K, 40) for a history-mlp
+        self._fresh = np.zeros(0, bool)
+        if self.history > 1:
+            self._history = np.zeros((0, self.history, STATE_DIM), np.float32)
 
     def reset(self, env_ids: np.ndarray, *, worlds: Any = None, goals: Any = None) -> None:
-        return None
+        if self._history is not None:
+            ids = np.asarray(env_ids, np.int64)
+            self._fresh[ids[(ids >= 0) & (ids < len(self._fresh))]] = True
+
+    def _stack(self, x: np.ndarray) -> np.ndarray:
+        """history-mlp: push this step's (scaled) states; (N, K * 40), oldest first."""
+        n = x.shape[0]
+        if self._history is None or self._history.shape[0] != n:
+            self._history = np.zeros((n, self.history, STATE_DIM), np.float32)
+            self._fresh = np.ones(n, bool)
+        h = self._history
+        h[:, :-1] = h[:, 1:].copy()
+        h[:, -1] = x
+        if self._fresh.any():
+            h[self._fresh] = x[self._fresh, None, :]
+            self._fresh[:] = False
+        return h.reshape(n, -1).copy()
 
     batch_invariant = True
     """Actions are a pure function of each row's state: the same bits for any batch, CPU
@@ -124,6 +164,8 @@ class MLPPolicy:
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         x = np.asarray(obs["state"], np.float32) * self._scale
+        if self._history is not None:
+            x = self._stack(x)
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(self.weights):
             x = exact.linear(x, w, b)

@@ -194,3 +194,74 @@ if __name__ == "__main__" and sys.argv[1:] == ["--write"]:
     PINNED.parent.mkdir(exist_ok=True)
     np.savez_compressed(PINNED, **_pinned_actions())
     print(f"wrote {PINNED} ({exact.EVALUATOR_VERSION}, {len(_published())} policies)")
+
+
+HIST = {"architecture": "history-mlp", "history": 3, "layers": [120, 16, 2],
+        "activation": "tanh", "output": "tanh", "inputs": "state"}
+
+
+def _hist_forward(weights, frames: np.ndarray) -> np.ndarray:
+    """The reference: frames (N, K, 40) oldest first -> actions, elementwise float32 only."""
+    x = frames.reshape(len(frames), -1).astype(np.float32)
+    for i, (w, b) in enumerate(weights):
+        x = exact.reference_linear(x, np.ascontiguousarray(w.T), b)
+        exact.tanh32(x)
+    return x
+
+
+def test_history_mlp_stacks_each_envs_own_states(tmp_path):
+    weights = random_mlp_weights(HIST["layers"], 5)
+    policy, _ = load_weights_policy(save_mlp(tmp_path / "h.safetensors", weights, HIST))
+    assert policy.batch_invariant and policy.history == 3
+    s = pinned_states(4 * 5).reshape(5, 4, 40)  # 5 steps of 4 envs
+    policy.reset(np.arange(4))
+    got = [policy.act({"state": s[0]})]
+    got.append(policy.act({"state": s[1]}))
+    policy.reset(np.array([2]))  # env 2 starts a new episode at step 2
+    got += [policy.act({"state": s[t]}) for t in (2, 3, 4)]
+    # env 0 at step 4: its last three states; at step 1: step 0 padded
+    np.testing.assert_array_equal(got[4][0], _hist_forward(weights, s[None, 2:5, 0])[0])
+    np.testing.assert_array_equal(got[1][0], _hist_forward(weights, s[None, [0, 0, 1], 0])[0])
+    # env 2 after its reset: its new episode only
+    np.testing.assert_array_equal(got[2][2], _hist_forward(weights, s[None, [2, 2, 2], 2])[0])
+    np.testing.assert_array_equal(got[4][2], _hist_forward(weights, s[None, 2:5, 2])[0])
+    # one env alone gives the same bits as in the batch
+    alone, _ = load_weights_policy(tmp_path / "h.safetensors")
+    seq = [alone.act({"state": s[t, 1:2]}) for t in range(5)]
+    for t in range(5):
+        np.testing.assert_array_equal(seq[t][0], got[t][1])
+
+
+def test_history_mlp_config_errors(tmp_path):
+    path = save_mlp(tmp_path / "h.safetensors", random_mlp_weights(HIST["layers"], 0), HIST)
+    for cfg, msg in [
+        (dict(HIST, history=1), r"'history' of a history-mlp must be an integer in \[2, 16\]"),
+        (dict(HIST, history=17), "must be an integer in"),
+        ({k: v for k, v in HIST.items() if k != "history"}, "must be an integer in"),
+        (dict(HIST, layers=[40, 16, 2]), r"must map 3 x 40 state inputs"),
+        (dict(HIST, architecture="mlp"), "'history' needs \"architecture\": \"history-mlp\""),
+    ]:
+        (tmp_path / "h.json").write_text(json.dumps(cfg))
+        with pytest.raises(WeightsError, match=msg):
+            load_weights_policy(path)
+
+
+def test_history_mlp_scores_sandboxed_in_the_memory_track(tmp_path, tiny_suite):
+    from navdata.eval.determinism import check_determinism
+    from navdata.eval.harness import EvalConfig, evaluate
+    from navdata.eval.leaderboard import checks_of, track_of
+    from navdata.eval.results import read_summary, write_result
+    from navdata.eval.submission import load_submission
+
+    d = tmp_path / "hist"
+    save_mlp(d / "actor.safetensors", random_mlp_weights(HIST["layers"], 2), HIST)
+    sub = load_submission(str(d), policy_id="hist")
+    res = evaluate(sub, tiny_suite)
+    assert not res.episodes["failed"].any()
+    res.extra["determinism"] = check_determinism(sub, tiny_suite, res, sample=8)
+    assert res.extra["determinism"]["identical"]
+    s = read_summary(write_result(res, tmp_path / "r"))
+    assert track_of(s) == "learned with memory" and checks_of(s).startswith("exact")
+    again = evaluate(sub, tiny_suite, config=EvalConfig(batch_size=1))
+    for col in ("steps", "path_length", "success"):
+        np.testing.assert_array_equal(again.episodes[col], res.episodes[col])
