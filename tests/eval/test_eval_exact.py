@@ -203,7 +203,7 @@ HIST = {"architecture": "history-mlp", "history": 3, "layers": [120, 16, 2],
 def _hist_forward(weights, frames: np.ndarray) -> np.ndarray:
     """The reference: frames (N, K, 40) oldest first -> actions, elementwise float32 only."""
     x = frames.reshape(len(frames), -1).astype(np.float32)
-    for i, (w, b) in enumerate(weights):
+    for w, b in weights:  # hidden and output activations are both tanh here
         x = exact.reference_linear(x, np.ascontiguousarray(w.T), b)
         exact.tanh32(x)
     return x
