@@ -400,9 +400,15 @@ def _progress_bar(enabled: bool, total: int, name: str) -> Any:
         yield bar
 
 
+def split_tasks(indices: Sequence[int], workers: int) -> list[list[int]]:
+    """The chunks `evaluate` runs with `workers` (round-robin, each in task order): a task's
+    batch neighbours are the other tasks of its chunk (`navdata.viz.evalrec` replays them)."""
+    return [list(indices[k::workers]) for k in range(workers)]
+
+
 def _run_parallel(sub: Any, suite: Suite, indices: list[int], sim_config: SimConfig,
                   config: EvalConfig, workers: int, executor: Any, bar: Any) -> list[Any]:
-    chunks = [indices[k::workers] for k in range(workers)]
+    chunks = split_tasks(indices, workers)
     if executor is not None:
         futs = [executor.submit(_run_chunk, sub, suite, c, sim_config, config) for c in chunks]
         return [_done(f.result(), bar) for f in futs]

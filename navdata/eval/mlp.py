@@ -147,7 +147,7 @@ class MLPPolicy:
     def _stack(self, x: np.ndarray) -> np.ndarray:
         """history-mlp: push this step's (scaled) states; (N, K * 40), oldest first."""
         n = x.shape[0]
-        if self._history is None or self._history.shape[0] != n:
+        if self._history.shape[0] != n:
             self._history = np.zeros((n, self.history, STATE_DIM), np.float32)
             self._fresh = np.ones(n, bool)
         h = self._history
@@ -156,11 +156,12 @@ class MLPPolicy:
         if self._fresh.any():
             h[self._fresh] = x[self._fresh, None, :]
             self._fresh[:] = False
-        return h.reshape(n, -1).copy()
+        return h.reshape(n, -1)  # a view: exact.linear only reads it
 
     batch_invariant = True
-    """Actions are a pure function of each row's state: the same bits for any batch, CPU
-    and thread count (`navdata.eval.exact`)."""
+    """Actions are a pure function of each env's own states (this step's, and for a
+    history-mlp its episode's last K): the same bits for any batch, CPU and thread count
+    (`navdata.eval.exact`)."""
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         x = np.asarray(obs["state"], np.float32) * self._scale

@@ -68,10 +68,11 @@ def check_policy_name(name: str, kind: str) -> str:
     if not NAME_RE.fullmatch(name) or any(p in ("", ".", "..") for p in name.split("/")):
         raise SubmissionError(f"policy name {name[:80]!r} is not allowed: use 1-96 letters, "
                               "digits and ._+-/@ (give --name)")
-    if kind != "builtin" and reserved_look_alike(name) is not None:
+    like = reserved_look_alike(name) if kind != "builtin" else None
+    if like is not None:
         what = "reserved for" if name in BUILTINS else "too much like the name of"
         raise SubmissionError(f"policy name {name!r} is {what} the reference policy "
-                              f"{reserved_look_alike(name)!r} (give another --name)")
+                              f"{like!r} (give another --name)")
     return name
 
 

@@ -75,11 +75,11 @@ def _drive(submission: Any, suite: Any, tasks: list[int], keep: list[int] | None
 
 
 def evaluated_layout(result: Any) -> list[list[int]]:
-    """The chunks of task indices the harness ran, each in its order (`workers` chunks
-    split round-robin from the evaluated tasks in suite order)."""
-    indices = [int(i) for i in result.episodes["task_index"]]
-    workers = max(1, int(result.extra.get("workers", 1)))
-    return [indices[k::workers] for k in range(workers)]
+    """The chunks of task indices the harness ran, each in its order."""
+    from navdata.eval.harness import split_tasks
+
+    return split_tasks([int(i) for i in result.episodes["task_index"]],
+                       max(1, int(result.extra.get("workers", 1))))
 
 
 def replay_tasks(submission: Any, suite: Any, result: Any, rows: list[int],
@@ -96,8 +96,9 @@ def replay_tasks(submission: Any, suite: Any, result: Any, rows: list[int],
     else:
         batch = int(result.eval_config.get("batch_size", 400))
         by_task: dict[int, EpisodeFrames] = {}
+        wanted = set(tasks)
         for chunk in evaluated_layout(result):
-            keep = [j for j, i in enumerate(chunk) if i in tasks]
+            keep = [j for j, i in enumerate(chunk) if i in wanted]
             if not keep:
                 continue
             log.info("re-running %d episodes in the evaluated batch layout to record %d",

@@ -30,8 +30,8 @@ log = logging.getLogger(__name__)
 class _Frames(RunnerHooks):
     """Every frame of the K episodes (batched logs), the end causes and policy failures."""
 
-    def __init__(self, k: int, bar: Any, keep: np.ndarray | None = None) -> None:
-        self.keep = keep  # (k,) bool: the episodes whose frames are kept (None: all)
+    def __init__(self, k: int, bar: Any, keep: np.ndarray) -> None:
+        self.keep = keep  # (k,) bool: the episodes whose frames are kept
         self.first = StepLog(lambda step: {})  # add()-only: the start pose and scan
         self.steps = StepLog(lambda step: {
             "pose": step.result.pose, "scan": step.result.obs["scan"],
@@ -42,21 +42,17 @@ class _Frames(RunnerHooks):
         self.bar = bar
 
     def on_start(self, runner: EpisodeRunner, envs: np.ndarray, batch: EpisodeBatch) -> None:
-        sel = np.ones(len(batch), bool) if self.keep is None else self.keep[batch.keys]
+        sel = self.keep[batch.keys]
         if sel.any():
             self.first.add(key=batch.keys[sel], frame=np.full(int(sel.sum()), -1, np.int64),
                            pose=np.array(runner.sim.pose)[envs][sel],
                            scan=runner.sim.observe()["scan"][envs][sel])
 
     def on_step(self, runner: EpisodeRunner, step: Step) -> None:
-        if self.keep is None:
-            self.steps.on_step(runner, step)
-        else:
-            ids = np.flatnonzero(step.active & self.keep[np.maximum(runner.keys, 0)])
-            if ids.size:
-                f = self.steps.fields(step)
-                self.steps.add(key=runner.keys[ids], frame=step.frame[ids],
-                               **{k: np.asarray(v)[ids] for k, v in f.items()})
+        ids = np.flatnonzero(step.active & self.keep[np.maximum(runner.keys, 0)])
+        if ids.size:
+            self.steps.add(key=runner.keys[ids], frame=step.frame[ids],
+                           **{k: np.asarray(v)[ids] for k, v in self.steps.fields(step).items()})
         self.bar.update(1)
 
     def on_end(self, runner: EpisodeRunner, envs: np.ndarray, step: Step | None,
@@ -80,9 +76,7 @@ class _Frames(RunnerHooks):
         firsts = {int(key): j for j, key in enumerate(first["key"])}
         bounds = np.searchsorted(keys, np.arange(k + 1))
         out = []
-        for i in range(k):
-            if self.keep is not None and not self.keep[i]:
-                continue
+        for i in np.flatnonzero(self.keep):
             sl = slice(bounds[i], bounds[i + 1])
             steps = {n: log_[n][sl] for n in ("pose", "scan", "vel", *REWARD_TERMS)} if log_ else {
                 "pose": np.zeros((0, 3)), "scan": first["scan"][:0], "vel": np.zeros((0, 2)),
@@ -138,16 +132,14 @@ def drive(
                          max_steps=limit)
     bar = tqdm(total=int(limit.max()), desc="recording", unit="step",
                disable=None if progress else True)
-    mask = None
-    if keep is not None:
-        mask = np.zeros(k, bool)
-        mask[np.asarray(list(keep), np.int64)] = True
+    mask = np.zeros(k, bool)
+    mask[np.arange(k) if keep is None else np.asarray(list(keep), np.int64)] = True
     rec = _Frames(k, bar, mask)
     n = k if batch_size is None else max(1, min(int(batch_size), k))
     EpisodeRunner(BatchSim(n, cfg), policy, source, [rec], on_error=rec.on_error).run()
     bar.close()
     eps = rec.episodes(k)
-    kept = range(k) if mask is None else np.flatnonzero(mask)
+    kept = np.flatnonzero(mask)
     return [_episode(rec, ep, int(i), worlds[i], goals[i], cfg,
                      labels[i] if labels else f"episode {i}") for ep, i in zip(eps, kept,
                                                                                strict=True)]
